@@ -1,0 +1,17 @@
+"""jaxbez: spatially deconflicted Bézier paths for many UAVs, batched in JAX.
+
+Importing :mod:`jaxbez` turns on JAX's 64-bit mode (``jax_enable_x64``): every
+quantity in the library is float64, and the accuracy guarantees in the docs hold
+only in that mode. If you need float32 elsewhere in the same process, pass
+explicit ``dtype=jnp.float32`` there.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from jaxbez import bezier  # noqa: E402
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "bezier"]

@@ -1,0 +1,82 @@
+"""Command line: ``jaxbez --version``, ``jaxbez demo``.
+
+Argument parsing only; the work is done by library functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import jaxbez
+
+
+def _demo(args: argparse.Namespace) -> int:
+    """Evaluates, subdivides and bounds a few random curves; writes ``demo.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import jax
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from jaxbez import bezier, plotting
+
+    key = jax.random.key(args.seed)
+    # Three degree-5 paths of about 6 km in the plane, flown in T = 400 s.
+    start = jax.random.uniform(key, (3, 1, 2), minval=-3000.0, maxval=3000.0)
+    offsets = np.linspace(0.0, 1.0, 6)[None, :, None] * np.array([6000.0, 0.0])
+    wiggle = 800.0 * jax.random.normal(jax.random.fold_in(key, 1), (3, 6, 2))
+    ctrl = np.asarray(start + offsets + wiggle.at[:, [0, -1]].set(0.0))
+    duration = 400.0
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 5))
+    for k, curve in enumerate(ctrl):
+        plotting.plot_curve(curve, ax=left, label=f"path {k + 1}")
+    pieces = np.asarray(bezier.subdivide(ctrl[0], 2))
+    for piece in pieces:
+        left.plot(piece[:, 0], piece[:, 1], "k.:", lw=0.8, ms=3)
+    left.set_title("degree-5 paths, control polygons, depth-2 subdivision of path 1")
+    left.set_xlabel("x (m)")
+    left.set_ylabel("y (m)")
+    left.legend()
+    plotting.plot_speed_bounds(ctrl[0], duration, depth=3, ax=right)
+    right.set_title("path 1: speed and its certified enclosure (depth 3)")
+
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out / "demo.png", dpi=120)
+    lengths = np.asarray(bezier.arc_length(ctrl))
+    energies = np.asarray(bezier.energy(ctrl, duration))
+    for k in range(len(ctrl)):
+        print(f"path {k + 1}: length {lengths[k]:9.1f} m, energy {energies[k]:10.1f} m^2/s")
+    print(f"wrote {out / 'demo.png'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxbez", description="Spatially deconflicted Bézier paths for many UAVs."
+    )
+    parser.add_argument("--version", action="version", version=f"jaxbez {jaxbez.__version__}")
+    commands = parser.add_subparsers(dest="command")
+    demo = commands.add_parser("demo", help="evaluate and plot a few curves to demo.png")
+    demo.add_argument("--out", default="out", help="output folder (default: out)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    demo.set_defaults(run=_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
