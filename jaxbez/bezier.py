@@ -193,10 +193,21 @@ def bernstein(n: int, s: Params) -> Array:
 # ---------------------------------------------------------------------- evaluation
 
 
+def _combine(weights, ctrl: Array) -> Array:
+    """``weights (k, n+1)``, ``ctrl (..., n+1, d)`` -> ``(..., k, d)``: rows of weights
+    applied to the control points.
+
+    Written as an unrolled sum over the ``n+1`` control points rather than an
+    ``einsum``: on CPU, XLA lowers the einsum to a dot whose output must then be
+    transposed to ``(..., k, d)``, while the sum fuses into a single pass over the
+    output (2.2x faster for 10^5 degree-5 curves; ``docs/benchmarks.md``).
+    """
+    return sum(weights[:, j, None] * ctrl[..., None, j, :] for j in range(ctrl.shape[-2]))
+
+
 def _evaluate(ctrl: Array, s: Array) -> Array:
     """``ctrl (..., n+1, d)``, ``s (k,)`` -> ``(..., k, d)``; no checks."""
-    basis = _bernstein(ctrl.shape[-2] - 1, s)
-    return jnp.einsum("kj,...jd->...kd", basis, ctrl)
+    return _combine(_bernstein(ctrl.shape[-2] - 1, s), ctrl)
 
 
 def evaluate(ctrl: ControlPoints, s: Params) -> Array:
@@ -278,7 +289,8 @@ def _subdivision_matrices(n: int, depth: int) -> np.ndarray:
 def _subdivide(ctrl: Array, depth: int) -> Array:
     """``(..., n+1, d)`` -> ``(..., 2**depth, n+1, d)``; no checks."""
     matrices = _subdivision_matrices(ctrl.shape[-2] - 1, depth)
-    return jnp.einsum("kij,...jd->...kid", matrices, ctrl)
+    pieces = _combine(matrices.reshape(-1, ctrl.shape[-2]), ctrl)
+    return pieces.reshape(*ctrl.shape[:-2], *matrices.shape[:2], ctrl.shape[-1])
 
 
 def subdivide(ctrl: ControlPoints, depth: int) -> Array:
