@@ -1,0 +1,650 @@
+"""Distance between Bézier curves: certified, differentiable, and the paper's.
+
+Three tools for the path-to-path separation ``min over (s, t) |a(s) - b(t)|``:
+
+* :func:`min_distance` -- a **certified** enclosure ``lower <= true minimum <= upper``
+  by branch and bound on subdivided control polygons. Use it to check paths.
+* :func:`separation` -- a **differentiable** estimate from a fixed-depth subdivision
+  (the closest pair of control-polygon segments), with the error bound
+  :func:`separation_margin`: ``separation - margin <= true minimum <= separation +
+  margin``. Use it inside an optimiser: ``separation - margin >= E_min`` implies the
+  continuous constraint.
+* :func:`paper_min_distance` -- the paper's procedure (Section III-B), kept for
+  comparison: neither exact nor a bound.
+
+Shapes: curves ``a (..., n+1, d)`` and ``b (..., m+1, d)`` (degrees may differ, batch
+axes broadcast); distances in the unit of the control points (metres for paths).
+The algorithms and their bounds are written up in ``docs/distance.md``.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier
+from jaxbez._types import Array, ControlPoints
+from jaxbez.bezier import _EPS, _as_ctrl, _evaluate, _safe_norm, _split, _subdivide
+
+__all__ = [
+    "DistanceResult",
+    "min_distance",
+    "pair_indices",
+    "pairwise_min_distance",
+    "pairwise_separation",
+    "paper_min_distance",
+    "polygon_deviation",
+    "separation",
+    "separation_margin",
+]
+
+_TINY = 1e-300
+
+
+class DistanceResult(NamedTuple):
+    """Certified enclosure of the minimum distance between two curves.
+
+    Every field has the broadcast batch shape ``(...)`` of the two inputs.
+
+    Attributes:
+        lower: a lower bound of the true minimum distance; certified whatever the
+            budget (it covers every part of the parameter square, explored or not).
+        upper: ``|a(s) - b(t)|``, the best distance found on the curves.
+        s: parameter on ``a`` of the best pair found, in ``[0, 1]``.
+        t: parameter on ``b`` of the best pair found, in ``[0, 1]``.
+        converged: ``upper - lower <= tol``.
+        iterations: branch-and-bound iterations used.
+    """
+
+    lower: Array
+    upper: Array
+    s: Array
+    t: Array
+    converged: Array
+    iterations: Array
+
+
+# ------------------------------------------------------- segments and points
+
+
+def _clip01(x):
+    return jnp.clip(x, 0.0, 1.0)
+
+
+def _segment_params(p0, p1, q0, q1):
+    """Closest parameters ``(u, v)`` of segments ``p0 p1`` and ``q0 q1``.
+
+    The minimum of ``|p(u) - q(v)|**2`` over the square ``[0, 1]**2`` is either the
+    interior stationary point or lies on one of the four edges, where it is the
+    clamped projection of an endpoint onto the other segment. All five candidates
+    are formed and the best is kept, which is exact (to rounding) for parallel,
+    nearly parallel and degenerate (point) segments alike.
+    Shapes: points ``(..., d)`` -> ``(...)``, ``(...)``.
+    """
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = jnp.sum(d1 * d1, -1)
+    e = jnp.sum(d2 * d2, -1)
+    b = jnp.sum(d1 * d2, -1)
+    c = jnp.sum(d1 * r, -1)
+    f = jnp.sum(d2 * r, -1)
+    a, b, c, e, f = jnp.broadcast_arrays(a, b, c, e, f)
+    safe_a = jnp.where(a > 0.0, a, 1.0)
+    safe_e = jnp.where(e > 0.0, e, 1.0)
+    denom = a * e - b * b
+    general = denom > 1e-14 * a * e
+    u_inner = _clip01((b * f - c * e) / jnp.where(general, denom, 1.0))
+    v_inner = _clip01((b * u_inner + f) / safe_e)
+    u = jnp.stack(
+        [u_inner, jnp.zeros_like(a), jnp.ones_like(a), _clip01(-c / safe_a),
+         _clip01((b - c) / safe_a)], -1,
+    )  # fmt: skip
+    v = jnp.stack(
+        [v_inner, _clip01(f / safe_e), _clip01((b + f) / safe_e), jnp.zeros_like(a),
+         jnp.ones_like(a)], -1,
+    )  # fmt: skip
+    diff = r[..., None, :] + u[..., None] * d1[..., None, :] - v[..., None] * d2[..., None, :]
+    best = jnp.argmin(jnp.sum(diff * diff, -1), axis=-1)[..., None]
+    return (jnp.take_along_axis(u, best, -1)[..., 0], jnp.take_along_axis(v, best, -1)[..., 0])
+
+
+def _segment_lower_bound(p0, p1, q0, q1):
+    """Certified lower bound of the squared segment distance, and its candidate.
+
+    ``f(u, v) = |p(u) - q(v)|**2`` is convex on the box ``[0, 1]**2``, so for any
+    candidate ``x``, ``min f >= f(x) + min_y grad f(x) . (y - x)`` (the Frank-Wolfe
+    gap). At the exact minimiser the gap is zero, so the bound is tight for a good
+    candidate and valid for any.
+
+    Returns:
+        ``(lower_squared, squared, u, v)``, each of the batch shape.
+    """
+    u, v = _segment_params(p0, p1, q0, q1)
+    u, v = jax.lax.stop_gradient(u), jax.lax.stop_gradient(v)
+    d1, d2 = p1 - p0, q1 - q0
+    diff = p0 + u[..., None] * d1 - q0 - v[..., None] * d2
+    squared = jnp.sum(diff * diff, -1)
+    grad_u = 2.0 * jnp.sum(diff * d1, -1)
+    grad_v = -2.0 * jnp.sum(diff * d2, -1)
+    gap = grad_u * u - jnp.minimum(grad_u, 0.0) + grad_v * v - jnp.minimum(grad_v, 0.0)
+    return squared - gap, squared, u, v
+
+
+def _segment_distance(p0, p1, q0, q1):
+    """Segment-to-segment distance, differentiable through the closest pair.
+
+    The closest parameters are held fixed (``stop_gradient``), which gives the
+    exact gradient wherever the closest pair is unique (envelope theorem).
+    """
+    u, v = _segment_params(p0, p1, q0, q1)
+    u, v = jax.lax.stop_gradient(u), jax.lax.stop_gradient(v)
+    diff = p0 + u[..., None] * (p1 - p0) - q0 - v[..., None] * (q1 - q0)
+    return _safe_norm(diff), u, v
+
+
+def _point_segment_distance(x, p0, p1):
+    """Distance from points ``x (..., d)`` to segment ``p0 p1`` (an over-estimate by
+    at most rounding: any point of the segment gives an upper value)."""
+    d = p1 - p0
+    length2 = jnp.sum(d * d, -1)
+    t = _clip01(jnp.sum((x - p0) * d, -1) / jnp.where(length2 > 0, length2, 1.0))
+    return _safe_norm(x - p0 - t[..., None] * d)
+
+
+# -------------------------------------------------------- piece-pair bounds
+
+
+def _capsule(piece):
+    """Chord ``(p0, p1)`` of a piece ``(..., n+1, d)`` and the radius of a capsule
+    around it holding all control points (hence the curve)."""
+    p0, p1 = piece[..., 0, :], piece[..., -1, :]
+    radius = jnp.max(_point_segment_distance(piece, p0[..., None, :], p1[..., None, :]), -1)
+    return p0, p1, radius
+
+
+def _box_distance(a, b):
+    """Distance between the axis-aligned boxes of two control polygons."""
+    gap = jnp.maximum(
+        jnp.min(b, -2) - jnp.max(a, -2),
+        jnp.min(a, -2) - jnp.max(b, -2),
+    )
+    return _safe_norm(jnp.maximum(gap, 0.0))
+
+
+def _pair_bounds(a, b):
+    """Lower bound of the distance between pieces ``a`` and ``b`` (no rounding
+    allowance) and chord parameters ``(u, v)`` of a candidate closest pair."""
+    origin = a[..., :1, :]  # local coordinates: small numbers, small rounding
+    a, b = a - origin, b - origin
+    pa0, pa1, ra = _capsule(a)
+    pb0, pb1, rb = _capsule(b)
+    lower_squared, _, u, v = _segment_lower_bound(pa0, pa1, pb0, pb1)
+    capsule = jnp.sqrt(jnp.maximum(lower_squared, 0.0)) - ra - rb
+    return jnp.maximum(capsule, _box_distance(a, b)), u, v
+
+
+# ------------------------------------------------------------ branch and bound
+
+
+class _Frontier(NamedTuple):
+    """Fixed-capacity set of piece pairs still to explore (one curve pair)."""
+
+    a: Array  # (C, n+1, d) pieces of curve a
+    b: Array  # (C, m+1, d) pieces of curve b
+    s0: Array  # (C,) start of the parameter interval on a
+    t0: Array  # (C,) start on b
+    depth: Array  # (C,) subdivision depth (both curves); interval width 2**-depth
+    lower: Array  # (C,) lower bound; +inf marks an empty slot
+
+
+class _SearchState(NamedTuple):
+    frontier: _Frontier
+    upper: Array  # () best distance found
+    s: Array  # ()
+    t: Array  # ()
+    retired_lower: Array  # () min lower bound of pieces pruned or dropped
+    iteration: Array  # () int
+
+
+def _rounding_allowance(scale, depth, n, m):
+    """Bound on the float64 error of piece control points and bounds (metres).
+
+    Each halving adds at most ``n`` roundings of relative size ``eps`` of the largest
+    coordinate; the bound itself costs a few more.
+    """
+    return 2.0 * _EPS * scale * (16.0 + (n + m + 2) * depth)
+
+
+def _children(frontier: _Frontier, idx):
+    """The four children (a-half x b-half) of each selected slot: ``(K, 4, ...)``."""
+    a, b = frontier.a[idx], frontier.b[idx]
+    half = jnp.full(idx.shape, 0.5)
+    a_halves = jnp.stack(_split(a, half), 1)  # (K, 2, n+1, d)
+    b_halves = jnp.stack(_split(b, half), 1)
+    width = 0.5 ** (frontier.depth[idx] + 1)
+    offsets = jnp.array([0.0, 1.0])
+    s0 = frontier.s0[idx][:, None] + offsets * width[:, None]  # (K, 2)
+    t0 = frontier.t0[idx][:, None] + offsets * width[:, None]
+    ia, ib = jnp.meshgrid(jnp.arange(2), jnp.arange(2), indexing="ij")
+    ia, ib = ia.ravel(), ib.ravel()  # (4,)
+    return (
+        a_halves[:, ia].reshape(-1, *a.shape[1:]),
+        b_halves[:, ib].reshape(-1, *b.shape[1:]),
+        s0[:, ia].ravel(),
+        t0[:, ib].ravel(),
+        jnp.repeat(frontier.depth[idx] + 1, 4),
+    )
+
+
+def _search(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
+    """Branch and bound for one curve pair ``a (n+1, d)``, ``b (m+1, d)``."""
+    n, m = a.shape[0] - 1, b.shape[0] - 1
+    scale = jnp.maximum(jnp.max(jnp.abs(a)), jnp.max(jnp.abs(b)))
+
+    def bound(pa, pb, s0, t0, depth):
+        lower, u, v = _pair_bounds(pa, pb)
+        lower = lower - _rounding_allowance(scale, depth, n, m)
+        width = 0.5**depth
+        s = _clip01(s0 + u * width)
+        t = _clip01(t0 + v * width)
+        upper = _safe_norm(_evaluate(a, s[None])[0] - _evaluate(b, t[None])[0])
+        return lower, upper, s, t
+
+    def bound_many(pa, pb, s0, t0, depth):
+        return jax.vmap(bound)(pa, pb, s0, t0, depth)
+
+    # Initial frontier: all pairs of the 2**initial_depth pieces of each curve.
+    pieces = 2**initial_depth
+    ia, ib = np.meshgrid(np.arange(pieces), np.arange(pieces), indexing="ij")
+    ia, ib = ia.ravel(), ib.ravel()
+    pa, pb = _subdivide(a, initial_depth)[ia], _subdivide(b, initial_depth)[ib]
+    s0 = jnp.asarray(ia / pieces, dtype=jnp.float64)
+    t0 = jnp.asarray(ib / pieces, dtype=jnp.float64)
+    depth = jnp.full(ia.shape, initial_depth)
+    lower, upper, s, t = bound_many(pa, pb, s0, t0, depth)
+    best = jnp.argmin(upper)
+
+    def pad(x, fill):
+        return jnp.concatenate([x, jnp.full((capacity - x.shape[0], *x.shape[1:]), fill, x.dtype)])
+
+    frontier = _Frontier(
+        pad(pa, 0.0), pad(pb, 0.0), pad(s0, 0.0), pad(t0, 0.0), pad(depth, 0), pad(lower, jnp.inf)
+    )
+    state = _SearchState(
+        frontier, upper[best], s[best], t[best], jnp.array(jnp.inf), jnp.array(0, jnp.int32)
+    )
+
+    def global_lower(st: _SearchState):
+        return jnp.minimum(jnp.min(st.frontier.lower), st.retired_lower)
+
+    def not_done(st: _SearchState):
+        active = jnp.any(jnp.isfinite(st.frontier.lower))
+        return (st.upper - global_lower(st) > tol) & active & (st.iteration < max_iterations)
+
+    def step(st: _SearchState):
+        fr = st.frontier
+        _, idx = jax.lax.top_k(-fr.lower, batch)  # the `batch` most promising slots
+        parent_active = jnp.isfinite(fr.lower[idx])
+        ca, cb, cs0, ct0, cdepth = _children(fr, idx)
+        c_lower, c_upper, c_s, c_t = bound_many(ca, cb, cs0, ct0, cdepth)
+        live = jnp.repeat(parent_active, 4)
+        c_lower = jnp.where(live, c_lower, jnp.inf)
+        c_upper = jnp.where(live, c_upper, jnp.inf)
+        best = jnp.argmin(c_upper)
+        improved = c_upper[best] < st.upper
+        upper = jnp.where(improved, c_upper[best], st.upper)
+        s = jnp.where(improved, c_s[best], st.s)
+        t = jnp.where(improved, c_t[best], st.t)
+
+        # Pool = frontier without the parents, plus the children.
+        pool = _Frontier(
+            jnp.concatenate([fr.a, ca]),
+            jnp.concatenate([fr.b, cb]),
+            jnp.concatenate([fr.s0, cs0]),
+            jnp.concatenate([fr.t0, ct0]),
+            jnp.concatenate([fr.depth, cdepth]),
+            jnp.concatenate([fr.lower.at[idx].set(jnp.inf), c_lower]),
+        )
+        # Retire what cannot bring the gap below tol; keep their bounds.
+        hopeless = pool.lower >= upper - tol
+        retired = jnp.minimum(st.retired_lower, jnp.min(jnp.where(hopeless, pool.lower, jnp.inf)))
+        pool_lower = jnp.where(hopeless, jnp.inf, pool.lower)
+        # Keep the `capacity` best; what falls off keeps its bound in `retired`.
+        order = jnp.argsort(pool_lower)
+        retired = jnp.minimum(retired, pool_lower[order[capacity]])
+        keep = order[:capacity]
+        frontier = _Frontier(
+            pool.a[keep], pool.b[keep], pool.s0[keep], pool.t0[keep], pool.depth[keep],
+            pool_lower[keep],
+        )  # fmt: skip
+        return _SearchState(frontier, upper, s, t, retired, st.iteration + 1)
+
+    state = jax.lax.while_loop(not_done, step, state)
+    lower = jnp.clip(global_lower(state), 0.0, state.upper)
+    return DistanceResult(
+        lower, state.upper, state.s, state.t, state.upper - lower <= tol, state.iteration
+    )
+
+
+@functools.partial(
+    jax.jit, static_argnames=("capacity", "batch", "max_iterations", "initial_depth")
+)
+def _min_distance_flat(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
+    search = functools.partial(
+        _search,
+        capacity=capacity,
+        batch=batch,
+        max_iterations=max_iterations,
+        initial_depth=initial_depth,
+    )
+    a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
+    return jax.vmap(search, in_axes=(0, 0, None))(a, b, tol)
+
+
+def _check_pair(a, b):
+    a, b = _as_ctrl(a, "a"), _as_ctrl(b, "b")
+    if a.shape[-1] != b.shape[-1]:
+        raise ValueError(
+            f"a and b must have the same dimension d (axis -1); got {a.shape[-1]} and "
+            f"{b.shape[-1]}."
+        )
+    try:
+        batch = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    except ValueError as err:
+        raise ValueError(
+            f"batch shapes of a {a.shape[:-2]} and b {b.shape[:-2]} do not broadcast."
+        ) from err
+    a = jnp.broadcast_to(a, batch + a.shape[-2:])
+    b = jnp.broadcast_to(b, batch + b.shape[-2:])
+    return a, b, batch
+
+
+def _check_positive(value, name):
+    if bezier._is_concrete(value):
+        v = np.asarray(value, dtype=np.float64)
+        if v.shape != () or not np.isfinite(v) or v <= 0:
+            raise ValueError(f"{name} must be a finite scalar > 0; got {value!r}.")
+
+
+def min_distance(
+    a: ControlPoints,
+    b: ControlPoints,
+    *,
+    tol: float = 1e-6,
+    capacity: int = 64,
+    batch: int = 8,
+    max_iterations: int = 200,
+    initial_depth: int = 2,
+) -> DistanceResult:
+    """Certified minimum distance ``min over (s, t) of |a(s) - b(t)|``.
+
+    Branch and bound over pairs of sub-curves. Each pair gets a lower bound from
+    the convex hulls of its control points (the larger of an axis-aligned box
+    bound and a chord-capsule bound, made exact for segments by a convex-duality
+    certificate), and an upper bound from the curves evaluated at a candidate
+    closest pair. Each iteration splits the ``batch`` pairs with the smallest
+    lower bounds into four; pairs that cannot improve the answer by more than
+    ``tol`` are retired with their bound. The frontier has a fixed ``capacity``;
+    pairs that overflow it are also retired with their bound, so ``lower`` stays
+    certified whatever the budget. Bounds include a float64 rounding allowance.
+    ``docs/distance.md`` has the details.
+
+    Args:
+        a: ``(..., n+1, d)`` control points.
+        b: ``(..., m+1, d)`` control points; the batch axes broadcast against
+            ``a``'s and the degrees may differ.
+        tol: absolute target for ``upper - lower``, in the unit of the curves.
+        capacity: frontier size (static).
+        batch: piece pairs split per iteration (static, ``<= capacity``).
+        max_iterations: budget (static).
+        initial_depth: both curves are first cut into ``2**initial_depth``
+            pieces (static; ``4**initial_depth <= capacity``).
+
+    Returns:
+        A :class:`DistanceResult` of the broadcast batch shape, with
+        ``lower <= true minimum <= upper = |a(s) - b(t)|`` and, when
+        ``converged``, ``upper - lower <= tol``. Not differentiable (use
+        :func:`separation` for that).
+
+    Raises:
+        ValueError: bad shapes, mismatched dimensions, non-positive ``tol``, or
+            inconsistent budget settings.
+
+    Examples:
+        >>> a = jnp.array([[0.0, 0.0], [1.0, 0.0]])
+        >>> b = jnp.array([[0.0, 1.0], [1.0, 2.0]])
+        >>> float(min_distance(a, b).upper)
+        1.0
+    """
+    a, b, shape = _check_pair(a, b)
+    _check_positive(tol, "tol")
+    capacity = bezier._as_count(capacity, "capacity", 1)
+    initial_depth = bezier._as_count(initial_depth, "initial_depth", 0, 8)
+    batch = bezier._as_count(batch, "batch", 1, capacity)
+    max_iterations = bezier._as_count(max_iterations, "max_iterations", 0)
+    if 4**initial_depth > capacity:
+        raise ValueError(
+            f"4**initial_depth = {4**initial_depth} piece pairs do not fit capacity {capacity}."
+        )
+    size = int(np.prod(shape, dtype=np.int64))
+    flat = _min_distance_flat(
+        a.reshape(size, *a.shape[-2:]),
+        b.reshape(size, *b.shape[-2:]),
+        jnp.asarray(tol, dtype=jnp.float64),
+        capacity=capacity,
+        batch=batch,
+        max_iterations=max_iterations,
+        initial_depth=initial_depth,
+    )
+    return jax.tree.map(lambda x: x.reshape(shape), flat)
+
+
+@functools.lru_cache(maxsize=32)
+def pair_indices(num_vehicles: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices ``(i, j)``, ``i < j``, of the ``m (m-1) / 2`` vehicle pairs, in row order."""
+    i, j = np.triu_indices(num_vehicles, k=1)
+    i.setflags(write=False)
+    j.setflags(write=False)
+    return i, j
+
+
+def pairwise_min_distance(ctrl: ControlPoints, **kwargs) -> DistanceResult:
+    """Certified minimum distance for every pair of curves in a group.
+
+    Args:
+        ctrl: ``(..., m, n+1, d)`` control points of ``m`` curves.
+        **kwargs: passed to :func:`min_distance` (``tol``, budgets).
+
+    Returns:
+        A :class:`DistanceResult` with batch shape ``(..., m (m-1) / 2)``; pair ``k``
+        is ``(pair_indices(m)[0][k], pair_indices(m)[1][k])``.
+    """
+    ctrl = _as_ctrl(ctrl)
+    if ctrl.ndim < 3 or ctrl.shape[-3] < 2:
+        raise ValueError(f"ctrl must have shape (..., m, n+1, d) with m >= 2; got {ctrl.shape}.")
+    i, j = pair_indices(ctrl.shape[-3])
+    return min_distance(ctrl[..., i, :, :], ctrl[..., j, :, :], **kwargs)
+
+
+# ------------------------------------------------------ differentiable estimate
+
+
+def _segments(ctrl, depth):
+    """Control-polygon segments of the ``2**depth`` pieces: two ``(..., S, d)``."""
+    pieces = _subdivide(ctrl, depth)  # (..., P, n+1, d)
+    starts = pieces[..., :, :-1, :].reshape(*ctrl.shape[:-2], -1, ctrl.shape[-1])
+    ends = pieces[..., :, 1:, :].reshape(*ctrl.shape[:-2], -1, ctrl.shape[-1])
+    return starts, ends
+
+
+def _separation(a, b, depth):
+    a0, a1 = _segments(a, depth)
+    b0, b1 = _segments(b, depth)
+    # All segment pairs, without gradient, to find the closest pair ...
+    dist, _, _ = _segment_distance(
+        *(jax.lax.stop_gradient(x) for x in (a0[..., :, None, :], a1[..., :, None, :],
+                                             b0[..., None, :, :], b1[..., None, :, :]))
+    )  # fmt: skip
+    flat = jnp.argmin(dist.reshape(*dist.shape[:-2], -1), axis=-1)
+    i, j = jnp.divmod(flat, dist.shape[-1])
+
+    # ... then its distance again, with gradient.
+    def take(x, k):
+        return jnp.take_along_axis(x, k[..., None, None], axis=-2)[..., 0, :]
+
+    value, _, _ = _segment_distance(take(a0, i), take(a1, i), take(b0, j), take(b1, j))
+    return value
+
+
+def separation(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
+    """Differentiable estimate of the minimum distance between two curves.
+
+    Both curves are subdivided into ``2**depth`` pieces; the estimate is the
+    smallest distance between a segment of ``a``'s refined control polygon and one
+    of ``b``'s. The gradient flows through the closest segment pair only (with its
+    closest points held fixed, which is exact where that pair is unique); where the
+    segments touch (distance 0) the gradient is 0.
+
+    Error: ``|separation - true minimum| <= separation_margin(a, b, depth=depth)``,
+    which falls like ``4**-depth``.
+
+    Args:
+        a: ``(..., n+1, d)`` control points.
+        b: ``(..., m+1, d)`` control points; batch axes broadcast.
+        depth: subdivision depth, an int in ``[0, 12]`` (static).
+
+    Returns:
+        ``(...)`` distances in the unit of the curves.
+    """
+    a, b, _ = _check_pair(a, b)
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    return _separation(a, b, depth)
+
+
+def _npl_constant(n: int) -> float:
+    """Nairn-Peters-Lutterkort constant ``floor(n/2) ceil(n/2) / (2n)``."""
+    return (n // 2) * ((n + 1) // 2) / (2.0 * n)
+
+
+def _polygon_deviation(ctrl, depth):
+    n = ctrl.shape[-2] - 1
+    if n < 2:
+        return jnp.zeros(ctrl.shape[:-2])
+    pieces = _subdivide(ctrl, depth)
+    second = pieces[..., 2:, :] - 2.0 * pieces[..., 1:-1, :] + pieces[..., :-2, :]
+    return _npl_constant(n) * jnp.max(_safe_norm(second), axis=(-2, -1))
+
+
+def polygon_deviation(ctrl: ControlPoints, *, depth: int = 0) -> Array:
+    """Bound on the distance between a curve and its refined control polygon.
+
+    For a Bézier piece of degree ``n`` and its control polygon parametrised at the
+    Greville abscissae ``i / n``, ``|P(s) - L(s)| <= N(n) max_i |P[i+2] - 2 P[i+1] +
+    P[i]|`` with ``N(n) = floor(n/2) ceil(n/2) / (2n)`` (Nairn, Peters and
+    Lutterkort, CAGD 16, 1999; sharp). The bound is returned for the worst of the
+    ``2**depth`` pieces, so every point of the curve is within it of the refined
+    polygon and every point of the polygon within it of the curve.
+
+    Args:
+        ctrl: ``(..., n+1, d)`` control points.
+        depth: subdivision depth, an int in ``[0, 12]``.
+
+    Returns:
+        ``(...)`` bounds in the unit of the curve; 0 for lines.
+    """
+    ctrl = _as_ctrl(ctrl)
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    return _polygon_deviation(ctrl, depth)
+
+
+def separation_margin(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
+    """Error bound of :func:`separation`: ``polygon_deviation(a) + polygon_deviation(b)``.
+
+    Every point of each curve is within its deviation of its refined polygon and
+    back, so the two minimum distances differ by at most the sum. Enforcing
+    ``separation(a, b) - separation_margin(a, b) >= E_min`` therefore guarantees
+    that the curves stay ``E_min`` apart everywhere. Differentiable (through the
+    worst second difference).
+
+    Returns:
+        ``(...)`` margins in the unit of the curves.
+    """
+    a, b, _ = _check_pair(a, b)
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    return _polygon_deviation(a, depth) + _polygon_deviation(b, depth)
+
+
+def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, Array]:
+    """:func:`separation` and :func:`separation_margin` for every pair of a group.
+
+    Args:
+        ctrl: ``(..., m, n+1, d)`` control points of ``m`` curves.
+        depth: subdivision depth.
+
+    Returns:
+        ``(separation, margin)``, each ``(..., m (m-1) / 2)``, pairs ordered as
+        :func:`pair_indices`.
+    """
+    ctrl = _as_ctrl(ctrl)
+    if ctrl.ndim < 3 or ctrl.shape[-3] < 2:
+        raise ValueError(f"ctrl must have shape (..., m, n+1, d) with m >= 2; got {ctrl.shape}.")
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    i, j = pair_indices(ctrl.shape[-3])
+    deviation = _polygon_deviation(ctrl, depth)
+    value = _separation(ctrl[..., i, :, :], ctrl[..., j, :, :], depth)
+    return value, deviation[..., i] + deviation[..., j]
+
+
+# ------------------------------------------------------------- the paper's way
+
+
+def paper_min_distance(
+    a: ControlPoints, b: ControlPoints, e_min: float, *, max_depth: int = 12
+) -> tuple[Array, Array, Array]:
+    """The paper's separation estimate (Section III-B), for comparison.
+
+    Both curves are subdivided uniformly until every piece's chord ``|P0 - Pn|`` is
+    shorter than ``e_min`` (the depth is the smallest that achieves this for the
+    whole batch, found on the host, at most ``max_depth``); the piece endpoints
+    are points on the curves, and the estimate is the smallest distance between a
+    point of ``a`` and a point of ``b`` (exhaustive search). It over-estimates the
+    true minimum by up to about ``e_min / 2`` and is not a bound in either
+    direction of the continuous separation once the curves are close.
+
+    Args:
+        a: ``(..., n+1, d)`` control points (concrete: not under ``jit``).
+        b: ``(..., m+1, d)`` control points.
+        e_min: chord length target, e.g. the minimum separation (metres).
+        max_depth: cap on the subdivision depth.
+
+    Returns:
+        ``(distance, s, t)``, each ``(...)``: the closest sample pair's distance
+        and parameters.
+    """
+    a, b, _ = _check_pair(a, b)
+    _check_positive(e_min, "e_min")
+    if not (bezier._is_concrete(a) and bezier._is_concrete(b)):
+        raise ValueError("paper_min_distance picks its depth on the host: call it outside jit.")
+    depth = 0
+    while depth < max_depth:
+        chords = [
+            jnp.max(_safe_norm(p[..., -1, :] - p[..., 0, :]))
+            for p in (_subdivide(a, depth), _subdivide(b, depth))
+        ]
+        if max(float(c) for c in chords) < e_min:
+            break
+        depth += 1
+    return _paper_search(a, b, depth)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _paper_search(a, b, depth):
+    params = jnp.linspace(0.0, 1.0, 2**depth + 1)
+    pa, pb = _evaluate(a, params), _evaluate(b, params)  # (..., k, d)
+    dist = _safe_norm(pa[..., :, None, :] - pb[..., None, :, :])
+    flat = jnp.argmin(dist.reshape(*dist.shape[:-2], -1), axis=-1)
+    i, j = jnp.divmod(flat, params.shape[0])
+    return jnp.min(dist, axis=(-2, -1)), params[i], params[j]
