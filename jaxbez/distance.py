@@ -378,6 +378,7 @@ def min_distance(
     batch: int = 8,
     max_iterations: int = 200,
     initial_depth: int = 2,
+    retry: bool = True,
 ) -> DistanceResult:
     """Certified minimum distance ``min over (s, t) of |a(s) - b(t)|``.
 
@@ -402,6 +403,12 @@ def min_distance(
         max_iterations: budget (static).
         initial_depth: both curves are first cut into ``2**initial_depth``
             pieces (static; ``4**initial_depth <= capacity``).
+        retry: when the inputs are concrete (not under ``jit``), re-run the pairs
+            that did not converge once, with 4x ``capacity`` and ``batch`` and 2x
+            ``max_iterations``. Under ``vmap`` the whole batch runs as long as its
+            slowest pair, so a small default budget plus a retry of the few hard
+            pairs (long near-ties, e.g. paths flown side by side) is faster than a
+            large budget for all; see ``docs/distance.md``.
 
     Returns:
         A :class:`DistanceResult` of the broadcast batch shape, with
@@ -430,15 +437,29 @@ def min_distance(
             f"4**initial_depth = {4**initial_depth} piece pairs do not fit capacity {capacity}."
         )
     size = int(np.prod(shape, dtype=np.int64))
-    flat = _min_distance_flat(
-        a.reshape(size, *a.shape[-2:]),
-        b.reshape(size, *b.shape[-2:]),
-        jnp.asarray(tol, dtype=jnp.float64),
-        capacity=capacity,
-        batch=batch,
-        max_iterations=max_iterations,
-        initial_depth=initial_depth,
-    )
+    a, b = a.reshape(size, *a.shape[-2:]), b.reshape(size, *b.shape[-2:])
+    tol = jnp.asarray(tol, dtype=jnp.float64)
+    budget = dict(capacity=capacity, batch=batch, max_iterations=max_iterations)
+    flat = _min_distance_flat(a, b, tol, initial_depth=initial_depth, **budget)
+    concrete = bezier._is_concrete(flat.converged) and bezier._is_concrete(tol)
+    if retry and concrete and not bool(jnp.all(flat.converged)):
+        again = np.flatnonzero(~np.asarray(flat.converged))
+        bigger = dict(capacity=4 * capacity, batch=4 * batch, max_iterations=2 * max_iterations)
+        second = _min_distance_flat(a[again], b[again], tol, initial_depth=initial_depth, **bigger)
+        # Both runs are certified: keep the better bound of each side.
+        first = jax.tree.map(lambda x: x[again], flat)
+        keep_first = first.upper < second.upper
+        upper = jnp.where(keep_first, first.upper, second.upper)
+        lower = jnp.minimum(jnp.maximum(first.lower, second.lower), upper)
+        merged = DistanceResult(
+            lower=lower,
+            upper=upper,
+            s=jnp.where(keep_first, first.s, second.s),
+            t=jnp.where(keep_first, first.t, second.t),
+            converged=upper - lower <= tol,
+            iterations=first.iterations + second.iterations,
+        )
+        flat = jax.tree.map(lambda full, part: full.at[again].set(part), flat, merged)
     return jax.tree.map(lambda x: x.reshape(shape), flat)
 
 
@@ -643,8 +664,15 @@ def paper_min_distance(
 @functools.partial(jax.jit, static_argnums=2)
 def _paper_search(a, b, depth):
     params = jnp.linspace(0.0, 1.0, 2**depth + 1)
-    pa, pb = _evaluate(a, params), _evaluate(b, params)  # (..., k, d)
-    dist = _safe_norm(pa[..., :, None, :] - pb[..., None, :, :])
-    flat = jnp.argmin(dist.reshape(*dist.shape[:-2], -1), axis=-1)
-    i, j = jnp.divmod(flat, params.shape[0])
-    return jnp.min(dist, axis=(-2, -1)), params[i], params[j]
+
+    def one(pair):
+        pa, pb = _evaluate(pair[0], params), _evaluate(pair[1], params)  # (k, d)
+        dist = _safe_norm(pa[:, None, :] - pb[None, :, :])
+        i, j = jnp.divmod(jnp.argmin(dist), params.shape[0])
+        return dist[i, j], params[i], params[j]
+
+    batch = a.shape[:-2]
+    flat = (a.reshape(-1, *a.shape[-2:]), b.reshape(-1, *b.shape[-2:]))
+    # Chunks of 16 pairs bound the memory of the all-points search.
+    value, s, t = jax.lax.map(one, flat, batch_size=16)
+    return value.reshape(batch), s.reshape(batch), t.reshape(batch)

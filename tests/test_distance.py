@@ -367,3 +367,18 @@ def test_segment_lower_bound_is_certified_and_tight(rng):
         assert lower2 <= exact2 + 1e-12
         assert squared <= exact2 + 1e-12  # the candidate is optimal
         assert squared - lower2 <= 1e-12  # so the bound is tight
+
+
+def test_retry_converges_side_by_side_paths_and_stays_certified():
+    """Formation-like paths 60 m apart: a long near-tie that overflows small frontiers."""
+    x = np.linspace(-5000.0, 5000.0, 6)
+    a = np.stack([x, 200.0 * np.sin(x / 2000.0), np.zeros(6)], -1)
+    b = a + np.array([0.0, 60.0, 0.0]) + np.array([0, 3.0, -2.0, 4.0, -1.0, 0])[:, None] * [0, 1, 0]
+    small = dict(capacity=16, batch=2, max_iterations=40)
+    once = distance.min_distance(a, b, tol=1e-6, retry=False, **small)
+    twice = distance.min_distance(a, b, tol=1e-6, retry=True, **small)
+    assert not bool(once.converged)  # the small budget alone does not suffice ...
+    check_certified(once, a, b)
+    assert float(twice.upper - twice.lower) <= float(once.upper - once.lower)
+    check_certified(twice, a, b)  # ... and the retry stays certified
+    assert float(twice.lower) >= float(once.lower)

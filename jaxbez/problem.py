@@ -1,0 +1,286 @@
+"""The constrained path problem of the paper's Section III: variables, cost, constraints.
+
+Decision variables are the free interior control points ``P2 .. P(n-2)`` of every
+vehicle, ``free (..., m, n-3, d)`` in metres; the four fixed points come from the
+scenario (:func:`jaxbez.scenarios.fixed_control_points`). Every function is pure and
+works for one scenario or a batch (scenario batch shape ``(...)`` matching ``free``'s
+leading axes), under ``jit``, ``vmap`` and ``grad``.
+
+Constraints are ``g(x) <= 0``, each row dimensionless (``docs/problem.md``):
+
+=============  ===================================  ===================================
+block          sampled (the paper, fmincon)          certified (holds for every tau)
+=============  ===================================  ===================================
+speed_min      ``1 - |v(tau_k)|^2 / f_min^2``        ``1 - c / f_min^2``, ``c`` the
+                                                     Bernstein coefficients of
+                                                     ``|v|^2`` on ``2**bound_depth``
+                                                     pieces
+speed_max      ``|v(tau_k)|^2 / f_max^2 - 1``        ``c / f_max^2 - 1``
+accel          ``|a(tau_k)|^2 / s_max^2 - 1``        same with ``|a|^2``'s coefficients
+airspace       ``|P_i - c|^2 / R^2 - 1`` for the free points (both modes)
+separation     ``1 - sep / E_min``                   ``1 - (sep - margin) / E_min``
+=============  ===================================  ===================================
+
+``sep`` is :func:`jaxbez.distance.separation` and ``margin`` its error bound, one row
+per vehicle pair.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier, distance
+from jaxbez._types import Array
+from jaxbez.scenarios import Scenario, fixed_control_points
+
+__all__ = [
+    "BLOCKS",
+    "Constraints",
+    "constraints",
+    "control_points",
+    "free_points",
+    "initial_guess",
+    "objective",
+]
+
+BLOCKS = ("speed_min", "speed_max", "accel", "airspace", "separation")
+
+
+class Constraints(NamedTuple):
+    """Constraint residuals ``g <= 0`` by block, each ``(..., rows)``, dimensionless."""
+
+    speed_min: Array
+    speed_max: Array
+    accel: Array
+    airspace: Array
+    separation: Array
+
+    def flat(self) -> Array:
+        """All rows in one ``(..., G)`` vector, blocks in the order of ``BLOCKS``."""
+        return jnp.concatenate(list(self), axis=-1)
+
+    def slices(self) -> dict[str, slice]:
+        """Where each block sits in :meth:`flat`."""
+        out, start = {}, 0
+        for name, block in zip(BLOCKS, self, strict=True):
+            out[name] = slice(start, start + block.shape[-1])
+            start += block.shape[-1]
+        return out
+
+    def worst(self) -> dict[str, Array]:
+        """Largest residual of each block, ``(...)`` (``-inf`` for an empty block)."""
+        return {
+            name: jnp.max(block, axis=-1, initial=-jnp.inf)
+            for name, block in zip(BLOCKS, self, strict=True)
+        }
+
+
+# ---------------------------------------------------------------- variables
+
+
+def _check_free(free, scenario: Scenario) -> Array:
+    free = jnp.asarray(free, dtype=jnp.float64)
+    expected = (scenario.num_vehicles, scenario.degree - 3, scenario.dim)
+    if free.shape[-3:] != expected:
+        raise ValueError(
+            f"free must have shape (..., m, n-3, d) = (..., {', '.join(map(str, expected))}) "
+            f"for this scenario; got {free.shape}."
+        )
+    return free
+
+
+def control_points(free: Array, scenario: Scenario) -> Array:
+    """All control points from the free ones.
+
+    Args:
+        free: ``(..., m, n-3, d)`` interior control points ``P2 .. P(n-2)`` (m).
+        scenario: the scenarios (batch shape ``(...)``).
+
+    Returns:
+        ``(..., m, n+1, d)`` control points ``P0 .. Pn`` in metres.
+    """
+    free = _check_free(free, scenario)
+    fixed = fixed_control_points(scenario)
+    fixed = jnp.broadcast_to(fixed, (*free.shape[:-2], *fixed.shape[-2:]))
+    return jnp.concatenate([fixed[..., :2, :], free, fixed[..., 2:, :]], axis=-2)
+
+
+def free_points(ctrl: Array) -> Array:
+    """Inverse of :func:`control_points`: ``(..., m, n+1, d)`` -> ``(..., m, n-3, d)``."""
+    ctrl = jnp.asarray(ctrl, dtype=jnp.float64)
+    if ctrl.ndim < 3 or ctrl.shape[-2] < 5:
+        raise ValueError(f"ctrl must have shape (..., m, n+1, d) with n >= 4; got {ctrl.shape}.")
+    return ctrl[..., 2:-2, :]
+
+
+def _lateral(direction: Array) -> Array:
+    """Unit horizontal left normal of unit vectors ``(..., d)`` (x for vertical ones)."""
+    if direction.shape[-1] == 2:
+        return jnp.stack([-direction[..., 1], direction[..., 0]], -1)
+    horizontal = jnp.stack(
+        [-direction[..., 1], direction[..., 0], jnp.zeros_like(direction[..., 0])], -1
+    )
+    norm = jnp.linalg.norm(horizontal, axis=-1, keepdims=True)
+    fallback = jnp.broadcast_to(jnp.array([1.0, 0.0, 0.0]), horizontal.shape)
+    return jnp.where(norm > 1e-9, horizontal / jnp.where(norm > 0, norm, 1.0), fallback)
+
+
+def initial_guess(
+    scenario: Scenario, kind: str = "45deg", *, key=None, spread: float = 1000.0
+) -> Array:
+    """Initial free control points.
+
+    With ``c = P(n-1) - P1`` (length ``L``, unit ``u``) and the fractions
+    ``f_k = k / (n-2)``, ``k = 1 .. n-3``, of the way from ``P1`` to ``P(n-1)``:
+
+    * ``"line"`` -- the paper's first approach: ``P(k+1) = P1 + f_k c``, evenly along
+      the line ``P1 -> P(n-1)``.
+    * ``"45deg"`` -- the paper's second approach (used for its results): the line
+      points pushed sideways by ``L min(f_k, 1 - f_k)`` along ``w``, the horizontal
+      left normal of ``u``. The interior points then lie on the two equal sides of
+      the right isosceles triangle on the base ``P1 P(n-1)``: the control polygon
+      leaves ``P1`` and meets ``P(n-1)`` at 45 degrees to the line (for ``n = 5``,
+      ``P2 = P1 + L/3 (u + w)`` and ``P3 = P1 + L/3 (2u + w)``).
+    * ``"random"`` -- the line points plus independent Gaussian offsets of standard
+      deviation ``spread`` metres per coordinate (needs ``key``).
+
+    Args:
+        scenario: the scenarios, batch shape ``(...)``.
+        kind: ``"45deg"``, ``"line"`` or ``"random"``.
+        key: a ``jax.random`` key (``"random"`` only).
+        spread: standard deviation of the random offsets, metres.
+
+    Returns:
+        ``(..., m, n-3, d)`` free control points in metres.
+    """
+    if kind not in ("45deg", "line", "random"):
+        raise ValueError(f"kind must be '45deg', 'line' or 'random'; got {kind!r}.")
+    fixed = fixed_control_points(scenario)
+    p1, pn1 = fixed[..., 1, :], fixed[..., 2, :]
+    chord = pn1 - p1
+    n = scenario.degree
+    fractions = jnp.arange(1, n - 2) / (n - 2)  # (n-3,)
+    line = p1[..., None, :] + fractions[:, None] * chord[..., None, :]
+    if kind == "line":
+        return line
+    if kind == "random":
+        if key is None:
+            raise ValueError("initial_guess(kind='random') needs a jax.random key.")
+        if not np.isfinite(spread) or spread < 0:
+            raise ValueError(f"spread must be finite and >= 0 metres; got {spread}.")
+        return line + spread * jax.random.normal(key, line.shape)
+    length = jnp.linalg.norm(chord, axis=-1, keepdims=True)
+    unit = chord / jnp.where(length > 0, length, 1.0)
+    offset = length[..., None, :] * jnp.minimum(fractions, 1 - fractions)[:, None]
+    return line + offset * _lateral(unit)[..., None, :]
+
+
+# --------------------------------------------------------------------- cost
+
+
+def objective(free: Array, scenario: Scenario, kind: str = "energy") -> Array:
+    """Total path cost of each scenario (the paper's eq. 9, summed over vehicles).
+
+    Args:
+        free: ``(..., m, n-3, d)`` free control points (m).
+        scenario: the scenarios.
+        kind: ``"energy"`` -- ``sum_k integral_0^T |P_k'(tau)|^2 dtau`` in m^2/s, exact
+            and quadratic in the control points (the default); or ``"length"`` --
+            ``sum_k integral |P_k'| dtau``, the total arc length in metres.
+
+    Returns:
+        ``(...)`` costs.
+    """
+    ctrl = control_points(free, scenario)
+    if kind == "energy":
+        return jnp.sum(bezier.energy(ctrl, scenario.duration[..., None]), axis=-1)
+    if kind == "length":
+        return jnp.sum(bezier.arc_length(ctrl), axis=-1)
+    raise ValueError(f"kind must be 'energy' or 'length'; got {kind!r}.")
+
+
+# -------------------------------------------------------------- constraints
+
+
+def _flatten_rows(x: Array, batch_ndim: int) -> Array:
+    return x.reshape(*x.shape[:batch_ndim], -1)
+
+
+def constraints(
+    free: Array,
+    scenario: Scenario,
+    mode: str = "certified",
+    *,
+    num_samples: int = 32,
+    bound_depth: int = 2,
+    separation_depth: int = 3,
+) -> Constraints:
+    """Every constraint of the problem as dimensionless residuals ``g <= 0``.
+
+    Args:
+        free: ``(..., m, n-3, d)`` free control points (m).
+        scenario: the scenarios (batch shape ``(...)``).
+        mode: ``"sampled"`` -- speed and acceleration at ``num_samples`` equally
+            spaced parameters (ends included), separation as estimated without its
+            error margin: what the paper enforced; or ``"certified"`` -- ``g <= 0``
+            implies the constraint for every ``tau``: speed^2 and accel^2 through the
+            Bernstein coefficients of ``2**bound_depth`` pieces, separation minus its
+            margin.
+        num_samples: samples per path (sampled mode).
+        bound_depth: subdivision depth of the Bernstein bounds (certified mode).
+        separation_depth: subdivision depth of :func:`jaxbez.distance.separation`.
+
+    Returns:
+        :class:`Constraints` with blocks of ``(..., rows)``: speed_min, speed_max and
+        accel have ``m K`` rows (sampled, ``K = num_samples``) or ``m 2**bound_depth
+        (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``;
+        separation ``m (m-1) / 2``.
+    """
+    if mode not in ("sampled", "certified"):
+        raise ValueError(f"mode must be 'sampled' or 'certified'; got {mode!r}.")
+    ctrl = control_points(free, scenario)
+    batch_ndim = ctrl.ndim - 3
+    duration = scenario.duration[..., None]  # one per vehicle
+    velocity = bezier.derivative(ctrl, 1, duration)  # (..., m, n, d)
+    accel = bezier.derivative(ctrl, 2, duration)  # (..., m, n-1, d)
+    f_min2 = (scenario.min_speed**2)[..., None, None]
+    f_max2 = (scenario.max_speed**2)[..., None, None]
+    s_max2 = (scenario.max_accel**2)[..., None, None]
+
+    if mode == "sampled":
+        s = jnp.linspace(0.0, 1.0, bezier._as_count(num_samples, "num_samples", 2))
+        speed2 = jnp.sum(bezier.evaluate(velocity, s) ** 2, -1)  # (..., m, K)
+        accel2 = jnp.sum(bezier.evaluate(accel, s) ** 2, -1)
+    else:
+        depth = bezier._as_count(bound_depth, "bound_depth", 0, 8)
+
+        def pieces(coeffs):  # (..., m, N) -> (..., m, 2**depth * N)
+            sub = bezier.subdivide(coeffs[..., None], depth)[..., 0]
+            return sub.reshape(*coeffs.shape[:-1], -1)
+
+        speed2 = pieces(bezier.product(velocity, velocity))
+        accel2 = pieces(bezier.product(accel, accel))
+
+    rows = dict(
+        speed_min=1.0 - speed2 / f_min2,
+        speed_max=speed2 / f_max2 - 1.0,
+        accel=accel2 / s_max2 - 1.0,
+    )
+    centre = scenario.centre[..., None, None, :]
+    radius2 = (scenario.radius**2)[..., None, None]
+    free_ctrl = ctrl[..., 2:-2, :]
+    rows["airspace"] = jnp.sum((free_ctrl - centre) ** 2, -1) / radius2 - 1.0
+    rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
+
+    if scenario.num_vehicles >= 2:
+        sep, margin = distance.pairwise_separation(ctrl, depth=separation_depth)
+        if mode == "sampled":
+            margin = jnp.zeros_like(margin)
+        rows["separation"] = 1.0 - (sep - margin) / scenario.min_separation[..., None]
+    else:
+        rows["separation"] = jnp.zeros((*ctrl.shape[:batch_ndim], 0))
+    return Constraints(**rows)

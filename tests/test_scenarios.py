@@ -1,0 +1,213 @@
+"""Tests of jaxbez.scenarios: presets against DESIGN.md, validation, files."""
+
+import jax
+import numpy as np
+import pytest
+import scipy.stats
+
+from jaxbez import scenarios
+from jaxbez.scenarios import Scenario
+
+NUM = 3000  # draws for the statistical checks (seeded: deterministic)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return scenarios.generate(0, NUM, "paper")
+
+
+def _ks_uniform(values, low, high):
+    return scipy.stats.kstest(values, scipy.stats.uniform(low, high - low).cdf).pvalue
+
+
+def test_paper_preset_constants(paper):
+    assert paper.batch_shape == (NUM,)
+    assert paper.num_vehicles == 3 and paper.dim == 3 and paper.degree == 5
+    for name, value in [
+        ("duration", 400.0),
+        ("min_speed", 10.0),
+        ("max_speed", 40.0),
+        ("max_accel", 0.8),
+        ("min_separation", 60.0),
+        ("radius", 8000.0),
+    ]:
+        np.testing.assert_array_equal(getattr(paper, name), value)  # fmt: skip
+    np.testing.assert_array_equal(paper.centre, 0.0)
+
+
+def test_paper_preset_distributions(paper):
+    start = np.asarray(paper.start).reshape(-1, 3)
+    # Uniform in a 5 km disk: r^2 / R^2 and the polar angle are uniform.
+    r2 = (start[:, 0] ** 2 + start[:, 1] ** 2) / 5000.0**2
+    assert r2.max() <= 1.0
+    assert _ks_uniform(r2, 0.0, 1.0) > 1e-3
+    angle = np.arctan2(start[:, 1], start[:, 0])
+    assert _ks_uniform(angle, -np.pi, np.pi) > 1e-3
+    assert _ks_uniform(start[:, 2], -100.0, 100.0) > 1e-3
+    # Start: horizontal heading, uniform, 20 m/s.
+    v0 = np.asarray(paper.start_velocity).reshape(-1, 3)
+    np.testing.assert_allclose(np.linalg.norm(v0, axis=-1), 20.0, rtol=1e-14)
+    np.testing.assert_array_equal(v0[:, 2], 0.0)
+    assert _ks_uniform(np.arctan2(v0[:, 1], v0[:, 0]), -np.pi, np.pi) > 1e-3
+    # Final: UAV1 uniform in the same region, UAV2/3 at +150/+300 m in world x.
+    final = np.asarray(paper.final)
+    lead = final[:, 0]
+    assert _ks_uniform((lead[:, 0] ** 2 + lead[:, 1] ** 2) / 5000.0**2, 0.0, 1.0) > 1e-3
+    assert _ks_uniform(lead[:, 2], -100.0, 100.0) > 1e-3
+    np.testing.assert_allclose(final[:, 1] - lead, [[150.0, 0.0, 0.0]] * NUM, atol=1e-9)
+    np.testing.assert_allclose(final[:, 2] - lead, [[300.0, 0.0, 0.0]] * NUM, atol=1e-9)
+    # One final heading for all three, uniform, 20 m/s.
+    vf = np.asarray(paper.final_velocity)
+    np.testing.assert_array_equal(vf[:, 1], vf[:, 0])
+    np.testing.assert_array_equal(vf[:, 2], vf[:, 0])
+    np.testing.assert_allclose(np.linalg.norm(vf, axis=-1), 20.0, rtol=1e-14)
+    assert _ks_uniform(np.arctan2(vf[:, 0, 1], vf[:, 0, 0]), -np.pi, np.pi) > 1e-3
+    # Independent draws: start heading does not follow final heading.
+    h0 = np.arctan2(v0.reshape(NUM, 3, 3)[:, 0, 1], v0.reshape(NUM, 3, 3)[:, 0, 0])
+    hf = np.arctan2(vf[:, 0, 1], vf[:, 0, 0])
+    assert abs(np.corrcoef(np.cos(h0), np.cos(hf))[0, 1]) < 0.1
+
+
+def test_same_seed_same_scenarios_and_keys_work():
+    a = scenarios.generate(7, 5, "paper")
+    b = scenarios.generate(7, 5, "paper")
+    c = scenarios.generate(8, 5, "paper")
+    np.testing.assert_array_equal(a.start, b.start)
+    assert not np.array_equal(np.asarray(a.start), np.asarray(c.start))
+    d = scenarios.generate(jax.random.key(7), 5, "paper")
+    np.testing.assert_array_equal(a.start, d.start)
+
+
+def test_other_presets():
+    ball = scenarios.generate(1, NUM, "paper-ball")
+    r3 = (np.linalg.norm(np.asarray(ball.start).reshape(-1, 3), axis=-1) / 5000.0) ** 3
+    assert _ks_uniform(r3, 0.0, 1.0) > 1e-3  # uniform in the ball: r^3 uniform
+
+    abreast = scenarios.generate(1, 200, "abreast")
+    final, vf = np.asarray(abreast.final), np.asarray(abreast.final_velocity)
+    offset = final[:, 2] - final[:, 0]
+    np.testing.assert_allclose(np.linalg.norm(offset, axis=-1), 300.0, rtol=1e-12)
+    np.testing.assert_allclose(np.sum(offset * vf[:, 0], -1), 0.0, atol=1e-9)  # perpendicular
+    np.testing.assert_allclose(np.cross(vf[:, 0], offset)[:, 2], 20.0 * 300.0, rtol=1e-12)
+
+    crossing = scenarios.generate(1, 200, "crossing")
+    assert crossing.num_vehicles == 4
+    start, final = np.asarray(crossing.start), np.asarray(crossing.final)
+    np.testing.assert_allclose(np.linalg.norm(start[..., :2], axis=-1), 4000.0, rtol=1e-12)
+    np.testing.assert_allclose(final[..., :2], -start[..., :2])
+    # Straight lines from start to final pass through the centre (x-y).
+    midpoint = 0.5 * (start + final)
+    np.testing.assert_allclose(midpoint[..., :2], 0.0, atol=1e-9)
+
+    swarm = scenarios.generate(1, 20, "swarm", num_vehicles=16)
+    assert swarm.num_vehicles == 16
+    final = np.asarray(swarm.final)
+    gaps = np.linalg.norm(final[:, :, None] - final[:, None, :], axis=-1)
+    gaps[:, np.arange(16), np.arange(16)] = np.inf
+    np.testing.assert_allclose(gaps.min(axis=(1, 2)), 150.0, rtol=1e-12)
+
+
+def test_overrides_and_unknown_names():
+    s = scenarios.generate(0, 4, "paper", num_vehicles=5, duration=500.0, min_separation=80.0)
+    assert s.num_vehicles == 5
+    np.testing.assert_array_equal(s.duration, 500.0)
+    with pytest.raises(ValueError, match="unknown override"):
+        scenarios.generate(0, 4, "paper", bogus=1)
+    with pytest.raises(ValueError, match="unknown preset"):
+        scenarios.generate(0, 4, "nope")
+    with pytest.raises(ValueError, match="num must be"):
+        scenarios.generate(0, 0, "paper")
+    with pytest.raises(ValueError, match="swarm takes 2 to 16"):
+        scenarios.generate(0, 2, "swarm", num_vehicles=17)
+
+
+def test_save_load_round_trip(tmp_path):
+    s = scenarios.generate(3, 6, "crossing")
+    scenarios.save(tmp_path / "s.npz", s)
+    back = scenarios.load(tmp_path / "s.npz")
+    assert back.degree == s.degree
+    for name in ("start", "final_velocity", "centre", "radius"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
+    np.savez(tmp_path / "bad.npz", start=np.zeros((1, 1, 3)))
+    with pytest.raises(ValueError, match="lacks scenario field"):
+        scenarios.load(tmp_path / "bad.npz")
+
+
+def test_scenario_is_a_pytree_through_jit_and_vmap():
+    s = scenarios.generate(0, 4, "paper")
+    leaves, _ = jax.tree.flatten(s)
+    assert len(leaves) == 11
+    speed = jax.jit(lambda sc: sc.max_speed * sc.degree)(s)
+    np.testing.assert_array_equal(speed, 200.0)
+    per = jax.vmap(lambda sc: sc.start.sum() + sc.radius)(s)
+    assert per.shape == (4,)
+    assert s[1:3].batch_shape == (2,)
+
+
+# ---------------------------------------------------------------- validation
+
+
+def _valid(**changes):
+    s = scenarios.generate(0, 3, "paper").as_numpy()
+    s.update(changes)
+    degree = int(s.pop("degree"))
+    return dict(s, degree=changes.get("degree", degree))
+
+
+def _with(field, index, value):
+    fields = _valid()
+    array = np.array(fields[field], dtype=float)
+    array[index] = value
+    fields[field] = array
+    return fields
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        (_with("start", (1, 2, 0), np.nan), r"start is not finite in scenario 1, vehicle 2"),
+        (_with("duration", 2, -1.0), r"duration must be > 0; scenario 2"),
+        (_with("max_accel", 0, 0.0), r"max_accel must be > 0; scenario 0"),
+        (_with("min_separation", 1, -5.0), r"min_separation must be > 0; scenario 1"),
+        (_with("radius", 1, 0.0), r"radius must be > 0; scenario 1"),
+        (_with("min_speed", 1, 45.0), r"min_speed must be < max_speed; scenario 1"),
+        (_with("start_velocity", (2, 0, 0), 60.0), r"start_velocity speed .* scenario 2, vehic"),
+        (_with("final_velocity", (0, 1), [1.0, 0.0, 0.0]), r"final_velocity speed .* scenario 0"),
+        (_valid(degree=3), r"degree must be >= 4"),
+        (_with("start", (2, 1, 0), 7990.0), r"P0 lies outside the airspace .* scenario 2, veh"),
+        (_with("radius", 0, 2000.0), r"outside the airspace .* scenario 0"),
+        (dict(_valid(), final=np.zeros((3, 2, 3))), r"final must have shape \(3, 3, 3\)"),
+        (dict(_valid(), start=np.zeros((3, 3, 4))), r"d = 2 or 3"),
+        (dict(_valid(), duration=np.ones(2)), r"duration must broadcast"),
+        (dict(_valid(), centre=np.zeros(2)), r"centre must broadcast"),
+    ],
+)
+def test_validation_errors_name_field_and_scenario(fields, message):
+    with pytest.raises(ValueError, match=message):
+        Scenario(**fields)
+
+
+def test_fixed_points_outside_detected_for_velocity_push():
+    # P1 = p0 + (T/n) v0: a start near the edge flying outwards leaves the sphere.
+    fields = _valid()
+    fields["start"] = np.array(fields["start"])
+    fields["start"][0, 0] = [7000.0, 0.0, 0.0]
+    fields["start_velocity"] = np.array(fields["start_velocity"])
+    fields["start_velocity"][0, 0] = [20.0, 0.0, 0.0]  # P1 at 8600 m
+    with pytest.raises(ValueError, match=r"P1 lies outside .* scenario 0, vehicle 0"):
+        Scenario(**fields)
+
+
+def test_unbatched_scenario_and_broadcast_scalars():
+    s = Scenario(
+        start=[[0.0, 0.0, 0.0], [500.0, 0.0, 0.0]],
+        start_velocity=[[20.0, 0.0, 0.0]] * 2,
+        final=[[4000.0, 0.0, 0.0], [4000.0, 500.0, 0.0]],
+        final_velocity=[[20.0, 0.0, 0.0]] * 2,
+        duration=300.0, min_speed=10.0, max_speed=40.0, max_accel=0.8,
+        min_separation=60.0, centre=[0.0, 0.0, 0.0], radius=8000.0,
+    )  # fmt: skip
+    assert s.batch_shape == ()
+    assert s.num_vehicles == 2
+    with pytest.raises(ValueError, match="not finite in the scenario"):
+        s.replace(duration=np.inf)
