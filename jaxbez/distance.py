@@ -32,12 +32,15 @@ from jaxbez.bezier import _EPS, _as_ctrl, _evaluate, _safe_norm, _split, _subdiv
 
 __all__ = [
     "DistanceResult",
+    "certified_separation",
     "min_distance",
     "pair_indices",
+    "pairwise_certified_separation",
     "pairwise_min_distance",
     "pairwise_separation",
     "paper_min_distance",
     "polygon_deviation",
+    "pruned_certified_separation",
     "separation",
     "separation_margin",
 ]
@@ -493,6 +496,12 @@ def pairwise_min_distance(ctrl: ControlPoints, **kwargs) -> DistanceResult:
 # ------------------------------------------------------ differentiable estimate
 
 
+@functools.cache
+def _jit_static(fn):
+    """``jax.jit(fn)`` with its last argument (a depth) static; one wrapper per function."""
+    return jax.jit(fn, static_argnums=2)
+
+
 def _segments(ctrl, depth):
     """Control-polygon segments of the ``2**depth`` pieces: two ``(..., S, d)``."""
     pieces = _subdivide(ctrl, depth)  # (..., P, n+1, d)
@@ -542,7 +551,7 @@ def separation(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
     """
     a, b, _ = _check_pair(a, b)
     depth = bezier._as_count(depth, "depth", 0, 12)
-    return _separation(a, b, depth)
+    return _jit_static(_separation)(a, b, depth)
 
 
 def _npl_constant(n: int) -> float:
@@ -598,6 +607,129 @@ def separation_margin(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> 
     return _polygon_deviation(a, depth) + _polygon_deviation(b, depth)
 
 
+def _piece_deviation(ctrl, depth):
+    """NPL deviation of each of the ``2**depth`` pieces: ``(..., P)``."""
+    n = ctrl.shape[-2] - 1
+    pieces = _subdivide(ctrl, depth)
+    if n < 2:
+        return jnp.zeros(pieces.shape[:-2])
+    second = pieces[..., 2:, :] - 2.0 * pieces[..., 1:-1, :] + pieces[..., :-2, :]
+    return _npl_constant(n) * jnp.max(_safe_norm(second), axis=-1)
+
+
+def _certified_separation(a, b, depth):
+    n, m = a.shape[-2] - 1, b.shape[-2] - 1
+    a0, a1 = _segments(a, depth)  # (..., P*n, d)
+    b0, b1 = _segments(b, depth)
+    dev_a = jnp.repeat(_piece_deviation(a, depth), n, axis=-1)  # per segment (..., P*n)
+    dev_b = jnp.repeat(_piece_deviation(b, depth), m, axis=-1)
+    dist, _, _ = _segment_distance(
+        *(jax.lax.stop_gradient(x) for x in (a0[..., :, None, :], a1[..., :, None, :],
+                                             b0[..., None, :, :], b1[..., None, :, :]))
+    )  # fmt: skip
+    bound = dist - jax.lax.stop_gradient(dev_a[..., :, None] + dev_b[..., None, :])
+    flat = jnp.argmin(bound.reshape(*bound.shape[:-2], -1), axis=-1)
+    i, j = jnp.divmod(flat, bound.shape[-1])
+
+    def take(x, k):
+        return jnp.take_along_axis(x, k[..., None, None], axis=-2)[..., 0, :]
+
+    value, _, _ = _segment_distance(take(a0, i), take(a1, i), take(b0, j), take(b1, j))
+    dev = jnp.take_along_axis(dev_a, i[..., None], -1)[..., 0]
+    dev = dev + jnp.take_along_axis(dev_b, j[..., None], -1)[..., 0]
+    return value - dev
+
+
+def _pruned_one(a, b, depth, keep):
+    """Pruned certified separation of one pair ``a (n+1, d)``, ``b (m+1, d)``."""
+    pa, pb = _subdivide(a, depth), _subdivide(b, depth)  # (P, n+1, d)
+    num = pa.shape[0]
+    # Box bounds of every piece pair: each piece of curve lies in its control box.
+    gap = jnp.maximum(
+        jnp.min(pb, 1)[None] - jnp.max(pa, 1)[:, None],
+        jnp.min(pa, 1)[:, None] - jnp.max(pb, 1)[None],
+    )  # (P, P, d)
+    box = _safe_norm(jnp.maximum(gap, 0.0)).ravel()
+    keep = min(keep, num * num - 1)
+    _, order = jax.lax.top_k(-jax.lax.stop_gradient(box), keep + 1)
+    ia, ib = jnp.divmod(order[:keep], num)
+    qa, qb = pa[ia], pb[ib]  # (keep, n+1, d)
+    deviation = _piece_deviation(a, depth)[ia] + _piece_deviation(b, depth)[ib]  # (keep,)
+    # Exact segment distances inside the chosen piece pairs only.
+    stop = jax.lax.stop_gradient
+    dist, _, _ = _segment_distance(
+        stop(qa[:, :-1, None]), stop(qa[:, 1:, None]), stop(qb[:, None, :-1]), stop(qb[:, None, 1:])
+    )  # (keep, n, m)
+    bound = dist - stop(deviation)[:, None, None]
+    k, i, j = jnp.unravel_index(jnp.argmin(bound), bound.shape)
+    value, _, _ = _segment_distance(qa[k, i], qa[k, i + 1], qb[k, j], qb[k, j + 1])
+    # Unexamined piece pairs are at least the (keep+1)-th smallest box bound apart.
+    return jnp.minimum(value - deviation[k], box[order[keep]])
+
+
+def _vmap_pairs(fn, a, b):
+    """Applies a one-pair function over the broadcast batch axes of ``a`` and ``b``."""
+    batch = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    a = jnp.broadcast_to(a, batch + a.shape[-2:]).reshape(-1, *a.shape[-2:])
+    b = jnp.broadcast_to(b, batch + b.shape[-2:]).reshape(-1, *b.shape[-2:])
+    return jax.vmap(fn)(a, b).reshape(batch)
+
+
+def pruned_certified_separation(
+    a: ControlPoints, b: ControlPoints, *, depth: int = 5, keep: int = 16
+) -> Array:
+    """Coarse-to-fine :func:`certified_separation` at a fine depth, for the optimiser.
+
+    All ``4**depth`` piece pairs get a cheap box lower bound; only the ``keep``
+    closest pairs get exact segment distances (minus their NPL deviations). The
+    result is ``min(best examined bound, (keep+1)-th smallest box bound)``: still a
+    proven lower bound of the true minimum distance, at a fraction of the all-pairs
+    cost, so a fine depth (small deviations) becomes affordable.
+
+    Args:
+        a: ``(..., n+1, d)`` control points.
+        b: ``(..., m+1, d)`` control points; batch axes broadcast.
+        depth: subdivision depth (static), an int in ``[0, 8]``.
+        keep: piece pairs examined exactly (static), an int ``>= 1``.
+
+    Returns:
+        ``(...)`` certified lower bounds (may be negative), differentiable.
+    """
+    a, b, _ = _check_pair(a, b)
+    depth = bezier._as_count(depth, "depth", 0, 8)
+    keep = bezier._as_count(keep, "keep", 1)
+    return _pruned_jit(a, b, depth, keep)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _pruned_jit(a, b, depth, keep):
+    return _vmap_pairs(functools.partial(_pruned_one, depth=depth, keep=keep), a, b)
+
+
+def certified_separation(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
+    """A differentiable, certified lower bound of the minimum distance.
+
+    ``min over segment pairs (p, q) of [dist(p, q) - dev(piece of p) - dev(piece of q)]``
+    where ``dev`` is each piece's own :func:`polygon_deviation`. The piece pair that
+    holds the true closest points bounds the distance from below, so the minimum over
+    all pairs does too: ``certified_separation <= true minimum``. It is never lower
+    than ``separation - separation_margin`` (which uses the worst piece everywhere)
+    and much tighter when the paths come closest where they bend little. The gradient
+    flows through the minimising pair (segment distance and the two deviations).
+
+    Args:
+        a: ``(..., n+1, d)`` control points.
+        b: ``(..., m+1, d)`` control points; batch axes broadcast.
+        depth: subdivision depth, an int in ``[0, 12]`` (static).
+
+    Returns:
+        ``(...)`` lower bounds in the unit of the curves (may be negative).
+    """
+    a, b, _ = _check_pair(a, b)
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    return _jit_static(_certified_separation)(a, b, depth)
+
+
 def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, Array]:
     """:func:`separation` and :func:`separation_margin` for every pair of a group.
 
@@ -617,6 +749,20 @@ def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, 
     deviation = _polygon_deviation(ctrl, depth)
     value = _separation(ctrl[..., i, :, :], ctrl[..., j, :, :], depth)
     return value, deviation[..., i] + deviation[..., j]
+
+
+def pairwise_certified_separation(ctrl: ControlPoints, *, depth: int = 3) -> Array:
+    """:func:`certified_separation` for every pair of ``ctrl (..., m, n+1, d)``.
+
+    Returns:
+        ``(..., m (m-1) / 2)`` certified lower bounds, pairs ordered as :func:`pair_indices`.
+    """
+    ctrl = _as_ctrl(ctrl)
+    if ctrl.ndim < 3 or ctrl.shape[-3] < 2:
+        raise ValueError(f"ctrl must have shape (..., m, n+1, d) with m >= 2; got {ctrl.shape}.")
+    depth = bezier._as_count(depth, "depth", 0, 12)
+    i, j = pair_indices(ctrl.shape[-3])
+    return _certified_separation(ctrl[..., i, :, :], ctrl[..., j, :, :], depth)
 
 
 # ------------------------------------------------------------- the paper's way

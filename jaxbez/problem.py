@@ -18,11 +18,12 @@ speed_min      ``1 - |v(tau_k)|^2 / f_min^2``        ``1 - c / f_min^2``, ``c`` 
 speed_max      ``|v(tau_k)|^2 / f_max^2 - 1``        ``c / f_max^2 - 1``
 accel          ``|a(tau_k)|^2 / s_max^2 - 1``        same with ``|a|^2``'s coefficients
 airspace       ``|P_i - c|^2 / R^2 - 1`` for the free points (both modes)
-separation     ``1 - sep / E_min``                   ``1 - (sep - margin) / E_min``
+separation     ``1 - sep / E_min``                   ``1 - lower / E_min``
 =============  ===================================  ===================================
 
-``sep`` is :func:`jaxbez.distance.separation` and ``margin`` its error bound, one row
-per vehicle pair.
+``sep`` is :func:`jaxbez.distance.separation` (no error margin, like the paper's
+polygon search) and ``lower`` is :func:`jaxbez.distance.certified_separation`, a
+proven lower bound of the path-to-path distance; one row per vehicle pair.
 """
 
 from __future__ import annotations
@@ -218,6 +219,7 @@ def constraints(
     num_samples: int = 32,
     bound_depth: int = 2,
     separation_depth: int = 3,
+    separation_keep: int | None = None,
 ) -> Constraints:
     """Every constraint of the problem as dimensionless residuals ``g <= 0``.
 
@@ -225,14 +227,19 @@ def constraints(
         free: ``(..., m, n-3, d)`` free control points (m).
         scenario: the scenarios (batch shape ``(...)``).
         mode: ``"sampled"`` -- speed and acceleration at ``num_samples`` equally
-            spaced parameters (ends included), separation as estimated without its
+            spaced parameters (ends included), separation as estimated without an
             error margin: what the paper enforced; or ``"certified"`` -- ``g <= 0``
             implies the constraint for every ``tau``: speed^2 and accel^2 through the
-            Bernstein coefficients of ``2**bound_depth`` pieces, separation minus its
-            margin.
+            Bernstein coefficients of ``2**bound_depth`` pieces, separation through
+            its certified lower bound.
         num_samples: samples per path (sampled mode).
         bound_depth: subdivision depth of the Bernstein bounds (certified mode).
-        separation_depth: subdivision depth of :func:`jaxbez.distance.separation`.
+        separation_depth: subdivision depth of the separation estimate or bound.
+        separation_keep: certified mode only: ``None`` evaluates every segment pair
+            (:func:`jaxbez.distance.certified_separation`); an int evaluates exactly
+            only the ``separation_keep`` closest piece pairs
+            (:func:`jaxbez.distance.pruned_certified_separation`), still a proven
+            bound, which makes fine depths affordable.
 
     Returns:
         :class:`Constraints` with blocks of ``(..., rows)``: speed_min, speed_max and
@@ -277,10 +284,17 @@ def constraints(
     rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
 
     if scenario.num_vehicles >= 2:
-        sep, margin = distance.pairwise_separation(ctrl, depth=separation_depth)
         if mode == "sampled":
-            margin = jnp.zeros_like(margin)
-        rows["separation"] = 1.0 - (sep - margin) / scenario.min_separation[..., None]
+            sep, _ = distance.pairwise_separation(ctrl, depth=separation_depth)
+        elif separation_keep is None:
+            sep = distance.pairwise_certified_separation(ctrl, depth=separation_depth)
+        else:
+            i, j = distance.pair_indices(scenario.num_vehicles)
+            sep = distance.pruned_certified_separation(
+                ctrl[..., i, :, :], ctrl[..., j, :, :], depth=separation_depth,
+                keep=separation_keep,
+            )  # fmt: skip
+        rows["separation"] = 1.0 - sep / scenario.min_separation[..., None]
     else:
         rows["separation"] = jnp.zeros((*ctrl.shape[:batch_ndim], 0))
     return Constraints(**rows)

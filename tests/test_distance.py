@@ -252,6 +252,24 @@ def test_separation_error_within_its_margin(rng, depth):
     assert bool(jnp.all(sep <= distance.paper_min_distance(a, b, 1e9, max_depth=depth)[0] + slack))
 
 
+@pytest.mark.parametrize("depth", [1, 3])
+def test_certified_separation_is_a_tighter_lower_bound(rng, depth):
+    pairs = [random_pair(rng, 5, 4, 3) for _ in range(60)]
+    a = jnp.asarray(np.stack([p[0] for p in pairs]))
+    b = jnp.asarray(np.stack([p[1] for p in pairs]))
+    bound = distance.certified_separation(a, b, depth=depth)
+    global_bound = distance.separation(a, b, depth=depth) - distance.separation_margin(
+        a, b, depth=depth
+    )
+    certified = distance.min_distance(a, b, tol=1e-9)
+    scale = jnp.maximum(jnp.max(jnp.abs(a), (-2, -1)), jnp.max(jnp.abs(b), (-2, -1)))
+    assert bool(jnp.all(bound <= certified.upper + 1e-12 * scale + 1e-9))
+    assert bool(jnp.all(bound >= global_bound - 1e-12 * scale))
+    assert bool(jnp.any(bound > global_bound + 1e-6 * scale))  # strictly tighter somewhere
+    pairwise = distance.pairwise_certified_separation(jnp.stack([a[:5], a[5:10]], 1))
+    np.testing.assert_allclose(pairwise[:, 0], distance.certified_separation(a[:5], a[5:10]))
+
+
 def test_separation_margin_shrinks_fourfold_per_level(rng):
     ctrl = jnp.asarray(rng.normal(size=(6, 3)))
     margins = [float(distance.polygon_deviation(ctrl, depth=k)) for k in range(2, 8)]
@@ -261,16 +279,18 @@ def test_separation_margin_shrinks_fourfold_per_level(rng):
 
 
 def test_separation_gradient_matches_finite_differences(rng):
+    functions = [
+        jax.jit(lambda x, y, f=f: f(x, y, depth=3))
+        for f in (distance.separation, distance.separation_margin, distance.certified_separation)
+    ]
     checked = 0
     while checked < 8:
         a, b = random_pair(rng, 5, 5, 3)
         a, b = a / np.max(np.abs(a)), b / np.max(np.abs(a))
         if float(distance.separation(a, b)) < 0.1:
             continue  # intersecting pairs have a zero, kinked distance
-        check_grads(lambda x, y: distance.separation(x, y, depth=3), (a, b), order=1,
-                    modes=("rev",), eps=1e-7, atol=1e-5, rtol=1e-5)  # fmt: skip
-        check_grads(lambda x, y: distance.separation_margin(x, y, depth=3), (a, b), order=1,
-                    modes=("rev",), eps=1e-7, atol=1e-5, rtol=1e-5)  # fmt: skip
+        for fn in functions:
+            check_grads(fn, (a, b), order=1, modes=("rev",), eps=1e-7, atol=1e-5, rtol=1e-5)
         checked += 1
 
 
@@ -382,3 +402,27 @@ def test_retry_converges_side_by_side_paths_and_stays_certified():
     assert float(twice.upper - twice.lower) <= float(once.upper - once.lower)
     check_certified(twice, a, b)  # ... and the retry stays certified
     assert float(twice.lower) >= float(once.lower)
+
+
+def test_pruned_certified_separation_is_certified_and_matches_full_search(rng):
+    pairs = [random_pair(rng, 5, 5, 3) for _ in range(40)]
+    a = jnp.asarray(np.stack([p[0] for p in pairs]))
+    b = jnp.asarray(np.stack([p[1] for p in pairs]))
+    certified = distance.min_distance(a, b, tol=1e-9)
+    scale = jnp.maximum(jnp.max(jnp.abs(a), (-2, -1)), jnp.max(jnp.abs(b), (-2, -1)))
+    for depth, keep in [(2, 2), (3, 8), (5, 16)]:
+        bound = distance.pruned_certified_separation(a, b, depth=depth, keep=keep)
+        assert bound.shape == (40,)
+        assert bool(jnp.all(bound <= certified.upper + 1e-12 * scale + 1e-9))
+    # Examining every piece pair gives the full certified_separation.
+    full = distance.pruned_certified_separation(a, b, depth=2, keep=10_000)
+    np.testing.assert_allclose(full, distance.certified_separation(a, b, depth=2), rtol=1e-12)
+    # Deeper is tighter in the median (deviations shrink 4x per level).
+    coarse = distance.pruned_certified_separation(a, b, depth=2, keep=8)
+    fine = distance.pruned_certified_separation(a, b, depth=5, keep=16)
+    assert float(jnp.median(fine - coarse)) > 0.0
+    check_grads(
+        jax.jit(lambda x, y: distance.pruned_certified_separation(x, y, depth=4, keep=8)),
+        (a[0] / scale[0], b[0] / scale[0]), order=1, modes=("rev",), eps=1e-7, atol=1e-5,
+        rtol=1e-5,
+    )  # fmt: skip

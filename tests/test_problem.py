@@ -191,8 +191,7 @@ def test_certified_feasible_implies_feasible_everywhere(paper, case):
     pieces = lambda c: np.asarray(bezier.subdivide(c[..., None], 2))[..., 0]  # noqa: E731
     speed2 = pieces(bezier.product(velocity, velocity))
     accel2 = pieces(bezier.product(accel, accel))
-    sep, margin = (np.asarray(x) for x in distance.pairwise_separation(ctrl, depth=3))
-    e_min = float(np.min(sep - margin))
+    e_min = float(np.min(distance.pairwise_certified_separation(ctrl, depth=3)))
     if e_min <= 0:  # certified separation cannot be made tight with E_min > 0
         e_min = 1.0
     tight = one.replace(
@@ -255,3 +254,16 @@ def test_bad_input(paper):
         problem.constraints(problem.initial_guess(paper), paper, "exact")
     with pytest.raises(ValueError, match="n >= 4"):
         problem.free_points(jnp.zeros((3, 4, 3)))
+
+
+def test_pruned_separation_option_is_certified(paper):
+    free = problem.initial_guess(paper, "line")
+    ctrl = problem.control_points(free, paper)
+    pruned = problem.constraints(free, paper, separation_depth=5, separation_keep=16)
+    full = problem.constraints(free, paper, separation_depth=3)
+    assert pruned.separation.shape == full.separation.shape == (16, 3)
+    lower = 60.0 * (1.0 - np.asarray(pruned.separation))
+    certified = np.asarray(distance.pairwise_min_distance(ctrl, tol=1e-6).upper)
+    assert np.all(lower <= certified + 1e-6)
+    # Depth 5 charges far less deviation than depth 3 on these paths.
+    assert np.median(np.asarray(full.separation - pruned.separation)) > 0.2
