@@ -9,6 +9,10 @@ Three tools for the path-to-path separation ``min over (s, t) |a(s) - b(t)|``:
   :func:`separation_margin`: ``separation - margin <= true minimum <= separation +
   margin``. Use it inside an optimiser: ``separation - margin >= E_min`` implies the
   continuous constraint.
+* :func:`certified_separation` and :func:`pruned_certified_separation` -- a
+  **differentiable certified lower bound** (each segment pair charged only the
+  deviation of its own pieces); the pruned version examines only the closest piece
+  pairs exactly, which makes fine depths affordable.
 * :func:`paper_min_distance` -- the paper's procedure (Section III-B), kept for
   comparison: neither exact nor a bound.
 
