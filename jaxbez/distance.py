@@ -564,12 +564,8 @@ def _npl_constant(n: int) -> float:
 
 
 def _polygon_deviation(ctrl, depth):
-    n = ctrl.shape[-2] - 1
-    if n < 2:
-        return jnp.zeros(ctrl.shape[:-2])
-    pieces = _subdivide(ctrl, depth)
-    second = pieces[..., 2:, :] - 2.0 * pieces[..., 1:-1, :] + pieces[..., :-2, :]
-    return _npl_constant(n) * jnp.max(_safe_norm(second), axis=(-2, -1))
+    """Worst piece's NPL deviation: ``(...)``."""
+    return jnp.max(_piece_deviation(ctrl, depth), axis=-1)
 
 
 def polygon_deviation(ctrl: ControlPoints, *, depth: int = 0) -> Array:
