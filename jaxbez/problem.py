@@ -220,6 +220,7 @@ def constraints(
     bound_depth: int = 2,
     separation_depth: int = 3,
     separation_keep: int | None = None,
+    include_separation: bool = True,
 ) -> Constraints:
     """Every constraint of the problem as dimensionless residuals ``g <= 0``.
 
@@ -240,6 +241,8 @@ def constraints(
             only the ``separation_keep`` closest piece pairs
             (:func:`jaxbez.distance.pruned_certified_separation`), still a proven
             bound, which makes fine depths affordable.
+        include_separation: ``False`` leaves the separation block empty (0 rows),
+            for callers that bring their own (the solver's in-loop distance).
 
     Returns:
         :class:`Constraints` with blocks of ``(..., rows)``: speed_min, speed_max and
@@ -283,7 +286,7 @@ def constraints(
     rows["airspace"] = jnp.sum((free_ctrl - centre) ** 2, -1) / radius2 - 1.0
     rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
 
-    if scenario.num_vehicles >= 2:
+    if scenario.num_vehicles >= 2 and include_separation:
         if mode == "sampled":
             sep, _ = distance.pairwise_separation(ctrl, depth=separation_depth)
         elif separation_keep is None:
