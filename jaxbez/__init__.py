@@ -10,8 +10,20 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxbez import bezier, distance, problem, scenarios  # noqa: E402
+from jaxbez import bezier, distance, problem, scenarios, solver  # noqa: E402
+from jaxbez.solver import Solution, SolverConfig, Status, solve  # noqa: E402
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "bezier", "distance", "problem", "scenarios"]
+__all__ = [
+    "Solution",
+    "SolverConfig",
+    "Status",
+    "__version__",
+    "bezier",
+    "distance",
+    "problem",
+    "scenarios",
+    "solve",
+    "solver",
+]

@@ -1,0 +1,216 @@
+"""Benchmark of jaxbez.solve (issue 5): throughput, compile time, memory, success.
+
+On the ``paper`` preset (``scenarios.generate(seed, B, "paper")``), for each batch
+size B: the compile time of one chunk (ahead-of-time ``lower().compile()``, apart
+from solving), scenarios per second after compilation (the compiled chunk that
+``solve()`` runs, median of ``--repeats`` runs; one run for B >= 4096), XLA's
+temporary buffer size for the chunk, the process's peak RSS so far, the certified
+success rate, median inner/outer iterations and the status counts.
+
+Baseline, in the same run on the first ``--slsqp`` scenarios: a plain
+per-scenario ``scipy.optimize.minimize(method="SLSQP")`` loop over the same
+scaled objective and constraints (``jaxbez.solver.scaled_problem``, separation by
+the cold local distance), with jit-compiled JAX gradients and Jacobians, and the
+same certified check of its answers. Reported: its throughput, success rate, and
+the median relative objective difference on the scenarios both solve.
+
+Usage:
+    python experiments/bench_solver.py [--batches 64,256,1024,4096] [--repeats 3]
+        [--slsqp 64] [--json docs/solver_benchmark.json] [--plot docs/solver_benchmark.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import platform
+import resource
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.optimize
+
+import jaxbez  # noqa: F401  (float64)
+from jaxbez import problem, scenarios, solver
+from jaxbez.solver import SolverConfig, Status
+
+
+def peak_rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def bench_batch(size: int, repeats: int, seed: int) -> tuple[dict, dict]:
+    config = SolverConfig(batch_size=size)
+    scen = scenarios.generate(seed, size, "paper")
+    # Compile alone (ahead of time), on the exact arguments solve() passes.
+    x0 = solver._initial_guesses(scen, config)[:, 0]
+    compiled_fn = solver._compiled_chunk(solver._compile_key(config))
+    start = time.perf_counter()
+    compiled = compiled_fn.lower(x0, scen).compile()
+    compile_s = time.perf_counter() - start
+    memory = compiled.memory_analysis()
+    temp_mib = getattr(memory, "temp_size_in_bytes", 0) / 2**20 if memory else float("nan")
+    times = []
+    for _ in range(1 if size >= 4096 else repeats):
+        start = time.perf_counter()
+        out = jax.block_until_ready(compiled(x0, scen))  # what solve() runs per chunk
+        times.append(time.perf_counter() - start)
+    _, _, energy, _, max_violation, _, state = out
+    solution = dict(
+        success=np.asarray(max_violation <= 0.0), energy=np.asarray(energy),
+        status=np.asarray(state.status), inner=np.asarray(state.steps),
+        outer=np.asarray(state.outer), evaluations=np.asarray(state.evaluations),
+    )  # fmt: skip
+    median = statistics.median(times)
+    status = collections.Counter(Status(int(s)).name for s in solution["status"])
+    success = solution["success"]
+    row = dict(
+        batch=size, compile_s=compile_s, solve_s=median, runs=len(times),
+        scenarios_per_s=size / median, solved_per_s=success.sum() / median,
+        success_rate=float(success.mean()), xla_temp_mib=temp_mib, peak_rss_mib=peak_rss_mib(),
+        median_inner=float(np.median(solution["inner"])),
+        median_outer=float(np.median(solution["outer"])),
+        median_evaluations=float(np.median(solution["evaluations"])),
+        status=dict(status),
+    )  # fmt: skip
+    return row, solution
+
+
+def slsqp_loop(scen, config: SolverConfig, *, maxiter=500, ftol=1e-10):
+    """One scipy SLSQP solve per scenario on the solver's scaled problem."""
+
+    @jax.jit
+    def cost_and_grad(z, x0, one):
+        prob = solver.scaled_problem(x0, one, config)
+        return jax.value_and_grad(prob.cost)(z)
+
+    @jax.jit
+    def residuals_and_jac(z, x0, one):
+        prob = solver.scaled_problem(x0, one, config)
+        return prob.residuals(z), jax.jacfwd(prob.residuals)(z)
+
+    guesses = problem.initial_guess(scen, "45deg")
+    first = jax.tree.map(lambda x: x[0], scen)
+    jax.block_until_ready(cost_and_grad(jnp.zeros(guesses[0].size), guesses[0], first))
+    jax.block_until_ready(residuals_and_jac(jnp.zeros(guesses[0].size), guesses[0], first))
+    frees, iterations, times = [], [], []
+    for k in range(scen.batch_shape[0]):
+        one, x0 = jax.tree.map(lambda x, k=k: x[k], scen), guesses[k]
+        cache = {}
+
+        def rows(z, x0=x0, one=one, cache=cache):
+            key = z.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = [np.asarray(v) for v in residuals_and_jac(z, x0, one)]
+            return cache[key]
+
+        start = time.perf_counter()
+        result = scipy.optimize.minimize(
+            lambda z, x0=x0, one=one: [np.asarray(v) for v in cost_and_grad(z, x0, one)],
+            np.zeros(x0.size), jac=True, method="SLSQP",
+            constraints=[dict(type="ineq", fun=lambda z, rows=rows: -rows(z)[0],
+                              jac=lambda z, rows=rows: -rows(z)[1])],
+            options=dict(maxiter=maxiter, ftol=ftol),
+        )  # fmt: skip
+        times.append(time.perf_counter() - start)
+        iterations.append(result.nit)
+        frees.append(np.asarray(x0) + config.length_scale * result.x.reshape(x0.shape))
+    free = jnp.asarray(np.stack(frees))
+    max_violation, _ = solver.certify(free, scen)
+    ctrl = problem.control_points(free, scen)
+    energy = np.asarray(problem.objective(free, scen, config.objective))
+    return dict(
+        ctrl=ctrl, energy=energy, success=np.asarray(max_violation <= 0.0),
+        iterations=np.asarray(iterations), times=np.asarray(times),
+    )  # fmt: skip
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--batches", default="64,256,1024,4096")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--slsqp", type=int, default=64, help="scenarios for the SLSQP loop")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--plot", default=None)
+    args = parser.parse_args()
+    sizes = [int(b) for b in args.batches.split(",")]
+    print(f"machine: {platform.processor() or platform.machine()}, "
+          f"{jax.device_count()} x {jax.devices()[0].platform}, jax {jax.__version__}")  # fmt: skip
+
+    rows, by_size = [], {}
+    for size in sizes:
+        row, solution = bench_batch(size, args.repeats, args.seed)
+        rows.append(row)
+        by_size[size] = solution
+        print(
+            f"B={size:6d}  compile {row['compile_s']:6.1f} s  solve {row['solve_s']:8.2f} s  "
+            f"{row['scenarios_per_s']:7.1f} scen/s  {row['solved_per_s']:7.1f} solved/s  "
+            f"success {row['success_rate']:.3f}  inner {row['median_inner']:.0f}  "
+            f"outer {row['median_outer']:.0f}  XLA temp {row['xla_temp_mib']:.0f} MiB  "
+            f"peak RSS {row['peak_rss_mib']:.0f} MiB  {row['status']}",
+            flush=True,
+        )
+
+    # SLSQP baseline on the first --slsqp scenarios (the same scenarios as the
+    # first rows of every batch: generate() is prefix-stable for a seed).
+    count = args.slsqp
+    scen = scenarios.generate(args.seed, count, "paper")
+    reference = slsqp_loop(scen, SolverConfig())
+    base = next(size for size in sizes if size >= count)
+    ours = {name: value[:count] for name, value in by_size[base].items()}
+    both = reference["success"] & ours["success"]
+    rel = (ours["energy"][both] - reference["energy"][both]) / reference["energy"][both]
+    slsqp_rate = count / reference["times"].sum()
+    best = max(rows, key=lambda r: r["scenarios_per_s"])
+    baseline = dict(
+        scenarios=count, slsqp_s=float(reference["times"].sum()),
+        slsqp_scenarios_per_s=slsqp_rate,
+        slsqp_success_rate=float(reference["success"].mean()),
+        jax_success_rate_same=float(ours["success"].mean()),
+        both=int(both.sum()), only_jax=int((ours["success"] & ~reference["success"]).sum()),
+        only_slsqp=int((reference["success"] & ~ours["success"]).sum()),
+        median_rel_objective=float(np.median(rel)) if both.any() else float("nan"),
+        median_abs_rel_objective=float(np.median(np.abs(rel))) if both.any() else float("nan"),
+        slsqp_median_iterations=float(np.median(reference["iterations"])),
+        speedup_best=best["scenarios_per_s"] / slsqp_rate, best_batch=best["batch"],
+    )  # fmt: skip
+    print(
+        f"SLSQP loop on {count}: {baseline['slsqp_s']:.1f} s, {slsqp_rate:.2f} scen/s, "
+        f"success {baseline['slsqp_success_rate']:.3f} (jax {baseline['jax_success_rate_same']:.3f}"
+        f" on the same), both {baseline['both']}, only jax {baseline['only_jax']}, only SLSQP "
+        f"{baseline['only_slsqp']}, median rel. objective (jax - slsqp)/slsqp "
+        f"{baseline['median_rel_objective']:.2e} (|.| {baseline['median_abs_rel_objective']:.2e}),"
+        f" speed-up at B={best['batch']}: {baseline['speedup_best']:.1f}x",
+        flush=True,
+    )
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump(dict(batches=rows, slsqp=baseline), handle, indent=1)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        batch = [r["batch"] for r in rows]
+        ax.loglog(batch, [r["scenarios_per_s"] for r in rows], "o-", label="jaxbez.solve")
+        ax.loglog(batch, [r["solved_per_s"] for r in rows], "s--", label="jaxbez.solve, solved")
+        ax.axhline(slsqp_rate, color="k", ls=":", label="scipy SLSQP loop")
+        ax.axhline(1000.0, color="r", ls="-.", lw=0.8, label="target: 1000 solved/s")
+        ax.set_xlabel("batch size (paper preset scenarios)")
+        ax.set_ylabel("scenarios per second (2-core CPU)")
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,719 @@
+"""Batched augmented-Lagrangian solver: many scenarios, several starts, one compiled solve.
+
+``jaxbez.solve(scenarios, config=SolverConfig())`` (this module's :func:`solve`,
+re-exported at the package level; the module is ``solver`` so that the function
+does not shadow it) solves the problem of :mod:`jaxbez.problem`
+for every scenario of a batch ``(B,)``, with ``num_starts`` initial guesses each, in
+one ``jit``-compiled, ``vmap``-ped computation per chunk of ``batch_size`` scenarios.
+
+The algorithm (``docs/solver.md`` has the details and references):
+
+* a safeguarded Powell-Hestenes-Rockafellar augmented Lagrangian for ``g(x) <= 0``
+  (ALGENCAN's multiplier and penalty rules, KKT-based stopping);
+* the inner minimiser is a damped Gauss-Newton direction on the augmented Lagrangian
+  with ``optax.scale_by_backtracking_linesearch`` (default), or ``optax.lbfgs`` with
+  its zoom line search (``inner="lbfgs"``, measured slower; kept for comparison);
+* the inner and outer iterations are **one flat loop**: every iteration takes one
+  inner step, and an instance whose inner problem is solved (or has had
+  ``inner_steps`` steps) updates its multipliers and penalty in the same iteration.
+  Under ``vmap`` a loop runs as long as its slowest instance; one flat loop pays
+  that maximum once instead of at every nesting level.
+
+Variables are scaled internally (kilometres around the initial guess; the cost by
+its initial value); every public quantity is in metres and seconds.
+
+After the loop every result is re-checked with **certified** constraints: Bernstein
+bounds of speed and acceleration on every piece, the airspace, and a branch-and-bound
+lower bound of every pair's path distance (:func:`jaxbez.distance.min_distance`'s
+search). ``success`` is that check, never the optimiser's own view; ``status`` says
+why the optimiser stopped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from jaxbez import bezier, distance, problem
+from jaxbez._types import Array
+from jaxbez.scenarios import Scenario
+
+__all__ = ["Solution", "SolverConfig", "Status", "certify", "solve"]
+
+
+class Status(enum.IntEnum):
+    """Why the optimiser stopped (per scenario and start)."""
+
+    CONVERGED = 0  # KKT conditions met within the tolerances
+    MAX_ITERATIONS = 1  # step or outer-iteration budget spent
+    STALLED = 2  # penalty at its cap and infeasibility no longer falling
+    NON_FINITE = 3  # a NaN/inf appeared; the last finite iterate is returned
+    INVALID_INPUT = 4  # non-finite scenario data or initial guess: not attempted
+
+
+_RUNNING = -1
+# Levenberg-Marquardt damping of the inner model, in units of the scaled cost's
+# curvature (the cost is divided by its initial value, lengths are in km).
+_DAMPING_START, _DAMPING_MIN, _DAMPING_MAX = 1e-2, 1e-8, 1e12
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SolverConfig:
+    """Budgets, tolerances and modelling options of :func:`solve` (keyword-only).
+
+    The defaults solve the ``paper`` preset; ``docs/solver.md`` explains each
+    constant.
+
+    Attributes:
+        mode: constraints enforced during the solve: ``"certified"`` (default;
+            speed and acceleration through Bernstein coefficients, which bound them
+            for every ``tau``) or ``"sampled"`` (the paper's). Success is always
+            checked certified.
+        objective: ``"energy"`` (default) or ``"length"``.
+        inner: inner minimiser, ``"gauss-newton"`` (default) or ``"lbfgs"``.
+        num_starts: initial guesses per scenario: the 45-degree guess, then the line
+            guess, then random perturbations of the line.
+        random_spread: standard deviation of the random starts' offsets (m).
+        seed: seed of the random starts.
+        max_steps: inner iterations in all (the flat loop's budget).
+        max_outer: multiplier updates at most.
+        inner_steps: inner iterations at most between two multiplier updates.
+        max_backtracking: line-search steps per inner iteration.
+        lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
+        feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
+            ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
+        stationarity_tol: KKT tolerance on the inf-norm of the Lagrangian's gradient
+            in the scaled variables.
+        constraint_margin: the solver enforces ``g <= -constraint_margin`` so that
+            the returned point is strictly feasible (dimensionless).
+        penalty_growth: factor on the penalty when the infeasibility measure does
+            not fall by ``decrease_ratio``.
+        decrease_ratio: required fall of the infeasibility/complementarity measure.
+        penalty_max: cap on the penalty.
+        multiplier_max: multipliers are clipped to ``[0, multiplier_max]``.
+        bound_depth: subdivision depth of the certified Bernstein bounds.
+        num_samples: samples per path in ``"sampled"`` mode.
+        separation_samples: grid samples per path of the in-loop distance at each
+            evaluation (the start uses twice as many).
+        separation_starts: the start's grid is cut into ``separation_starts**2``
+            blocks, each refined once.
+        separation_trackers: closest-point candidates tracked per vehicle pair
+            from one evaluation to the next (warm starts).
+        separation_refine: Newton steps per candidate and evaluation.
+        certify_tol: absolute tolerance (m) of the branch-and-bound distance in the
+            final check (the bound stays certified; a looser one only costs margin).
+        batch_size: scenarios per compiled chunk; bounds memory; one compilation per
+            chunk shape.
+        length_scale: metres per internal unit of the free variables.
+        progress: show a progress bar over chunks.
+    """
+
+    mode: str = "certified"
+    objective: str = "energy"
+    inner: str = "gauss-newton"
+    num_starts: int = 1
+    random_spread: float = 1000.0
+    seed: int = 0
+    max_steps: int = 300
+    max_outer: int = 40
+    inner_steps: int = 20
+    max_backtracking: int = 10
+    lbfgs_memory: int = 10
+    feasibility_tol: float = 1e-6
+    stationarity_tol: float = 1e-6
+    constraint_margin: float = 1e-4
+    penalty_growth: float = 10.0
+    decrease_ratio: float = 0.5
+    penalty_max: float = 1e8
+    multiplier_max: float = 1e8
+    bound_depth: int = 2
+    num_samples: int = 32
+    separation_samples: int = 16
+    separation_starts: int = 4
+    separation_trackers: int = 3
+    separation_refine: int = 2
+    certify_tol: float = 1e-3
+    batch_size: int = 1024
+    length_scale: float = 1000.0
+    progress: bool = False
+
+    def __post_init__(self):
+        choices = dict(
+            mode=("certified", "sampled"),
+            objective=("energy", "length"),
+            inner=("gauss-newton", "lbfgs"),
+        )
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}; got {getattr(self, name)!r}.")
+        counts = dict(
+            num_starts=1, max_steps=1, max_outer=1, inner_steps=1, max_backtracking=0,
+            lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
+            separation_starts=1, separation_trackers=1, separation_refine=0, batch_size=1,
+        )  # fmt: skip
+        for name, least in counts.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
+        if self.separation_starts > 2 * self.separation_samples:
+            raise ValueError("separation_starts must be <= 2 * separation_samples.")
+        if self.separation_trackers > self.separation_starts**2:
+            raise ValueError("separation_trackers must be <= separation_starts**2.")
+        positive = ("feasibility_tol", "stationarity_tol", "penalty_max", "multiplier_max",
+                    "certify_tol", "length_scale", "random_spread")  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0; got {value!r}.")
+        if not self.penalty_growth > 1 or not 0 < self.decrease_ratio < 1:
+            raise ValueError("penalty_growth must be > 1 and decrease_ratio in (0, 1).")
+        if not (math.isfinite(self.constraint_margin) and 0 <= self.constraint_margin < 1):
+            raise ValueError(f"constraint_margin must be in [0, 1); got {self.constraint_margin}.")
+
+
+class Solution(NamedTuple):
+    """Per-scenario result of :func:`solve`; every field has leading axis ``B``.
+
+    Attributes:
+        ctrl: ``(B, m, n+1, d)`` control points of the returned paths (m).
+        free: ``(B, m, n-3, d)`` their free control points (m).
+        cost: ``(B,)`` the objective that was minimised (``energy`` or ``length``).
+        energy: ``(B,)`` total ``sum_k integral |P_k'(tau)|^2 dtau`` (m^2/s).
+        length: ``(B,)`` total arc length (m).
+        max_violation: ``(B,)`` largest certified constraint residual ``max(0, g)``
+            (dimensionless, no margin; 0 means every constraint holds for every
+            ``tau``).
+        min_separation: ``(B,)`` certified lower bound of the smallest path-to-path
+            distance (m; ``inf`` for one vehicle).
+        stationarity: ``(B,)`` inf-norm of the Lagrangian's gradient (scaled
+            variables) at the last multiplier estimate.
+        status: ``(B,)`` :class:`Status` codes.
+        success: ``(B,)`` bool, the certified re-check passed.
+        outer_iterations: ``(B,)`` multiplier updates.
+        inner_iterations: ``(B,)`` inner (Gauss-Newton or L-BFGS) iterations.
+        function_evaluations: ``(B,)`` evaluations of the constraints (with or
+            without derivatives), line-search trials included.
+        multipliers: ``(B, G)`` constraint multipliers, rows in the order of
+            :meth:`jaxbez.problem.Constraints.flat` (the separation block holds the
+            in-loop distance's rows).
+        start_index: ``(B,)`` the winning start (0: 45-degree, 1: line, 2+: random).
+    """
+
+    ctrl: Array
+    free: Array
+    cost: Array
+    energy: Array
+    length: Array
+    max_violation: Array
+    min_separation: Array
+    stationarity: Array
+    status: Array
+    success: Array
+    outer_iterations: Array
+    inner_iterations: Array
+    function_evaluations: Array
+    multipliers: Array
+    start_index: Array
+
+
+# ------------------------------------------------------------ one instance
+
+
+class ScaledProblem(NamedTuple):
+    """The problem of one scenario in the solver's scaled variables ``z (N,)``.
+
+    ``free(z) = x0 + length_scale * z`` are the free points (m); ``cost(z)`` is the
+    objective divided by its value at ``x0``; ``residuals(z)`` are the ``G``
+    constraint rows ``g + margin`` (separation by a cold
+    :func:`jaxbez.distance.local_min_distance`); ``tracked_residuals(z, trackers)``
+    are the same rows with the distance warm-started from ``trackers (P, K, 2)``
+    (closest-point parameters per vehicle pair), returning ``(g, trackers)``;
+    ``initial_trackers(z)`` starts them. Shared with the scipy baselines so that
+    every solver sees the same problem.
+    """
+
+    cost: object
+    residuals: object
+    tracked_residuals: object
+    initial_trackers: object
+    update_trackers: object
+    free: object
+    size: int
+
+
+def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> ScaledProblem:
+    """Builds :class:`ScaledProblem` for one scenario (no batch axes).
+
+    Args:
+        x0: ``(m, n-3, d)`` initial free points (m).
+        scenario: one scenario (batch shape ``()``).
+        config: the modelling options (``mode``, ``objective``, depths, margin).
+    """
+    cfg = config
+    scale = cfg.length_scale
+    shape = x0.shape
+    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
+
+    def free(z):
+        return x0 + scale * z.reshape(shape)
+
+    cost0 = problem.objective(x0, scenario, cfg.objective)
+    cost_scale = jnp.where(jnp.isfinite(cost0) & (cost0 > 0), cost0, 1.0)
+
+    def cost(z):
+        return problem.objective(free(z), scenario, cfg.objective) / cost_scale
+
+    def kinematic_rows(x):
+        blocks = problem.constraints(
+            x, scenario, cfg.mode, num_samples=cfg.num_samples, bound_depth=cfg.bound_depth,
+            include_separation=False,
+        )  # fmt: skip
+        return [blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace]
+
+    def pairs(z):
+        ctrl = problem.control_points(free(z), scenario)
+        return ctrl[pair_i], ctrl[pair_j]
+
+    def residuals(z):
+        rows = kinematic_rows(free(z))
+        if len(pair_i):
+            local = functools.partial(
+                distance._local_min_distance, num_samples=2 * cfg.separation_samples,
+                num_starts=cfg.separation_starts, refine_steps=2 * cfg.separation_refine,
+            )  # fmt: skip
+            sep, _, _ = jax.vmap(local)(*pairs(z))
+            rows.append(1.0 - sep / scenario.min_separation)
+        return jnp.concatenate(rows) + cfg.constraint_margin
+
+    def initial_trackers(z):
+        if not len(pair_i):
+            return jnp.zeros((0, cfg.separation_trackers, 2))
+        start = functools.partial(
+            distance._initial_trackers, num_samples=2 * cfg.separation_samples,
+            num_starts=cfg.separation_starts, num_trackers=cfg.separation_trackers,
+        )  # fmt: skip
+        return jax.vmap(start)(*pairs(z))
+
+    def update_trackers(z, trackers):
+        if not len(pair_i):
+            return trackers
+        update = functools.partial(
+            distance._update_trackers, num_samples=cfg.separation_samples,
+            refine_steps=cfg.separation_refine,
+        )  # fmt: skip
+        return jax.vmap(update)(*pairs(z), trackers)
+
+    def tracked_residuals(z, trackers):
+        rows = kinematic_rows(free(z))
+        if len(pair_i):
+            track = functools.partial(
+                distance._tracked_distances, refine_steps=cfg.separation_refine
+            )
+            sep = jax.vmap(track)(*pairs(z), trackers)  # (P, K)
+            rows.append(1.0 - sep.reshape(-1) / scenario.min_separation)
+        return jnp.concatenate(rows) + cfg.constraint_margin
+
+    return ScaledProblem(
+        cost, residuals, tracked_residuals, initial_trackers, update_trackers, free,
+        int(np.prod(shape)),
+    )  # fmt: skip
+
+
+class _State(NamedTuple):
+    z: Array  # (N,) scaled free variables
+    multipliers: Array  # (G,)
+    penalty: Array
+    measure: Array  # infeasibility/complementarity measure at the last update
+    stationarity: Array
+    since_update: Array  # inner iterations since the last multiplier update
+    outer: Array
+    steps: Array
+    evaluations: Array
+    status: Array
+    trackers: Array  # (P, K, 2) closest-point parameters per vehicle pair
+    opt_state: object  # optax L-BFGS state (inner="lbfgs"); None otherwise
+    hess_f0: Array  # (N, N) the cost's Hessian at the start (exact for the energy)
+    damping: Array  # Levenberg-Marquardt damping of the (Gauss-)Newton model
+
+
+def _instance_solver(cfg: SolverConfig):
+    """``run(x0, scenario) -> (free, state)`` for one instance, to be vmapped."""
+    linesearch = optax.scale_by_backtracking_linesearch(
+        max_backtracking_steps=cfg.max_backtracking, decrease_factor=0.5, slope_rtol=1e-4
+    )
+    lbfgs = optax.lbfgs(
+        memory_size=cfg.lbfgs_memory,
+        linesearch=optax.scale_by_zoom_linesearch(
+            max_linesearch_steps=cfg.max_backtracking, initial_guess_strategy="one"
+        ),
+    )
+
+    def sanitize(x0: Array, scenario: Scenario):
+        leaves_ok = jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(scenario)])
+        input_ok = jnp.all(leaves_ok) & jnp.all(jnp.isfinite(x0))
+        # Invalid instances run on a harmless stand-in and are marked, not attempted.
+        return jnp.where(input_ok, x0, 0.0), input_ok
+
+    def init(x0: Array, scenario: Scenario) -> _State:
+        x0, input_ok = sanitize(x0, scenario)
+        prob = scaled_problem(x0, scenario, cfg)
+        z0 = jnp.zeros(prob.size)
+        trackers0 = prob.initial_trackers(z0)
+        g0 = prob.tracked_residuals(z0, trackers0)
+        g0 = jnp.where(jnp.isfinite(g0), g0, 0.0)
+        f0 = prob.cost(z0)
+        hess_f0 = jax.hessian(prob.cost)(z0)  # exact for the (quadratic) energy
+        # ALGENCAN's initial penalty: balance the cost against the infeasibility.
+        penalty0 = jnp.clip(
+            10.0 * jnp.maximum(1.0, jnp.abs(f0))
+            / jnp.maximum(1.0, 0.5 * jnp.sum(jnp.maximum(g0, 0.0) ** 2)),
+            1e-8, cfg.penalty_max,
+        )  # fmt: skip
+        state = _State(
+            z=z0,
+            multipliers=jnp.zeros_like(g0),
+            penalty=penalty0,
+            measure=jnp.array(jnp.inf),
+            stationarity=jnp.array(jnp.inf),
+            since_update=jnp.array(0),
+            outer=jnp.array(0),
+            steps=jnp.array(0),
+            evaluations=jnp.array(0),
+            status=jnp.where(input_ok, _RUNNING, int(Status.INVALID_INPUT)),
+            trackers=trackers0,
+            opt_state=lbfgs.init(z0) if cfg.inner == "lbfgs" else None,
+            hess_f0=hess_f0,
+            damping=jnp.array(_DAMPING_START),
+        )
+        return state
+
+    def step(st: _State, x0: Array, scenario: Scenario) -> _State:
+        x0, _ = sanitize(x0, scenario)
+        prob = scaled_problem(x0, scenario, cfg)
+        hess_f0 = st.hess_f0
+
+        def augmented(z, multipliers, penalty, trackers):
+            shifted = jnp.maximum(0.0, prob.tracked_residuals(z, trackers) + multipliers / penalty)
+            return (
+                prob.cost(z)
+                + 0.5 * penalty * jnp.sum(shifted**2)
+                - 0.5 * jnp.sum(multipliers**2) / penalty
+            )
+
+        # Between iterations the trackers follow the moving curves (and may take a
+        # newly found closest pair); within the iteration they are fixed, so the
+        # line search sees the same smooth rows as the Jacobian.
+        trackers = prob.update_trackers(st.z, st.trackers)
+        g, linear = jax.linearize(lambda z: prob.tracked_residuals(z, trackers), st.z)
+        jac = jax.vmap(linear, out_axes=1)(jnp.eye(prob.size))  # (G, N)
+        f, grad_f = jax.value_and_grad(prob.cost)(st.z)
+        hess_f = hess_f0 if cfg.objective == "energy" else jax.hessian(prob.cost)(st.z)
+
+        # Multiplier estimate and KKT test at the current point.
+        estimate = jnp.clip(st.multipliers + st.penalty * g, 0.0, cfg.multiplier_max)
+        stationarity = jnp.max(jnp.abs(grad_f + jac.T @ estimate))
+        infeasibility = jnp.max(jnp.maximum(g, 0.0))
+        complementarity = jnp.max(jnp.abs(jnp.minimum(-g, estimate)))
+        converged = (
+            (infeasibility <= cfg.feasibility_tol)
+            & (complementarity <= cfg.feasibility_tol)
+            & (stationarity <= cfg.stationarity_tol)
+        )
+        # Outer update (ALGENCAN) once the inner problem is solved or has had its steps.
+        grad_l = grad_f + jac.T @ (st.penalty * jnp.maximum(0.0, g + st.multipliers / st.penalty))
+        inner_done = (jnp.max(jnp.abs(grad_l)) <= cfg.stationarity_tol) | (
+            st.since_update >= cfg.inner_steps
+        )
+        measure = jnp.max(jnp.abs(jnp.maximum(g, -st.multipliers / st.penalty)))
+        # Raise the penalty when the measure did not fall enough, unless the point
+        # is already feasible and complementary to tolerance (then the remaining
+        # work is stationarity, which a larger penalty only makes harder).
+        grow = (measure > cfg.decrease_ratio * st.measure) & (measure > cfg.feasibility_tol)
+        stalled = inner_done & (st.penalty >= cfg.penalty_max) & (measure >= st.measure)
+        multipliers = jnp.where(inner_done, estimate, st.multipliers)
+        penalty = jnp.where(
+            inner_done & grow, jnp.minimum(cfg.penalty_growth * st.penalty, cfg.penalty_max),
+            st.penalty,
+        )  # fmt: skip
+        outer = st.outer + inner_done
+        since_update = jnp.where(inner_done, 0, st.since_update)
+
+        def value_fn(z):
+            # The trackers the gradient was taken with: value and slope agree.
+            return augmented(z, multipliers, penalty, trackers)
+
+        shifted = jnp.maximum(0.0, g + multipliers / penalty)
+        value = f + 0.5 * penalty * jnp.sum(shifted**2) - 0.5 * jnp.sum(multipliers**2) / penalty
+        grad = grad_f + jac.T @ (penalty * shifted)
+        opt_state = st.opt_state
+        if cfg.inner == "gauss-newton":
+            # Gauss-Newton model of the augmented Lagrangian: the cost's Hessian plus
+            # penalty * J_A^T J_A over the rows that are active in it.
+            active_jac = jac * (shifted > 0)[:, None]
+            hess = hess_f + penalty * active_jac.T @ active_jac
+            hess = 0.5 * (hess + hess.T)
+            # |eigenvalues| (the arc-length cost is not convex) plus Levenberg-Marquardt
+            # damping: the model ignores inactive rows, so long steps that would
+            # activate them are damped until steps are accepted at full length.
+            eigenvalues, vectors = jnp.linalg.eigh(hess)
+            magnitude = jnp.abs(eigenvalues) + st.damping
+            direction = -vectors @ ((vectors.T @ grad) / magnitude)
+            # Not a descent direction (numerically): fall back to steepest descent.
+            direction = jnp.where(
+                jnp.all(jnp.isfinite(direction)) & (direction @ grad < 0), direction, -grad
+            )
+            updates, ls_state = linesearch.update(
+                direction, linesearch.init(st.z), st.z, value=value, grad=grad,
+                value_fn=value_fn,
+            )  # fmt: skip
+            trials = ls_state.info.num_linesearch_steps
+            accepted = ls_state.value < value
+            z = jnp.where(accepted, st.z + updates, st.z)
+            full_step = accepted & (ls_state.learning_rate >= 1.0)
+            damping = jnp.clip(
+                jnp.where(full_step, st.damping / 3.0, st.damping * jnp.where(accepted, 2.0, 10.0)),
+                _DAMPING_MIN, _DAMPING_MAX,
+            )  # fmt: skip
+        else:
+            reset = jax.tree.map(lambda fresh, old: jnp.where(inner_done, fresh, old),
+                                 lbfgs.init(st.z), opt_state)  # fmt: skip
+            updates, opt_state = lbfgs.update(
+                grad, reset, st.z, value=value, grad=grad, value_fn=value_fn
+            )
+            trials = optax.tree_utils.tree_get(opt_state, "num_linesearch_steps")
+            z = st.z + updates
+            damping = st.damping
+
+        finite = jnp.all(jnp.isfinite(z)) & jnp.isfinite(value) & jnp.all(jnp.isfinite(g))
+        steps = st.steps + 1
+        status = jnp.select(
+            [~finite, converged, stalled, (outer >= cfg.max_outer) | (steps >= cfg.max_steps)],
+            [int(Status.NON_FINITE), int(Status.CONVERGED), int(Status.STALLED),
+             int(Status.MAX_ITERATIONS)],
+            _RUNNING,
+        )  # fmt: skip
+        # A converged, stalled or broken instance keeps the point it was judged at.
+        keep = status != _RUNNING
+        return _State(
+            z=jnp.where(keep, st.z, z),
+            multipliers=jnp.where(converged, estimate, multipliers),
+            penalty=penalty,
+            measure=jnp.where(inner_done, measure, st.measure),
+            stationarity=stationarity,
+            since_update=since_update + 1,
+            outer=outer,
+            steps=steps,
+            evaluations=st.evaluations + 1 + trials,
+            status=status,
+            trackers=trackers,
+            opt_state=opt_state,
+            hess_f0=st.hess_f0,
+            damping=damping,
+        )
+
+    def run(x0: Array, scenario: Scenario):
+        state = jax.lax.while_loop(
+            lambda st: st.status == _RUNNING, lambda st: step(st, x0, scenario), init(x0, scenario)
+        )
+        x0, _ = sanitize(x0, scenario)
+        return x0 + cfg.length_scale * state.z.reshape(x0.shape), state
+
+    return init, step, run
+
+
+def _certify_one(free, scenario: Scenario, bound_depth: int, tol: float):
+    """``(max_violation, min_separation)`` of one scenario's free points."""
+    blocks = problem.constraints(
+        free, scenario, "certified", bound_depth=bound_depth, include_separation=False
+    )
+    worst = jnp.max(jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel,
+                                     blocks.airspace]))  # fmt: skip
+    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
+    if len(pair_i):
+        ctrl = problem.control_points(free, scenario)
+        search = functools.partial(
+            distance._search, capacity=64, batch=8, max_iterations=200, initial_depth=2
+        )
+        found = jax.vmap(search, in_axes=(0, 0, None))(ctrl[pair_i], ctrl[pair_j], tol)
+        min_separation = jnp.min(found.lower)
+        worst = jnp.maximum(worst, 1.0 - min_separation / scenario.min_separation)
+    else:
+        min_separation = jnp.array(jnp.inf)
+    max_violation = jnp.maximum(worst, 0.0)
+    return jnp.where(jnp.isfinite(max_violation), max_violation, jnp.inf), min_separation
+
+
+@functools.partial(jax.jit, static_argnames=("bound_depth",))
+def _certify_batch(free, scenarios, tol, bound_depth):
+    return jax.vmap(lambda x, s: _certify_one(x, s, bound_depth, tol))(free, scenarios)
+
+
+def certify(
+    free: Array, scenarios: Scenario, *, bound_depth: int = 2, tol: float = 1e-3
+) -> tuple[Array, Array]:
+    """The solver's certified check of free points, for a batch ``(B,)``.
+
+    Speed and acceleration through Bernstein coefficients on ``2**bound_depth``
+    pieces, the airspace on the control points, and every vehicle pair's
+    branch-and-bound distance lower bound (tolerance ``tol`` metres).
+
+    Args:
+        free: ``(B, m, n-3, d)`` free control points (m).
+        scenarios: batch shape ``(B,)``.
+        bound_depth: subdivision depth of the Bernstein bounds.
+        tol: distance tolerance (m).
+
+    Returns:
+        ``(max_violation, min_separation)``, each ``(B,)``: the largest residual
+        ``max(0, g)`` (dimensionless; 0 passes) and the certified smallest distance
+        (m).
+    """
+    free = problem._check_free(free, scenarios)
+    return _certify_batch(free, scenarios, jnp.asarray(tol, jnp.float64), bound_depth)
+
+
+# ------------------------------------------------------------------ batches
+
+
+def _compile_key(cfg: SolverConfig) -> SolverConfig:
+    """The config with the fields that do not change the compiled code normalised."""
+    return dataclasses.replace(
+        cfg, progress=False, batch_size=1, seed=0, random_spread=1.0, num_starts=1
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_chunk(cfg: SolverConfig):
+    """jit(vmap(instance solve) + certified check + costs) for one config."""
+    _, _, run = _instance_solver(cfg)
+
+    def chunk(x0, scenario):
+        free, state = jax.vmap(run)(x0, scenario)
+        max_violation, min_sep = jax.vmap(
+            lambda x, s: _certify_one(x, s, cfg.bound_depth, cfg.certify_tol)
+        )(free, scenario)
+        ok = state.status != int(Status.INVALID_INPUT)
+        max_violation = jnp.where(ok, max_violation, jnp.inf)
+        ctrl = problem.control_points(free, scenario)
+        energy = jnp.sum(bezier.energy(ctrl, scenario.duration[:, None]), axis=-1)
+        length = jnp.sum(bezier.arc_length(ctrl), axis=-1)
+        return free, ctrl, energy, length, max_violation, min_sep, state
+
+    return jax.jit(chunk)
+
+
+def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
+    """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets."""
+    guesses = [problem.initial_guess(scenarios, "45deg")]
+    if cfg.num_starts >= 2:
+        guesses.append(problem.initial_guess(scenarios, "line"))
+    key = jax.random.key(cfg.seed)
+    for k in range(2, cfg.num_starts):
+        guesses.append(
+            problem.initial_guess(
+                scenarios, "random", key=jax.random.fold_in(key, k), spread=cfg.random_spread
+            )
+        )
+    return jnp.stack(guesses, axis=1)
+
+
+def _solve_chunk(chunk: Scenario, cfg: SolverConfig) -> Solution:
+    size, starts = chunk.batch_shape[0], cfg.num_starts
+    guesses = _initial_guesses(chunk, cfg)
+    x0 = guesses.reshape(size * starts, *guesses.shape[2:])
+    repeated = jax.tree.map(lambda x: jnp.repeat(x, starts, axis=0), chunk)
+    free, ctrl, energy, length, max_violation, min_sep, state = _compiled_chunk(_compile_key(cfg))(
+        x0, repeated
+    )
+    cost = energy if cfg.objective == "energy" else length
+    # The best start: the cheapest that passed the check, else the least violating.
+    success = (max_violation <= 0.0).reshape(size, starts)
+    by_cost = jnp.where(success, cost.reshape(size, starts), jnp.inf)
+    best = jnp.where(
+        jnp.any(success, axis=1),
+        jnp.argmin(by_cost, axis=1),
+        jnp.argmin(max_violation.reshape(size, starts), axis=1),
+    )
+    index = jnp.arange(size) * starts + best
+
+    def take(x):
+        return x[index]
+
+    return Solution(
+        ctrl=take(ctrl),
+        free=take(free),
+        cost=take(cost),
+        energy=take(energy),
+        length=take(length),
+        max_violation=take(max_violation),
+        min_separation=take(min_sep),
+        stationarity=take(state.stationarity),
+        status=take(state.status),
+        success=take(max_violation) <= 0.0,
+        outer_iterations=take(state.outer),
+        inner_iterations=take(state.steps),
+        function_evaluations=take(state.evaluations),
+        multipliers=take(state.multipliers),
+        start_index=best,
+    )
+
+
+def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:
+    """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
+
+    Args:
+        scenarios: a :class:`~jaxbez.scenarios.Scenario` with batch shape ``(B,)``.
+        config: a :class:`SolverConfig`; the defaults solve the ``paper`` preset.
+
+    Returns:
+        A :class:`Solution` with leading axis ``B``. No exception is raised because
+        some scenarios fail: see ``status`` and ``success``. Scenarios are solved in
+        chunks of ``config.batch_size`` (the last one padded), one compilation per
+        chunk shape and config.
+
+    Raises:
+        TypeError: ``scenarios`` is not a Scenario.
+        ValueError: its batch shape is not ``(B,)``.
+
+    Examples:
+        >>> import jaxbez
+        >>> solution = jaxbez.solve(jaxbez.scenarios.generate(0, 4, "paper"))
+        >>> solution.ctrl.shape
+        (4, 3, 6, 3)
+    """
+    cfg = SolverConfig() if config is None else config
+    if not isinstance(cfg, SolverConfig):
+        raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
+    if not isinstance(scenarios, Scenario):
+        raise TypeError(f"scenarios must be a jaxbez Scenario; got {type(scenarios).__name__}.")
+    if len(scenarios.batch_shape) != 1:
+        raise ValueError(
+            f"scenarios must have batch shape (B,); got {scenarios.batch_shape}. "
+            "Index or reshape the batch first."
+        )
+    total = scenarios.batch_shape[0]
+    size = min(cfg.batch_size, total)
+    begins = range(0, total, size)
+    if cfg.progress:
+        from tqdm.auto import tqdm
+
+        begins = tqdm(begins, desc="jaxbez.solve", unit="chunk")
+    pieces = []
+    for begin in begins:
+        # The last chunk is padded by repeating its last scenario: same shape, no recompile.
+        index = np.minimum(np.arange(begin, begin + size), total - 1)
+        chunk = jax.tree.map(lambda x, index=index: x[index], scenarios)
+        solution = _solve_chunk(chunk, cfg)
+        keep = min(size, total - begin)
+        pieces.append(jax.tree.map(lambda x, keep=keep: x[:keep], solution))
+    if len(pieces) == 1:
+        return pieces[0]
+    return jax.tree.map(lambda *parts: jnp.concatenate(parts, axis=0), *pieces)

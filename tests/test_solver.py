@@ -1,0 +1,198 @@
+"""Tests of jaxbez.solve: known optima, batching, statuses, multi-start, the paper preset.
+
+Every test uses the default SolverConfig (one compilation per batch shape, shared
+between tests); the batch shapes are few and small to keep the suite fast.
+"""
+
+from math import comb
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbez import bezier, distance, problem, scenarios
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import Solution, SolverConfig, Status, certify, scaled_problem, solve
+
+# Success rate of the default config on the paper preset, measured by
+# experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
+BENCHMARK_SUCCESS = 0.741
+
+
+def single_vehicle():
+    return Scenario(
+        start=[[[0.0, 0.0, 0.0]]], start_velocity=[[[20.0, 0.0, 0.0]]],
+        final=[[[6000.0, 1500.0, 50.0]]], final_velocity=[[[16.0, 12.0, 0.0]]],
+        duration=[400.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
+        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
+    )  # fmt: skip
+
+
+def closed_form_minimum_energy(ctrl):
+    """argmin of integral |P'|^2 over P2..P(n-2) with the other points fixed (linear algebra)."""
+    n = ctrl.shape[0] - 1
+    diff = np.zeros((n, n + 1))
+    diff[np.arange(n), np.arange(n)], diff[np.arange(n), np.arange(1, n + 1)] = -n, n
+    gram = np.array(
+        [[comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
+          for j in range(n)] for i in range(n)]
+    )  # fmt: skip
+    hessian = diff.T @ gram @ diff
+    free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
+    return np.linalg.solve(hessian[np.ix_(free, free)], -hessian[np.ix_(free, fixed)] @ ctrl[fixed])
+
+
+def crossing_pair():
+    """Two vehicles swapping sides through the origin: mirror images under (y, z) -> -(y, z)."""
+    return Scenario(
+        start=[[[-3000.0, -150.0, 0.0], [-3000.0, 150.0, 0.0]]],
+        start_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
+        final=[[[3000.0, 150.0, 0.0], [3000.0, -150.0, 0.0]]],
+        final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
+        duration=[300.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
+        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
+    )  # fmt: skip
+
+
+def dense_check(solution: Solution, scen: Scenario, samples=2001):
+    """An independent check of the successes: dense samples and certified distances."""
+    s = jnp.linspace(0.0, 1.0, samples)
+    for k in np.flatnonzero(np.asarray(solution.success)):
+        ctrl, one = solution.ctrl[k], scen[k]
+        speed = jnp.linalg.norm(
+            bezier.evaluate(bezier.derivative(ctrl, 1, one.duration), s), axis=-1
+        )
+        accel = jnp.linalg.norm(
+            bezier.evaluate(bezier.derivative(ctrl, 2, one.duration), s), axis=-1
+        )
+        assert float(speed.min()) >= float(one.min_speed) * (1 - 1e-9)
+        assert float(speed.max()) <= float(one.max_speed) * (1 + 1e-9)
+        assert float(accel.max()) <= float(one.max_accel) * (1 + 1e-9)
+        assert float(jnp.max(jnp.linalg.norm(ctrl - one.centre, axis=-1))) <= float(one.radius)
+        if one.num_vehicles >= 2:
+            i, j = distance.pair_indices(one.num_vehicles)
+            lower = distance.min_distance(ctrl[i], ctrl[j], tol=1e-6).lower
+            assert float(lower.min()) >= float(one.min_separation) * (1 - 1e-9)
+
+
+def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
+    scen = single_vehicle()
+    ctrl0 = np.asarray(problem.control_points(problem.initial_guess(scen), scen))[0, 0]
+    expected = closed_form_minimum_energy(ctrl0)
+    # The closed-form optimum must be strictly feasible for the test to mean anything.
+    assert float(problem.constraints(expected[None, None], scen).flat().max()) < -0.05
+    config = SolverConfig()
+    solution = solve(scen, config=config)
+    assert bool(solution.success[0])
+    assert int(solution.status[0]) == Status.CONVERGED
+    # KKT stop: |grad| <= stationarity_tol in the scaled variables, so the distance to
+    # the optimum is at most tol / (smallest Hessian eigenvalue), times the scale.
+    x0 = problem.initial_guess(scen)[0]
+    scaled = scaled_problem(x0, scen[0], config)
+    curvature = np.linalg.eigvalsh(jax.hessian(scaled.cost)(jnp.zeros(scaled.size)))[0]
+    bound = config.length_scale * config.stationarity_tol / curvature * np.sqrt(expected.size)
+    assert float(np.linalg.norm(np.asarray(solution.free[0, 0]) - expected)) <= bound
+    assert bound < 0.5  # metres: the test is not vacuous
+    np.testing.assert_allclose(
+        solution.energy[0], problem.objective(expected[None, None], scen)[0], rtol=1e-9
+    )
+    assert float(solution.min_separation[0]) == np.inf
+    dense_check(solution, scen)
+
+
+def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
+    scen = crossing_pair()
+    solution = solve(scen)
+    assert bool(solution.success[0])
+    assert int(solution.status[0]) == Status.CONVERGED
+    ctrl = np.asarray(solution.ctrl[0])
+    # Separation is the active constraint: E_min apart (plus the solver's margin), not more.
+    certified = distance.min_distance(ctrl[0], ctrl[1], tol=1e-6)
+    assert 60.0 <= float(certified.lower) <= 60.0 * (1 + 2e-3)
+    # The two paths are mirror images under (y, z) -> (-y, -z), as the problem is.
+    np.testing.assert_allclose(ctrl[1] * np.array([1.0, -1.0, -1.0]), ctrl[0], atol=0.5)
+    dense_check(solution, scen)
+
+
+def test_batched_solve_equals_solving_each_alone():
+    scen = scenarios.generate(3, 3, "paper")
+    batched = solve(scen)
+    one_by_one = solve(scen, config=SolverConfig(batch_size=1))  # three chunks of one
+    alone = solve(scen[1:2])
+    for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
+        np.testing.assert_allclose(getattr(one_by_one, field), getattr(batched, field), atol=1e-6)
+        np.testing.assert_allclose(getattr(alone, field)[0], getattr(batched, field)[1], atol=1e-6)
+    assert batched.ctrl.shape == (3, 3, 6, 3)
+    assert batched.multipliers.shape[0] == 3
+
+
+def test_infeasible_and_non_finite_scenarios_get_their_status():
+    good = scenarios.generate(3, 3, "paper")
+    fields = {name: np.array(value) for name, value in good.as_numpy().items()}
+    degree = int(fields.pop("degree"))
+    # Scenario 1: two vehicles start 20 m apart, closer than E_min = 60 m: infeasible.
+    fields["start"][1, 1] = fields["start"][1, 0] + np.array([20.0, 0.0, 0.0])
+    infeasible = Scenario(**fields, degree=degree)
+    # Scenario 2: a NaN (only reachable by bypassing validation, as transformations do).
+    leaves, treedef = jax.tree.flatten(infeasible)
+    leaves[0] = leaves[0].at[2, 0, 0].set(np.nan)  # leaf 0 is `start`
+    broken = jax.tree.unflatten(treedef, leaves)
+    solution = solve(broken)
+    assert not bool(solution.success[1])
+    assert int(solution.status[1]) in (Status.STALLED, Status.MAX_ITERATIONS)
+    assert float(solution.max_violation[1]) > 0.6  # 1 - 20/60, less what the margin allows
+    assert float(solution.min_separation[1]) <= 20.0 + 1e-6
+    assert int(solution.status[2]) == Status.INVALID_INPUT
+    assert not bool(solution.success[2])
+    assert int(solution.outer_iterations[2]) == 0
+    # The healthy scenario of the same batch is unaffected by its neighbours.
+    np.testing.assert_allclose(solution.ctrl[0], solve(good).ctrl[0], atol=1e-6)
+
+
+def test_multi_start_is_never_worse_and_reports_the_winner():
+    scen = scenarios.generate(3, 1, "paper")
+    one = solve(scen)
+    three = solve(scen, config=SolverConfig(num_starts=3))
+    assert int(three.start_index[0]) in (0, 1, 2)
+    if bool(one.success[0]):
+        assert bool(three.success[0])
+        assert float(three.cost[0]) <= float(one.cost[0]) * (1 + 1e-9)
+    # The winner's result is the one its start gives alone (start 0 is the default guess).
+    if int(three.start_index[0]) == 0:
+        np.testing.assert_allclose(three.ctrl, one.ctrl, atol=1e-6)
+
+
+def test_paper_preset_success_rate_and_no_false_success():
+    scen = scenarios.generate(0, 64, "paper")
+    solution = solve(scen)
+    rate = float(np.mean(solution.success))
+    assert abs(rate - BENCHMARK_SUCCESS) <= 0.08, rate
+    # success is exactly the certified re-check, and an independent dense check agrees.
+    max_violation, _ = certify(solution.free, scen)
+    np.testing.assert_array_equal(np.asarray(max_violation <= 0.0), np.asarray(solution.success))
+    dense_check(solution, scen, samples=501)
+    assert set(np.unique(solution.status)) <= {int(s) for s in Status}
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (dict(inner="bfgs"), "inner"),
+        (dict(max_steps=0), "max_steps"),
+        (dict(penalty_growth=1.0), "penalty_growth"),
+        (dict(constraint_margin=-1e-3), "constraint_margin"),
+        (dict(feasibility_tol=float("nan")), "feasibility_tol"),
+    ],
+)
+def test_bad_config_raises_value_error(changes, message):
+    with pytest.raises(ValueError, match=message):
+        SolverConfig(**changes)
+
+
+def test_bad_input_raises():
+    with pytest.raises(TypeError, match="Scenario"):
+        solve(np.zeros(3))
+    with pytest.raises(ValueError, match="batch shape"):
+        square = jax.tree.map(lambda x: x.reshape(2, 2, *x.shape[1:]), scenarios.generate(0, 4))
+        solve(square)
