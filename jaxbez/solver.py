@@ -87,6 +87,8 @@ class SolverConfig:
         max_outer: multiplier updates at most.
         inner_steps: inner iterations at most between two multiplier updates.
         max_backtracking: line-search steps per inner iteration.
+        segment_steps: iterations between two host visits of the lane pool (finished
+            lanes take new instances then; see ``batch_size``).
         lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
         feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
             ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
@@ -110,10 +112,12 @@ class SolverConfig:
         separation_refine: Newton steps per candidate and evaluation.
         certify_tol: absolute tolerance (m) of the branch-and-bound distance in the
             final check (the bound stays certified; a looser one only costs margin).
-        batch_size: scenarios per compiled chunk; bounds memory; one compilation per
-            chunk shape.
+        batch_size: lanes of the compiled solve: at most this many instances
+            (scenario x start) run at once; a lane that finishes takes the next
+            pending instance every ``segment_steps`` iterations. Bounds memory; one
+            compilation per lane count.
         length_scale: metres per internal unit of the free variables.
-        progress: show a progress bar over chunks.
+        progress: show a progress bar over finished instances.
     """
 
     mode: str = "certified"
@@ -126,6 +130,7 @@ class SolverConfig:
     max_outer: int = 40
     inner_steps: int = 20
     max_backtracking: int = 10
+    segment_steps: int = 25
     lbfgs_memory: int = 10
     feasibility_tol: float = 1e-6
     stationarity_tol: float = 1e-6
@@ -156,6 +161,7 @@ class SolverConfig:
                 raise ValueError(f"{name} must be one of {allowed}; got {getattr(self, name)!r}.")
         counts = dict(
             num_starts=1, max_steps=1, max_outer=1, inner_steps=1, max_backtracking=0,
+            segment_steps=1,
             lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
             separation_starts=1, separation_trackers=1, separation_refine=0, batch_size=1,
         )  # fmt: skip
@@ -231,18 +237,22 @@ class ScaledProblem(NamedTuple):
     """The problem of one scenario in the solver's scaled variables ``z (N,)``.
 
     ``free(z) = x0 + length_scale * z`` are the free points (m); ``cost(z)`` is the
-    objective divided by its value at ``x0``; ``residuals(z)`` are the ``G``
-    constraint rows ``g + margin`` (separation by a cold
-    :func:`jaxbez.distance.local_min_distance`); ``tracked_residuals(z, trackers)``
-    are the same rows with the distance warm-started from ``trackers (P, K, 2)``
-    (closest-point parameters per vehicle pair), returning ``(g, trackers)``;
-    ``initial_trackers(z)`` starts them. Shared with the scipy baselines so that
-    every solver sees the same problem.
+    objective divided by its value at ``x0``; ``residuals(z)`` are the constraint
+    rows ``g + margin`` with one separation row per vehicle pair, a cold
+    :func:`jaxbez.distance.local_min_distance` (what the scipy baseline uses).
+
+    The solver's rows are ``tracked_residuals(z, trackers) (G,)``: the same
+    kinematic rows and ``K`` separation rows per pair, the distances at the
+    parameters ``trackers (P, K, 2)`` of tracked local minima;
+    ``tracked_jacobian(z, trackers)`` returns them with their Jacobian ``(G, N)``;
+    ``initial_trackers(z)`` finds the trackers and ``update_trackers(z, trackers)``
+    moves them with the curves (between iterations, not differentiated).
     """
 
     cost: object
     residuals: object
     tracked_residuals: object
+    tracked_jacobian: object
     initial_trackers: object
     update_trackers: object
     free: object
@@ -311,19 +321,49 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
         )  # fmt: skip
         return jax.vmap(update)(*pairs(z), trackers)
 
+    num_vehicles, local = shape[0], int(np.prod(shape[1:]))
+
+    def kinematic_flat(z):
+        return jnp.concatenate(kinematic_rows(free(z))) + cfg.constraint_margin
+
+    def separation_flat(z, trackers):
+        track = functools.partial(distance._tracked_distances, refine_steps=0)
+        sep = jax.vmap(track)(*pairs(z), trackers)  # (P, K)
+        return 1.0 - sep.reshape(-1) / scenario.min_separation + cfg.constraint_margin
+
     def tracked_residuals(z, trackers):
-        rows = kinematic_rows(free(z))
-        if len(pair_i):
-            track = functools.partial(
-                distance._tracked_distances, refine_steps=cfg.separation_refine
-            )
-            sep = jax.vmap(track)(*pairs(z), trackers)  # (P, K)
-            rows.append(1.0 - sep.reshape(-1) / scenario.min_separation)
-        return jnp.concatenate(rows) + cfg.constraint_margin
+        # Separation: distances at the trackers' parameters, held fixed within an
+        # iteration (update_trackers refines them between iterations).
+        if not len(pair_i):
+            return kinematic_flat(z)
+        return jnp.concatenate([kinematic_flat(z), separation_flat(z, trackers)])
+
+    def tracked_jacobian(z, trackers):
+        """``(g (G,), J (G, N))`` of :func:`tracked_residuals`, cheaply.
+
+        Every kinematic row depends on one vehicle's points only, so perturbing the
+        same local coordinate of every vehicle at once gives each row's derivative
+        with respect to its own vehicle's coordinate (Curtis-Powell-Reid column
+        compression): ``local = (n-3) d`` JVPs instead of ``N = m local``. The rows
+        of each block are vehicle-major (``problem.constraints``' layout).
+        """
+        g_kin, jvp_kin = jax.linearize(kinematic_flat, z)
+        seeds = jnp.tile(jnp.eye(local), (1, num_vehicles))  # (local, N)
+        compressed = jax.vmap(jvp_kin)(seeds).T  # (G_kin, local)
+        sizes = [block.shape[-1] for block in kinematic_rows(x0)]
+        owner = np.concatenate([np.repeat(np.arange(num_vehicles), n // num_vehicles)
+                                for n in sizes])  # fmt: skip
+        mask = jnp.asarray(np.arange(num_vehicles)[None, :] == owner[:, None], z.dtype)
+        jac = (mask[:, :, None] * compressed[:, None, :]).reshape(len(owner), -1)
+        if not len(pair_i):
+            return g_kin, jac
+        g_sep, jvp_sep = jax.linearize(lambda z: separation_flat(z, trackers), z)
+        jac_sep = jax.vmap(jvp_sep, out_axes=1)(jnp.eye(z.shape[0]))
+        return jnp.concatenate([g_kin, g_sep]), jnp.concatenate([jac, jac_sep])
 
     return ScaledProblem(
-        cost, residuals, tracked_residuals, initial_trackers, update_trackers, free,
-        int(np.prod(shape)),
+        cost, residuals, tracked_residuals, tracked_jacobian, initial_trackers,
+        update_trackers, free, int(np.prod(shape)),
     )  # fmt: skip
 
 
@@ -412,8 +452,7 @@ def _instance_solver(cfg: SolverConfig):
         # newly found closest pair); within the iteration they are fixed, so the
         # line search sees the same smooth rows as the Jacobian.
         trackers = prob.update_trackers(st.z, st.trackers)
-        g, linear = jax.linearize(lambda z: prob.tracked_residuals(z, trackers), st.z)
-        jac = jax.vmap(linear, out_axes=1)(jnp.eye(prob.size))  # (G, N)
+        g, jac = prob.tracked_jacobian(st.z, trackers)  # (G,), (G, N)
         f, grad_f = jax.value_and_grad(prob.cost)(st.z)
         hess_f = hess_f0 if cfg.objective == "energy" else jax.hessian(prob.cost)(st.z)
 
@@ -591,23 +630,94 @@ def _compile_key(cfg: SolverConfig) -> SolverConfig:
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled_chunk(cfg: SolverConfig):
-    """jit(vmap(instance solve) + certified check + costs) for one config."""
-    _, _, run = _instance_solver(cfg)
+def _compiled_segment(cfg: SolverConfig):
+    """jit(vmap(lane)): up to ``segment_steps`` iterations of every running lane.
 
-    def chunk(x0, scenario):
-        free, state = jax.vmap(run)(x0, scenario)
+    A lane flagged ``fresh`` first starts over on its (new) instance; lanes that are
+    not running (finished or idle) do nothing.
+    """
+    init, step, _ = _instance_solver(cfg)
+
+    def lane(state, x0, scenario, fresh):
+        state = jax.tree.map(lambda new, old: jnp.where(fresh, new, old), init(x0, scenario), state)
+        stop = state.steps + cfg.segment_steps
+        return jax.lax.while_loop(
+            lambda st: (st.status == _RUNNING) & (st.steps < stop),
+            lambda st: step(st, x0, scenario),
+            state,
+        )
+
+    return jax.jit(jax.vmap(lane)), jax.vmap(init)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_finish(cfg: SolverConfig):
+    """jit(vmap(certified check + costs)) of final points."""
+
+    def finish(free, scenario, invalid):
         max_violation, min_sep = jax.vmap(
             lambda x, s: _certify_one(x, s, cfg.bound_depth, cfg.certify_tol)
         )(free, scenario)
-        ok = state.status != int(Status.INVALID_INPUT)
-        max_violation = jnp.where(ok, max_violation, jnp.inf)
+        max_violation = jnp.where(invalid, jnp.inf, max_violation)
         ctrl = problem.control_points(free, scenario)
         energy = jnp.sum(bezier.energy(ctrl, scenario.duration[:, None]), axis=-1)
         length = jnp.sum(bezier.arc_length(ctrl), axis=-1)
-        return free, ctrl, energy, length, max_violation, min_sep, state
+        return ctrl, energy, length, max_violation, min_sep
 
-    return jax.jit(chunk)
+    return jax.jit(finish)
+
+
+def _take(tree, index):
+    return jax.tree.map(lambda x: x[index], tree)
+
+
+def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress) -> _State:
+    """Solves ``S`` instances on ``min(batch_size, S)`` lanes; returns their final states.
+
+    The lanes run in segments of ``segment_steps`` iterations; between segments (on
+    the host, not per iteration) every finished lane hands its result back and takes
+    the next pending instance, so that a batch does not wait for its slowest
+    instance before new work starts (continuous batching). One compilation per
+    lane count and config.
+    """
+    total = x0.shape[0]
+    lanes = min(cfg.batch_size, total)
+    segment, init = _compiled_segment(_compile_key(cfg))
+    item = np.arange(lanes)  # the instance on each lane; -1: idle
+    pending = lanes
+    lane_x0, lane_scenario = x0[item], _take(scenario, item)
+    fresh = np.ones(lanes, bool)
+    shapes = jax.eval_shape(init, lane_x0, lane_scenario)
+    state = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+    leaves, treedef = jax.tree.flatten(shapes)
+    final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
+    while True:
+        state = segment(state, lane_x0, lane_scenario, fresh)
+        done = (np.asarray(state.status) != _RUNNING) & (item >= 0)
+        if done.any():
+            for out, leaf in zip(final, jax.tree.leaves(state), strict=True):
+                out[item[done]] = np.asarray(leaf)[done]
+            if progress is not None:
+                progress.update(int(done.sum()))
+        free_lanes = np.flatnonzero(done)
+        new = free_lanes[: max(0, min(len(free_lanes), total - pending))]
+        item[free_lanes] = -1
+        item[new] = np.arange(pending, pending + len(new))
+        pending += len(new)
+        if np.all(item < 0):
+            break
+        fresh = np.zeros(lanes, bool)
+        fresh[new] = True
+        if len(new):
+
+            def refill(lane, full, new=new):
+                lane = np.array(lane)
+                lane[new] = full[item[new]]
+                return lane
+
+            lane_x0 = refill(lane_x0, x0)
+            lane_scenario = jax.tree.map(refill, lane_scenario, scenario)
+    return jax.tree.unflatten(treedef, final)
 
 
 def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
@@ -625,45 +735,18 @@ def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
     return jnp.stack(guesses, axis=1)
 
 
-def _solve_chunk(chunk: Scenario, cfg: SolverConfig) -> Solution:
-    size, starts = chunk.batch_shape[0], cfg.num_starts
-    guesses = _initial_guesses(chunk, cfg)
-    x0 = guesses.reshape(size * starts, *guesses.shape[2:])
-    repeated = jax.tree.map(lambda x: jnp.repeat(x, starts, axis=0), chunk)
-    free, ctrl, energy, length, max_violation, min_sep, state = _compiled_chunk(_compile_key(cfg))(
-        x0, repeated
-    )
-    cost = energy if cfg.objective == "energy" else length
-    # The best start: the cheapest that passed the check, else the least violating.
-    success = (max_violation <= 0.0).reshape(size, starts)
-    by_cost = jnp.where(success, cost.reshape(size, starts), jnp.inf)
-    best = jnp.where(
-        jnp.any(success, axis=1),
-        jnp.argmin(by_cost, axis=1),
-        jnp.argmin(max_violation.reshape(size, starts), axis=1),
-    )
-    index = jnp.arange(size) * starts + best
-
-    def take(x):
-        return x[index]
-
-    return Solution(
-        ctrl=take(ctrl),
-        free=take(free),
-        cost=take(cost),
-        energy=take(energy),
-        length=take(length),
-        max_violation=take(max_violation),
-        min_separation=take(min_sep),
-        stationarity=take(state.stationarity),
-        status=take(state.status),
-        success=take(max_violation) <= 0.0,
-        outer_iterations=take(state.outer),
-        inner_iterations=take(state.steps),
-        function_evaluations=take(state.evaluations),
-        multipliers=take(state.multipliers),
-        start_index=best,
-    )
+def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig):
+    """The certified check and costs of all instances, in padded chunks of ``batch_size``."""
+    total = free.shape[0]
+    size = min(cfg.batch_size, total)
+    finish = _compiled_finish(_compile_key(cfg))
+    parts = []
+    for begin in range(0, total, size):
+        # The last chunk is padded by repeating its last instance: same shape.
+        index = np.minimum(np.arange(begin, begin + size), total - 1)
+        out = finish(free[index], _take(scenario, index), invalid[index])
+        parts.append([np.asarray(x)[: total - begin] for x in out])
+    return [np.concatenate(column) for column in zip(*parts, strict=True)]
 
 
 def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:
@@ -675,9 +758,11 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
 
     Returns:
         A :class:`Solution` with leading axis ``B``. No exception is raised because
-        some scenarios fail: see ``status`` and ``success``. Scenarios are solved in
-        chunks of ``config.batch_size`` (the last one padded), one compilation per
-        chunk shape and config.
+        some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
+        instances run on ``min(batch_size, B * num_starts)`` lanes of one compiled,
+        vmapped loop (continuous batching: finished lanes take pending instances
+        between segments of ``segment_steps`` iterations); one compilation per lane
+        count and config.
 
     Raises:
         TypeError: ``scenarios`` is not a Scenario.
@@ -699,21 +784,53 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
             f"scenarios must have batch shape (B,); got {scenarios.batch_shape}. "
             "Index or reshape the batch first."
         )
-    total = scenarios.batch_shape[0]
-    size = min(cfg.batch_size, total)
-    begins = range(0, total, size)
+    total, starts = scenarios.batch_shape[0], cfg.num_starts
+    host = jax.tree.map(np.asarray, scenarios)
+    guesses = np.asarray(_initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)
+    x0 = guesses.reshape(total * starts, *guesses.shape[2:])
+    instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
+    progress = None
     if cfg.progress:
         from tqdm.auto import tqdm
 
-        begins = tqdm(begins, desc="jaxbez.solve", unit="chunk")
-    pieces = []
-    for begin in begins:
-        # The last chunk is padded by repeating its last scenario: same shape, no recompile.
-        index = np.minimum(np.arange(begin, begin + size), total - 1)
-        chunk = jax.tree.map(lambda x, index=index: x[index], scenarios)
-        solution = _solve_chunk(chunk, cfg)
-        keep = min(size, total - begin)
-        pieces.append(jax.tree.map(lambda x, keep=keep: x[:keep], solution))
-    if len(pieces) == 1:
-        return pieces[0]
-    return jax.tree.map(lambda *parts: jnp.concatenate(parts, axis=0), *pieces)
+        progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
+    try:
+        state = _run_pool(x0, instances, cfg, progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    invalid = state.status == int(Status.INVALID_INPUT)
+    x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
+    free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
+    ctrl, energy, length, max_violation, min_sep = _finish(free, instances, invalid, cfg)
+    cost = energy if cfg.objective == "energy" else length
+    # The best start: the cheapest that passed the check, else the least violating.
+    success = (max_violation <= 0.0).reshape(total, starts)
+    by_cost = np.where(success, cost.reshape(total, starts), np.inf)
+    best = np.where(
+        success.any(axis=1),
+        np.argmin(by_cost, axis=1),
+        np.argmin(max_violation.reshape(total, starts), axis=1),
+    )
+    index = np.arange(total) * starts + best
+
+    def take(x):
+        return jnp.asarray(x[index])
+
+    return Solution(
+        ctrl=take(ctrl),
+        free=take(free),
+        cost=take(cost),
+        energy=take(energy),
+        length=take(length),
+        max_violation=take(max_violation),
+        min_separation=take(min_sep),
+        stationarity=take(state.stationarity),
+        status=take(state.status),
+        success=take(max_violation <= 0.0),
+        outer_iterations=take(state.outer),
+        inner_iterations=take(state.steps),
+        function_evaluations=take(state.evaluations),
+        multipliers=take(state.multipliers),
+        start_index=jnp.asarray(best),
+    )

@@ -118,7 +118,7 @@ def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
 def test_batched_solve_equals_solving_each_alone():
     scen = scenarios.generate(3, 3, "paper")
     batched = solve(scen)
-    one_by_one = solve(scen, config=SolverConfig(batch_size=1))  # three chunks of one
+    one_by_one = solve(scen, config=SolverConfig(batch_size=1))  # one lane, in turn
     alone = solve(scen[1:2])
     for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
         np.testing.assert_allclose(getattr(one_by_one, field), getattr(batched, field), atol=1e-6)
@@ -196,3 +196,18 @@ def test_bad_input_raises():
     with pytest.raises(ValueError, match="batch shape"):
         square = jax.tree.map(lambda x: x.reshape(2, 2, *x.shape[1:]), scenarios.generate(0, 4))
         solve(square)
+
+
+def test_compressed_jacobian_equals_the_dense_one():
+    config = SolverConfig()
+    for scen in (scenarios.generate(7, 1, "paper")[0],):
+        x0 = problem.initial_guess(scen, "random", key=jax.random.key(1), spread=500.0)
+        scaled = scaled_problem(x0, scen, config)
+        z = 0.1 * jax.random.normal(jax.random.key(2), (scaled.size,))
+        trackers = scaled.initial_trackers(z)
+        g, jac = jax.jit(scaled.tracked_jacobian)(z, trackers)
+        dense = jax.jit(jax.jacfwd(scaled.tracked_residuals))(z, trackers)
+        rows = jax.jit(scaled.tracked_residuals)(z, trackers)
+        np.testing.assert_allclose(g, rows, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(jac, dense, rtol=1e-10, atol=1e-12)
+        assert jac.shape == (g.shape[0], scaled.size)
