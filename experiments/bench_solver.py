@@ -1,11 +1,12 @@
 """Benchmark of jaxbez.solve (issue 5): throughput, compile time, memory, success.
 
 On the ``paper`` preset (``scenarios.generate(seed, B, "paper")``), for each batch
-size B: the compile time of one chunk (ahead-of-time ``lower().compile()``, apart
-from solving), scenarios per second after compilation (the compiled chunk that
-``solve()`` runs, median of ``--repeats`` runs; one run for B >= 4096), XLA's
-temporary buffer size for the chunk, the process's peak RSS so far, the certified
-success rate, median inner/outer iterations and the status counts.
+size B solved by one ``jaxbez.solve`` call with ``batch_size=B`` (B lanes), and for
+the ``--pooled`` runs (more scenarios than lanes: continuous batching): the compile
+time (a first call on NaN scenarios of the same shapes, which compiles everything
+and stops at once), scenarios per second after compilation (median of
+``--repeats`` runs; one run for B >= 4096), the process's peak RSS so far, the
+certified success rate, median inner/outer iterations and the status counts.
 
 Baseline, in the same run on the first ``--slsqp`` scenarios: a plain
 per-scenario ``scipy.optimize.minimize(method="SLSQP")`` loop over the same
@@ -43,35 +44,38 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def bench_batch(size: int, repeats: int, seed: int) -> tuple[dict, dict]:
-    config = SolverConfig(batch_size=size)
+def invalid_batch(scen):
+    """The same shapes with NaN data: every instance stops at once (INVALID_INPUT)."""
+    leaves, treedef = jax.tree.flatten(scen)
+    leaves[0] = jnp.full_like(leaves[0], jnp.nan)  # leaf 0 is `start`
+    return jax.tree.unflatten(treedef, leaves)
+
+
+def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, dict]:
+    config = SolverConfig(batch_size=lanes)
     scen = scenarios.generate(seed, size, "paper")
-    # Compile alone (ahead of time), on the exact arguments solve() passes.
-    x0 = solver._initial_guesses(scen, config)[:, 0]
-    compiled_fn = solver._compiled_chunk(solver._compile_key(config))
+    # Compile time: a first call on NaN scenarios of the same shapes compiles every
+    # function and then stops at once (all INVALID_INPUT).
     start = time.perf_counter()
-    compiled = compiled_fn.lower(x0, scen).compile()
+    jax.block_until_ready(solver.solve(invalid_batch(scen), config=config))
     compile_s = time.perf_counter() - start
-    memory = compiled.memory_analysis()
-    temp_mib = getattr(memory, "temp_size_in_bytes", 0) / 2**20 if memory else float("nan")
     times = []
     for _ in range(1 if size >= 4096 else repeats):
         start = time.perf_counter()
-        out = jax.block_until_ready(compiled(x0, scen))  # what solve() runs per chunk
+        out = jax.block_until_ready(solver.solve(scen, config=config))
         times.append(time.perf_counter() - start)
-    _, _, energy, _, max_violation, _, state = out
     solution = dict(
-        success=np.asarray(max_violation <= 0.0), energy=np.asarray(energy),
-        status=np.asarray(state.status), inner=np.asarray(state.steps),
-        outer=np.asarray(state.outer), evaluations=np.asarray(state.evaluations),
+        success=np.asarray(out.success), energy=np.asarray(out.energy),
+        status=np.asarray(out.status), inner=np.asarray(out.inner_iterations),
+        outer=np.asarray(out.outer_iterations), evaluations=np.asarray(out.function_evaluations),
     )  # fmt: skip
     median = statistics.median(times)
     status = collections.Counter(Status(int(s)).name for s in solution["status"])
     success = solution["success"]
     row = dict(
-        batch=size, compile_s=compile_s, solve_s=median, runs=len(times),
+        batch=size, lanes=min(lanes, size), compile_s=compile_s, solve_s=median, runs=len(times),
         scenarios_per_s=size / median, solved_per_s=success.sum() / median,
-        success_rate=float(success.mean()), xla_temp_mib=temp_mib, peak_rss_mib=peak_rss_mib(),
+        success_rate=float(success.mean()), peak_rss_mib=peak_rss_mib(),
         median_inner=float(np.median(solution["inner"])),
         median_outer=float(np.median(solution["outer"])),
         median_evaluations=float(np.median(solution["evaluations"])),
@@ -134,6 +138,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batches", default="64,256,1024,4096")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--pooled", default="4096@1024", help="SIZE@LANES runs: more scenarios than lanes"
+    )
     parser.add_argument("--slsqp", type=int, default=64, help="scenarios for the SLSQP loop")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
@@ -144,16 +151,22 @@ def main():
           f"{jax.device_count()} x {jax.devices()[0].platform}, jax {jax.__version__}")  # fmt: skip
 
     rows, by_size = [], {}
-    for size in sizes:
-        row, solution = bench_batch(size, args.repeats, args.seed)
+    runs = [(size, size) for size in sizes] + [
+        (int(size), int(lanes)) for size, lanes in
+        (pair.split("@") for pair in args.pooled.split(",") if pair)
+    ]  # fmt: skip
+    for size, lanes in runs:
+        row, solution = bench_batch(size, lanes, args.repeats, args.seed)
         rows.append(row)
-        by_size[size] = solution
+        if lanes == size:
+            by_size[size] = solution
         print(
-            f"B={size:6d}  compile {row['compile_s']:6.1f} s  solve {row['solve_s']:8.2f} s  "
+            f"B={size:6d} lanes={row['lanes']:5d}  compile {row['compile_s']:6.1f} s  "
+            f"solve {row['solve_s']:8.2f} s  "
             f"{row['scenarios_per_s']:7.1f} scen/s  {row['solved_per_s']:7.1f} solved/s  "
             f"success {row['success_rate']:.3f}  inner {row['median_inner']:.0f}  "
-            f"outer {row['median_outer']:.0f}  XLA temp {row['xla_temp_mib']:.0f} MiB  "
-            f"peak RSS {row['peak_rss_mib']:.0f} MiB  {row['status']}",
+            f"outer {row['median_outer']:.0f}  peak RSS {row['peak_rss_mib']:.0f} MiB  "
+            f"{row['status']}",
             flush=True,
         )
 
@@ -167,7 +180,7 @@ def main():
     both = reference["success"] & ours["success"]
     rel = (ours["energy"][both] - reference["energy"][both]) / reference["energy"][both]
     slsqp_rate = count / reference["times"].sum()
-    best = max(rows, key=lambda r: r["scenarios_per_s"])
+    best = max(rows, key=lambda r: r["solved_per_s"])
     baseline = dict(
         scenarios=count, slsqp_s=float(reference["times"].sum()),
         slsqp_scenarios_per_s=slsqp_rate,
@@ -179,6 +192,7 @@ def main():
         median_abs_rel_objective=float(np.median(np.abs(rel))) if both.any() else float("nan"),
         slsqp_median_iterations=float(np.median(reference["iterations"])),
         speedup_best=best["scenarios_per_s"] / slsqp_rate, best_batch=best["batch"],
+        best_lanes=best["lanes"],
     )  # fmt: skip
     print(
         f"SLSQP loop on {count}: {baseline['slsqp_s']:.1f} s, {slsqp_rate:.2f} scen/s, "
@@ -199,9 +213,14 @@ def main():
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 4))
-        batch = [r["batch"] for r in rows]
-        ax.loglog(batch, [r["scenarios_per_s"] for r in rows], "o-", label="jaxbez.solve")
-        ax.loglog(batch, [r["solved_per_s"] for r in rows], "s--", label="jaxbez.solve, solved")
+        one = [r for r in rows if r["lanes"] == r["batch"]]
+        batch = [r["batch"] for r in one]
+        ax.loglog(batch, [r["scenarios_per_s"] for r in one], "o-", label="jaxbez.solve")
+        ax.loglog(batch, [r["solved_per_s"] for r in one], "s--", label="jaxbez.solve, solved")
+        for r in rows:
+            if r["lanes"] != r["batch"]:
+                ax.loglog([r["batch"]], [r["scenarios_per_s"]], "^", color="C2",
+                          label=f"{r['batch']} scenarios on {r['lanes']} lanes")  # fmt: skip
         ax.axhline(slsqp_rate, color="k", ls=":", label="scipy SLSQP loop")
         ax.axhline(1000.0, color="r", ls="-.", lw=0.8, label="target: 1000 solved/s")
         ax.set_xlabel("batch size (paper preset scenarios)")

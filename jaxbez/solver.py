@@ -638,14 +638,18 @@ def _compiled_segment(cfg: SolverConfig):
     """
     init, step, _ = _instance_solver(cfg)
 
+    def strict(state):  # no weak types: every call sees the same signature
+        return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
+
     def lane(state, x0, scenario, fresh):
         state = jax.tree.map(lambda new, old: jnp.where(fresh, new, old), init(x0, scenario), state)
         stop = state.steps + cfg.segment_steps
-        return jax.lax.while_loop(
+        state = jax.lax.while_loop(
             lambda st: (st.status == _RUNNING) & (st.steps < stop),
-            lambda st: step(st, x0, scenario),
-            state,
+            lambda st: strict(step(st, x0, scenario)),
+            strict(state),
         )
+        return strict(state)
 
     return jax.jit(jax.vmap(lane)), jax.vmap(init)
 
