@@ -10,7 +10,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxbez import bezier, distance, problem, scenarios, solver  # noqa: E402
+from jaxbez import bezier, distance, problem, scenarios, solver, verify  # noqa: E402
 from jaxbez.solver import Solution, SolverConfig, Status, solve  # noqa: E402
 
 __version__ = "0.1.0"
@@ -26,4 +26,5 @@ __all__ = [
     "scenarios",
     "solve",
     "solver",
+    "verify",
 ]

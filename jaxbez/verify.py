@@ -1,0 +1,163 @@
+"""An independent certified check of paths: what counts as a success.
+
+:func:`verify` re-derives every constraint of the problem from the scenario and the
+control points alone. It does not import :mod:`jaxbez.problem` (nor the solver), so
+that a bug in the solver's constraint code cannot hide behind the same bug in the
+check (``shared/DESIGN.md``). Every bound holds for **every** ``tau``:
+
+==============  =================================================================
+constraint      check (``margin >= 0`` passes; dimensionless unless noted)
+==============  =================================================================
+boundary        the path's end points and end velocities (hodograph at ``s = 0, 1``)
+                equal the scenario's ``start, final, start_velocity,
+                final_velocity``; ``boundary_error`` in metres and m/s
+speed_min       ``lower(|v|^2) / f_min^2 - 1``, ``lower`` a certified Bernstein
+                range bound of ``|v|^2`` on ``2**bound_depth`` pieces
+speed_max       ``1 - upper(|v|^2) / f_max^2``
+accel           ``1 - upper(|a|^2) / s_max^2``
+airspace        ``1 - max_i |P_i - c|^2 / R^2`` over **all** control points (the
+                convex hull then lies in the sphere)
+separation      ``lower / E_min - 1``, ``lower`` the branch-and-bound certified
+                minimum path-to-path distance of every pair
+                (:func:`jaxbez.distance.min_distance`)
+==============  =================================================================
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier, distance
+from jaxbez._types import Array
+from jaxbez.scenarios import Scenario
+
+__all__ = ["MARGINS", "Verification", "verify"]
+
+MARGINS = ("speed_min", "speed_max", "accel", "airspace", "separation")
+
+
+class Verification(NamedTuple):
+    """Per-scenario margins of :func:`verify`; every field has the batch shape ``(B,)``.
+
+    Attributes:
+        boundary_error: largest deviation of the end points (m) or end velocities
+            (m/s) from the scenario's.
+        speed_min, speed_max, accel, airspace, separation: the worst margin of each
+            constraint over vehicles (pairs) and ``tau`` (dimensionless, ``>= 0``
+            holds; ``+inf`` for separation with one vehicle).
+        min_separation: certified lower bound of the smallest path-to-path
+            distance (m).
+        passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``.
+    """
+
+    boundary_error: Array
+    speed_min: Array
+    speed_max: Array
+    accel: Array
+    airspace: Array
+    separation: Array
+    min_separation: Array
+    passed: Array
+
+    def worst(self) -> tuple[Array, Array]:
+        """``(name index (B,), margin (B,))`` of each scenario's tightest constraint."""
+        margins = jnp.stack([getattr(self, name) for name in MARGINS], axis=-1)
+        return jnp.argmin(margins, axis=-1), jnp.min(margins, axis=-1)
+
+
+def verify(
+    scenarios: Scenario,
+    ctrl: Array,
+    *,
+    tol: float = 0.0,
+    boundary_tol: float = 1e-6,
+    bound_depth: int = 4,
+    distance_tol: float = 1e-3,
+) -> Verification:
+    """Certified check of paths ``ctrl`` against their scenarios.
+
+    Args:
+        scenarios: batch shape ``(B,)``.
+        ctrl: ``(B, m, n+1, d)`` control points (m), the scenarios' degree.
+        tol: allowed violation of each dimensionless margin (default 0: exact).
+        boundary_tol: allowed boundary error (m and m/s), for float64 rounding.
+        bound_depth: subdivision depth of the Bernstein range bounds.
+        distance_tol: tolerance (m) of the branch-and-bound distance (its lower
+            bound is certified whatever the tolerance; a looser one only costs
+            margin).
+
+    Returns:
+        :class:`Verification`.
+
+    Raises:
+        TypeError: ``scenarios`` is not a Scenario.
+        ValueError: shapes that do not match the scenarios.
+    """
+    if not isinstance(scenarios, Scenario):
+        raise TypeError(f"scenarios must be a jaxbez Scenario; got {type(scenarios).__name__}.")
+    if len(scenarios.batch_shape) != 1:
+        raise ValueError(f"scenarios must have batch shape (B,); got {scenarios.batch_shape}.")
+    ctrl = jnp.asarray(ctrl, jnp.float64)
+    expected = (*scenarios.batch_shape, scenarios.num_vehicles, scenarios.degree + 1,
+                scenarios.dim)  # fmt: skip
+    if ctrl.shape != expected:
+        raise ValueError(f"ctrl must have shape (B, m, n+1, d) = {expected}; got {ctrl.shape}.")
+    for name, value in dict(tol=tol, boundary_tol=boundary_tol, distance_tol=distance_tol).items():
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be finite and >= 0; got {value}.")
+    if distance_tol <= 0:
+        raise ValueError(f"distance_tol must be > 0; got {distance_tol}.")
+    margins = _margins(ctrl, scenarios, int(bound_depth))
+    if scenarios.num_vehicles >= 2:
+        i, j = distance.pair_indices(scenarios.num_vehicles)
+        found = distance.min_distance(ctrl[:, i], ctrl[:, j], tol=distance_tol)
+        min_separation = jnp.min(found.lower, axis=-1)
+        separation = min_separation / scenarios.min_separation - 1.0
+    else:
+        min_separation = jnp.full(scenarios.batch_shape, jnp.inf)
+        separation = min_separation
+    finite = jnp.all(jnp.isfinite(ctrl), axis=(-3, -2, -1))
+    boundary_error, speed_min, speed_max, accel, airspace = (
+        jnp.where(finite, x, jnp.inf if k == 0 else -jnp.inf) for k, x in enumerate(margins)
+    )
+    separation = jnp.where(finite & ~jnp.isnan(separation), separation, -jnp.inf)
+    passed = (
+        (boundary_error <= boundary_tol)
+        & (jnp.minimum(jnp.minimum(speed_min, speed_max), jnp.minimum(accel, airspace)) >= -tol)
+        & (separation >= -tol)
+    )
+    return Verification(
+        boundary_error, speed_min, speed_max, accel, airspace, separation, min_separation, passed
+    )
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _margins(ctrl, s: Scenario, depth: int):
+    """``(boundary_error, speed_min, speed_max, accel, airspace)``, each ``(B,)``."""
+    duration = s.duration[:, None]
+    velocity = bezier.derivative(ctrl, 1, duration)  # (B, m, n, d)
+    accel = bezier.derivative(ctrl, 2, duration)
+    ends = jnp.array([0.0, 1.0])
+    position, end_velocity = bezier.evaluate(ctrl, ends), bezier.evaluate(velocity, ends)
+    boundary_error = jnp.max(
+        jnp.stack([
+            jnp.linalg.norm(position[..., 0, :] - s.start, axis=-1),
+            jnp.linalg.norm(position[..., 1, :] - s.final, axis=-1),
+            jnp.linalg.norm(end_velocity[..., 0, :] - s.start_velocity, axis=-1),
+            jnp.linalg.norm(end_velocity[..., 1, :] - s.final_velocity, axis=-1),
+        ]),
+        axis=(0, 2),
+    )  # fmt: skip
+    speed_lo, speed_hi = bezier.bounds(bezier.product(velocity, velocity), depth)  # (B, m)
+    _, accel_hi = bezier.bounds(bezier.product(accel, accel), depth)
+    speed_min = jnp.min(speed_lo, axis=-1) / s.min_speed**2 - 1.0
+    speed_max = 1.0 - jnp.max(speed_hi, axis=-1) / s.max_speed**2
+    accel_margin = 1.0 - jnp.max(accel_hi, axis=-1) / s.max_accel**2
+    reach = jnp.sum((ctrl - s.centre[:, None, None, :]) ** 2, axis=-1)
+    airspace = 1.0 - jnp.max(reach, axis=(-2, -1)) / s.radius**2
+    return boundary_error, speed_min, speed_max, accel_margin, airspace

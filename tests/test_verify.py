@@ -1,0 +1,128 @@
+"""Tests of jaxbez.verify: tight, certified acceptance and rejection of paths."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbez import bezier, scenarios
+from jaxbez.scenarios import Scenario
+from jaxbez.verify import MARGINS, Verification, verify
+
+DURATION, DEGREE = 400.0, 5
+
+
+def along_x(x_points, offset_y=0.0):
+    """A degree-5 path on the line y = offset_y, z = 0, with the given x control points."""
+    ctrl = np.zeros((DEGREE + 1, 3))
+    ctrl[:, 0], ctrl[:, 1] = x_points, offset_y
+    return ctrl
+
+
+# Interior x control points P2, P3 (P1, P4 give 20 m/s at the ends) whose speed has a strict
+# interior minimum / maximum that 32 equally spaced samples miss by 0.3 % / 0.2 % (found by
+# a grid search; the test checks it).
+SLOW_MIDDLE, FAST_MIDDLE = (1700.0, 6313.0), (4483.0, 3529.0)
+
+
+def pair_and_scenario(middle=(2700.0, 5600.0), **limits):
+    """Two parallel, 100 m apart paths along x whose speed varies."""
+    x = np.array([0.0, 1600.0, *middle, 6400.0, 8000.0])
+    ctrl = np.stack([along_x(x), along_x(x, 100.0)])[None]  # (1, 2, 6, 3)
+    fields = dict(
+        start=ctrl[:, :, 0], final=ctrl[:, :, -1],
+        start_velocity=np.tile([20.0, 0.0, 0.0], (1, 2, 1)),
+        final_velocity=np.tile([20.0, 0.0, 0.0], (1, 2, 1)),
+        duration=[DURATION], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
+        min_separation=[60.0], centre=[[4000.0, 0.0, 0.0]], radius=[4500.0],
+    )  # fmt: skip
+    fields.update({name: [value] for name, value in limits.items()})
+    return Scenario(**fields), jnp.asarray(ctrl)
+
+
+def dense_extremes(ctrl, samples=200_001):
+    """Brute-force extremes of speed and acceleration (independent of the bounds)."""
+    s = jnp.linspace(0.0, 1.0, samples)
+    speed = jnp.linalg.norm(bezier.evaluate(bezier.derivative(ctrl, 1, DURATION), s), axis=-1)
+    accel = jnp.linalg.norm(bezier.evaluate(bezier.derivative(ctrl, 2, DURATION), s), axis=-1)
+    return float(speed.min()), float(speed.max()), float(accel.max()), s, speed, accel
+
+
+def test_feasible_paths_pass_with_the_expected_margins():
+    scen, ctrl = pair_and_scenario()
+    result = verify(scen, ctrl, bound_depth=8)
+    assert isinstance(result, Verification)
+    assert bool(result.passed[0])
+    lo, hi, acc, *_ = dense_extremes(ctrl[0, 0])
+    np.testing.assert_allclose(result.speed_min[0], lo**2 / 100.0 - 1.0, rtol=1e-3)
+    np.testing.assert_allclose(result.speed_max[0], 1.0 - hi**2 / 1600.0, rtol=1e-3)
+    np.testing.assert_allclose(result.accel[0], 1.0 - acc**2 / 0.64, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(result.min_separation[0], 100.0, atol=1e-3)
+    np.testing.assert_allclose(result.separation[0], 100.0 / 60.0 - 1.0, atol=1e-4)
+    assert float(result.boundary_error[0]) < 1e-9
+    index, margin = result.worst()
+    assert MARGINS[int(index[0])] in MARGINS and float(margin[0]) > 0
+
+
+@pytest.mark.parametrize("constraint", ["speed_min", "speed_max", "accel"])
+def test_a_small_violation_is_rejected_even_between_sample_points(constraint):
+    middle = SLOW_MIDDLE if constraint == "speed_min" else FAST_MIDDLE
+    _, ctrl = pair_and_scenario(middle)
+    lo, hi, acc, s, speed, _ = dense_extremes(ctrl[0, 0])
+    coarse = speed[np.round(np.linspace(0.0, 1.0, 32) * (len(s) - 1)).astype(int)]
+    if constraint == "speed_min":
+        limits = dict(min_speed=lo * (1 + 1e-4))
+        assert float(coarse.min()) >= lo * (1 + 1e-4)  # invisible to 32 samples
+    elif constraint == "speed_max":
+        limits = dict(max_speed=hi * (1 - 1e-4))
+        assert float(coarse.max()) <= hi * (1 - 1e-4)  # invisible to 32 samples
+    else:  # the acceleration peaks at an end here; the bound must still be tight
+        limits = dict(max_accel=acc * (1 - 1e-4))
+    scen, ctrl = pair_and_scenario(middle, **limits)
+    result = verify(scen, ctrl)
+    assert not bool(result.passed[0])
+    assert float(getattr(result, constraint)[0]) < 0
+    # ... and the same limits loosened by 1 % pass (the bounds are tight at depth 8).
+    loose = {
+        name: value * (0.99 if name == "min_speed" else 1.01) for name, value in limits.items()
+    }
+    scen, ctrl = pair_and_scenario(middle, **loose)
+    assert bool(verify(scen, ctrl, bound_depth=8).passed[0])
+
+
+def test_separation_airspace_and_boundary_violations_are_rejected():
+    scen, ctrl = pair_and_scenario(min_separation=100.01)  # the paths are 100 m apart
+    result = verify(scen, ctrl, distance_tol=1e-6)
+    assert not bool(result.passed[0]) and float(result.separation[0]) < 0
+    scen, ctrl = pair_and_scenario(min_separation=99.99)
+    assert bool(verify(scen, ctrl, distance_tol=1e-6).passed[0])
+    # Airspace: a free control point pushed just outside the sphere.
+    scen, ctrl = pair_and_scenario()
+    outside = ctrl.at[0, 0, 2, 1].set(np.sqrt(4500.0**2 - 1300.0**2) + 0.01)
+    result = verify(scen, outside)
+    assert not bool(result.passed[0]) and float(result.airspace[0]) < 0
+    # Boundary: the start moved by 1 mm.
+    moved = ctrl.at[0, 1, 0, 2].add(1e-3)
+    result = verify(scen, moved)
+    assert not bool(result.passed[0])
+    np.testing.assert_allclose(result.boundary_error[0], 1e-3, rtol=1e-6)
+
+
+def test_non_finite_paths_fail_and_shapes_are_checked():
+    scen, ctrl = pair_and_scenario()
+    result = verify(scen, ctrl.at[0, 0, 3, 0].set(np.nan))
+    assert not bool(result.passed[0])
+    with pytest.raises(ValueError, match="shape"):
+        verify(scen, ctrl[:, :1])
+    with pytest.raises(TypeError, match="Scenario"):
+        verify(ctrl, ctrl)
+
+
+def test_verify_accepts_every_solver_success_on_the_paper_preset():
+    from jaxbez import solve
+
+    scen = scenarios.generate(0, 64, "paper")  # the shape test_solver compiles too
+    solution = solve(scen)
+    result = verify(scen, solution.ctrl)
+    # Every success of the solver's own certified check passes the independent one.
+    assert np.all(np.asarray(result.passed)[np.asarray(solution.success)])
+    assert np.asarray(solution.success).sum() >= 40
