@@ -385,7 +385,11 @@ class _State(NamedTuple):
 
 
 def _instance_solver(cfg: SolverConfig):
-    """``run(x0, scenario) -> (free, state)`` for one instance, to be vmapped."""
+    """``(init, step)`` for one instance (optimistix-style split), to be vmapped.
+
+    ``init(x0, scenario) -> state`` and ``step(state, x0, scenario) -> state``; an
+    instance is done when ``state.status != _RUNNING``.
+    """
     linesearch = optax.scale_by_backtracking_linesearch(
         max_backtracking_steps=cfg.max_backtracking, decrease_factor=0.5, slope_rtol=1e-4
     )
@@ -558,14 +562,7 @@ def _instance_solver(cfg: SolverConfig):
             damping=damping,
         )
 
-    def run(x0: Array, scenario: Scenario):
-        state = jax.lax.while_loop(
-            lambda st: st.status == _RUNNING, lambda st: step(st, x0, scenario), init(x0, scenario)
-        )
-        x0, _ = sanitize(x0, scenario)
-        return x0 + cfg.length_scale * state.z.reshape(x0.shape), state
-
-    return init, step, run
+    return init, step
 
 
 def _certify_one(free, scenario: Scenario, bound_depth: int, tol: float):
@@ -636,7 +633,7 @@ def _compiled_segment(cfg: SolverConfig):
     A lane flagged ``fresh`` first starts over on its (new) instance; lanes that are
     not running (finished or idle) do nothing.
     """
-    init, step, _ = _instance_solver(cfg)
+    init, step = _instance_solver(cfg)
 
     def strict(state):  # no weak types: every call sees the same signature
         return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)

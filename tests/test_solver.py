@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cases import crossing_pair, single_vehicle
 
 from jaxbez import bezier, distance, problem, scenarios
 from jaxbez.scenarios import Scenario
@@ -18,15 +19,6 @@ from jaxbez.solver import Solution, SolverConfig, Status, certify, scaled_proble
 # Success rate of the default config on the paper preset, measured by
 # experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
 BENCHMARK_SUCCESS = 0.752
-
-
-def single_vehicle():
-    return Scenario(
-        start=[[[0.0, 0.0, 0.0]]], start_velocity=[[[20.0, 0.0, 0.0]]],
-        final=[[[6000.0, 1500.0, 50.0]]], final_velocity=[[[16.0, 12.0, 0.0]]],
-        duration=[400.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
-        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
-    )  # fmt: skip
 
 
 def closed_form_minimum_energy(ctrl):
@@ -41,18 +33,6 @@ def closed_form_minimum_energy(ctrl):
     hessian = diff.T @ gram @ diff
     free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
     return np.linalg.solve(hessian[np.ix_(free, free)], -hessian[np.ix_(free, fixed)] @ ctrl[fixed])
-
-
-def crossing_pair():
-    """Two vehicles swapping sides through the origin: mirror images under (y, z) -> -(y, z)."""
-    return Scenario(
-        start=[[[-3000.0, -150.0, 0.0], [-3000.0, 150.0, 0.0]]],
-        start_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
-        final=[[[3000.0, 150.0, 0.0], [3000.0, -150.0, 0.0]]],
-        final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
-        duration=[300.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
-        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
-    )  # fmt: skip
 
 
 def dense_check(solution: Solution, scen: Scenario, samples=2001):

@@ -1,0 +1,24 @@
+"""Small scenarios with known answers, shared by the solver tests."""
+
+from jaxbez.scenarios import Scenario
+
+
+def single_vehicle():
+    return Scenario(
+        start=[[[0.0, 0.0, 0.0]]], start_velocity=[[[20.0, 0.0, 0.0]]],
+        final=[[[6000.0, 1500.0, 50.0]]], final_velocity=[[[16.0, 12.0, 0.0]]],
+        duration=[400.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
+        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
+    )  # fmt: skip
+
+
+def crossing_pair():
+    """Two vehicles swapping sides through the origin: mirror images under (y, z) -> -(y, z)."""
+    return Scenario(
+        start=[[[-3000.0, -150.0, 0.0], [-3000.0, 150.0, 0.0]]],
+        start_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
+        final=[[[3000.0, 150.0, 0.0], [3000.0, -150.0, 0.0]]],
+        final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
+        duration=[300.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
+        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
+    )  # fmt: skip
