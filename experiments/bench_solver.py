@@ -33,10 +33,10 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.optimize
 
 import jaxbez  # noqa: F401  (float64)
-from jaxbez import problem, scenarios, solver
+from jaxbez import scenarios, solver
+from jaxbez.reference import solve_scipy
 from jaxbez.solver import SolverConfig, Status
 
 
@@ -85,53 +85,19 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
 
 
 def slsqp_loop(scen, config: SolverConfig, *, maxiter=500, ftol=1e-10):
-    """One scipy SLSQP solve per scenario on the solver's scaled problem."""
-
-    @jax.jit
-    def cost_and_grad(z, x0, one):
-        prob = solver.scaled_problem(x0, one, config)
-        return jax.value_and_grad(prob.cost)(z)
-
-    @jax.jit
-    def residuals_and_jac(z, x0, one):
-        prob = solver.scaled_problem(x0, one, config)
-        return prob.residuals(z), jax.jacfwd(prob.residuals)(z)
-
-    guesses = problem.initial_guess(scen, "45deg")
-    first = jax.tree.map(lambda x: x[0], scen)
-    jax.block_until_ready(cost_and_grad(jnp.zeros(guesses[0].size), guesses[0], first))
-    jax.block_until_ready(residuals_and_jac(jnp.zeros(guesses[0].size), guesses[0], first))
-    frees, iterations, times = [], [], []
-    for k in range(scen.batch_shape[0]):
-        one, x0 = jax.tree.map(lambda x, k=k: x[k], scen), guesses[k]
-        cache = {}
-
-        def rows(z, x0=x0, one=one, cache=cache):
-            key = z.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = [np.asarray(v) for v in residuals_and_jac(z, x0, one)]
-            return cache[key]
-
-        start = time.perf_counter()
-        result = scipy.optimize.minimize(
-            lambda z, x0=x0, one=one: [np.asarray(v) for v in cost_and_grad(z, x0, one)],
-            np.zeros(x0.size), jac=True, method="SLSQP",
-            constraints=[dict(type="ineq", fun=lambda z, rows=rows: -rows(z)[0],
-                              jac=lambda z, rows=rows: -rows(z)[1])],
-            options=dict(maxiter=maxiter, ftol=ftol),
-        )  # fmt: skip
-        times.append(time.perf_counter() - start)
-        iterations.append(result.nit)
-        frees.append(np.asarray(x0) + config.length_scale * result.x.reshape(x0.shape))
-    free = jnp.asarray(np.stack(frees))
-    max_violation, _ = solver.certify(free, scen)
-    ctrl = problem.control_points(free, scen)
-    energy = np.asarray(problem.objective(free, scen, config.objective))
+    """One :func:`jaxbez.reference.solve_scipy` (SLSQP) per scenario, in this process."""
+    first = solve_scipy(scen[0], config=config, maxiter=1)  # compile outside the timing
+    del first
+    results = [
+        solve_scipy(scen[k], config=config, maxiter=maxiter, ftol=ftol)
+        for k in range(scen.batch_shape[0])
+    ]
     return dict(
-        ctrl=ctrl, energy=energy, success=np.asarray(max_violation <= 0.0),
-        iterations=np.asarray(iterations), times=np.asarray(times),
-    )  # fmt: skip
+        energy=np.array([r.energy for r in results]),
+        success=np.array([r.success for r in results]),
+        iterations=np.array([r.iterations for r in results]),
+        times=np.array([r.time_s for r in results]),
+    )
 
 
 def main():
