@@ -1,0 +1,48 @@
+"""Compare SolverConfig variants on the same paper scenarios (success, time, statuses).
+
+Each variant is a Python dict of SolverConfig fields. Times are a second call (after
+compilation) on one pool of B lanes.
+
+Usage:
+    python experiments/compare_configs.py [--batch 8] [--seed 0] "{}" "{'inner': 'lbfgs'}"
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import collections
+import time
+
+import jax
+import numpy as np
+
+import jaxbez
+from jaxbez import scenarios
+from jaxbez.solver import SolverConfig, Status
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("variants", nargs="+", help="dicts of SolverConfig fields")
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    scen = scenarios.generate(args.seed, args.batch, "paper")
+    for text in args.variants:
+        config = SolverConfig(**ast.literal_eval(text))
+        jax.block_until_ready(jaxbez.solve(scen, config=config))  # compile
+        start = time.perf_counter()
+        out = jax.block_until_ready(jaxbez.solve(scen, config=config))
+        elapsed = time.perf_counter() - start
+        status = collections.Counter(Status(int(s)).name for s in np.asarray(out.status))
+        print(
+            f"{text}: success {int(out.success.sum())}/{args.batch}, "
+            f"{1e3 * elapsed / args.batch:.1f} ms/scenario, max violation "
+            f"{float(out.max_violation.max()):.3g}, {dict(status)}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
