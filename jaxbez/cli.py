@@ -1,4 +1,4 @@
-"""Command line: ``jaxbez --version``, ``jaxbez demo``.
+"""Command line: ``jaxbez paper`` (the paper's experiment), ``jaxbez demo``, ``--version``.
 
 Argument parsing only; the work is done by library functions.
 """
@@ -56,12 +56,62 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _paper(args: argparse.Namespace) -> int:
+    """The paper's experiment: solve, compare, analyse, write report and files."""
+    from jaxbez.experiment import PaperConfig, run_paper
+    from jaxbez.reference import METHODS
+
+    names = {m.lower(): m for m in METHODS}
+    chosen = [] if args.reference.lower() == "none" else args.reference.lower().split(",")
+    unknown = [m for m in chosen if m not in names]
+    if unknown:
+        print(f"jaxbez paper: unknown reference {unknown}; choose from "
+              f"{', '.join(names)} or none.", file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        config = PaperConfig(
+            runs=args.runs, seed=args.seed, preset=args.preset,
+            references=tuple(names[m] for m in chosen), starts=args.starts,
+            restart_starts=args.restart_starts, processes=args.processes,
+            progress=not args.quiet,
+        )  # fmt: skip
+    except ValueError as error:
+        print(f"jaxbez paper: {error}", file=sys.stderr)
+        return 2
+    run_paper(args.out, config)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxbez", description="Spatially deconflicted Bézier paths for many UAVs."
     )
     parser.add_argument("--version", action="version", version=f"jaxbez {jaxbez.__version__}")
     commands = parser.add_subparsers(dest="command")
+    paper = commands.add_parser(
+        "paper",
+        help="the paper's experiment: 252 runs, JAX vs scipy, failure analysis",
+        description="Solves the paper's random scenarios with jaxbez.solve and a scipy "
+        "reference, verifies every path, explains every failure, and writes report.md, "
+        "results.csv, paths_<solver>.npz and figures into --out.",
+    )
+    paper.add_argument("--runs", type=int, default=252, help="scenarios (default: 252)")
+    paper.add_argument("--seed", type=int, default=0, help="scenario seed (default: 0)")
+    paper.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
+    paper.add_argument(
+        "--reference", default="slsqp",
+        help="comma-separated scipy references: slsqp, trust-constr, or none (default: slsqp)",
+    )  # fmt: skip
+    paper.add_argument("--starts", type=int, default=1, help="JAX starts per run (default: 1)")
+    paper.add_argument(
+        "--restart-starts", type=int, default=8,
+        help="starts of the restart of failed runs, 0 for none (default: 8)",
+    )  # fmt: skip
+    paper.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
+    paper.add_argument("--processes", type=int, default=None,
+                       help="scipy worker processes (default: all cores)")  # fmt: skip
+    paper.add_argument("--quiet", action="store_true", help="no progress bars")
+    paper.set_defaults(run=_paper)
     demo = commands.add_parser("demo", help="evaluate and plot a few curves to demo.png")
     demo.add_argument("--out", default="out", help="output folder (default: out)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")

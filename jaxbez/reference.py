@@ -83,6 +83,11 @@ def _cost_and_grad(z, x0, scenario, config):
 
 
 @functools.partial(jax.jit, static_argnums=3)
+def _rows(z, x0, scenario, config):
+    return solver.scaled_problem(x0, scenario, config).residuals(z)
+
+
+@functools.partial(jax.jit, static_argnums=3)
 def _rows_and_jac(z, x0, scenario, config):
     rows = solver.scaled_problem(x0, scenario, config).residuals
     return rows(z), jax.jacfwd(rows)(z)
@@ -117,14 +122,20 @@ def solve_scipy(
     if not isinstance(scenario, Scenario) or scenario.batch_shape != ():
         raise ValueError("scenario must be one Scenario with batch shape (); index a batch.")
     x0 = np.asarray(problem.initial_guess(scenario, "45deg") if x0 is None else x0, np.float64)
+    # The last point's rows, and its Jacobian once asked for: line-search trial
+    # points need only the rows.
     cache: dict = {}
 
-    def rows(z):
+    def rows(z, with_jacobian=False):
         key = z.tobytes()
-        if key not in cache:
+        if cache.get("key") != key:
             cache.clear()
-            cache[key] = [np.asarray(v) for v in _rows_and_jac(z, x0, scenario, cfg)]
-        return cache[key]
+            cache["key"] = key
+        if with_jacobian and "jac" not in cache:
+            cache["rows"], cache["jac"] = map(np.asarray, _rows_and_jac(z, x0, scenario, cfg))
+        elif "rows" not in cache:
+            cache["rows"] = np.asarray(_rows(z, x0, scenario, cfg))
+        return (cache["rows"], cache["jac"]) if with_jacobian else cache["rows"]
 
     def fun(z):
         value, grad = _cost_and_grad(z, x0, scenario, cfg)
@@ -133,15 +144,15 @@ def solve_scipy(
     start = time.perf_counter()
     z0 = np.zeros(x0.size)
     if method == "SLSQP":
+        inequality = dict(type="ineq", fun=lambda z: -rows(z), jac=lambda z: -rows(z, True)[1])
         result = scipy.optimize.minimize(
-            fun, z0, jac=True, method="SLSQP",
-            constraints=[dict(type="ineq", fun=lambda z: -rows(z)[0], jac=lambda z: -rows(z)[1])],
+            fun, z0, jac=True, method="SLSQP", constraints=[inequality],
             options=dict(maxiter=maxiter, ftol=ftol),
         )  # fmt: skip
         status = _SLSQP_STATUS.get(int(result.status), Status.STALLED)
     else:
         constraint = scipy.optimize.NonlinearConstraint(
-            lambda z: rows(z)[0], -np.inf, 0.0, jac=lambda z: rows(z)[1]
+            rows, -np.inf, 0.0, jac=lambda z: rows(z, True)[1]
         )
         result = scipy.optimize.minimize(
             fun, z0, jac=True, method="trust-constr", constraints=[constraint],
@@ -217,7 +228,7 @@ def solve_scipy_batch(
         bar = tqdm(total=total, desc=f"scipy {method}", unit="scenario")
     results: list = [None] * total
     # Small tasks keep every worker busy to the end; results come back per task.
-    tasks = [np.arange(total)[k :: processes * 4] for k in range(processes * 4)]
+    tasks = [np.arange(total)[k :: processes * 16] for k in range(processes * 16)]
     tasks = [(fields, t, method, config, maxiter, ftol) for t in tasks if len(t)]
     try:
         if processes == 1:

@@ -117,6 +117,12 @@ class SolverConfig:
             pending instance every ``segment_steps`` iterations. Bounds memory; one
             compilation per lane count.
         length_scale: metres per internal unit of the free variables.
+        repair: instances that stop ``CONVERGED`` but fail the certified check
+            (the in-loop separation tracked the wrong local minima of the distance)
+            are solved once more from their end point, with freshly searched
+            separation trackers and reset multipliers, on the lanes already
+            compiled; their counts add up. Measured on ``generate(0, 252)``: 12 of
+            the 16 feasible failures were of this kind.
         progress: show a progress bar over finished instances.
     """
 
@@ -148,6 +154,7 @@ class SolverConfig:
     certify_tol: float = 1e-3
     batch_size: int = 1024
     length_scale: float = 1000.0
+    repair: bool = True
     progress: bool = False
 
     def __post_init__(self):
@@ -622,7 +629,7 @@ def certify(
 def _compile_key(cfg: SolverConfig) -> SolverConfig:
     """The config with the fields that do not change the compiled code normalised."""
     return dataclasses.replace(
-        cfg, progress=False, batch_size=1, seed=0, random_spread=1.0, num_starts=1
+        cfg, progress=False, batch_size=1, seed=0, random_spread=1.0, num_starts=1, repair=True
     )
 
 
@@ -672,21 +679,25 @@ def _take(tree, index):
     return jax.tree.map(lambda x: x[index], tree)
 
 
-def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress) -> _State:
+def _run_pool(
+    x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress, lanes: int | None = None
+) -> _State:
     """Solves ``S`` instances on ``min(batch_size, S)`` lanes; returns their final states.
 
     The lanes run in segments of ``segment_steps`` iterations; between segments (on
     the host, not per iteration) every finished lane hands its result back and takes
     the next pending instance, so that a batch does not wait for its slowest
     instance before new work starts (continuous batching). One compilation per
-    lane count and config.
+    lane count and config; ``lanes`` (more than ``S`` allowed: the extra lanes
+    solve copies that are thrown away) reuses a lane count compiled before.
     """
     total = x0.shape[0]
-    lanes = min(cfg.batch_size, total)
+    lanes = min(cfg.batch_size, total) if lanes is None else lanes
     segment, init = _compiled_segment(_compile_key(cfg))
-    item = np.arange(lanes)  # the instance on each lane; -1: idle
-    pending = lanes
-    lane_x0, lane_scenario = x0[item], _take(scenario, item)
+    item = np.where(np.arange(lanes) < total, np.arange(lanes), -1)  # -1: idle
+    pending = min(lanes, total)
+    padded = np.minimum(np.arange(lanes), total - 1)
+    lane_x0, lane_scenario = x0[padded], _take(scenario, padded)
     fresh = np.ones(lanes, bool)
     shapes = jax.eval_shape(init, lane_x0, lane_scenario)
     state = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
@@ -721,6 +732,46 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress) -
     return jax.tree.unflatten(treedef, final)
 
 
+def _repair(free, instances: Scenario, state: _State, finished, cfg: SolverConfig):
+    """Solves the ``CONVERGED`` instances that failed the check once more from their end.
+
+    The second pass starts afresh at the returned point (new separation trackers
+    from the dense grid, zero multipliers) on the lane count and check chunk size
+    of the first pass, so nothing is compiled again. A repaired instance keeps the
+    second pass's point, status and multipliers; its iteration and evaluation
+    counts are the sums of both passes.
+    """
+    max_violation = finished[3]
+    retry = np.flatnonzero((state.status == int(Status.CONVERGED)) & (max_violation > 0.0))
+    if not len(retry):
+        return free, state, finished
+    total = free.shape[0]
+    lanes = min(cfg.batch_size, total)
+    subset = _take(instances, retry)
+    second = _run_pool(free[retry], subset, cfg, None, lanes=lanes)
+    second_free = free[retry] + cfg.length_scale * second.z.reshape(free[retry].shape)
+    second_finished = _finish(second_free, subset, np.zeros(len(retry), bool), cfg, size=lanes)
+    free = free.copy()
+    free[retry] = second_free
+    finished = [np.array(column) for column in finished]
+    for column, update in zip(finished, second_finished, strict=True):
+        column[retry] = update
+    first = state
+
+    def merge(name, old):
+        new = np.array(old)
+        value = np.asarray(getattr(second, name))
+        if name in ("outer", "steps", "evaluations"):
+            value = value + np.asarray(old)[retry]
+        new[retry] = value
+        return new
+
+    # (z stays the first pass's: the returned point is ``free``.)
+    names = ("multipliers", "stationarity", "outer", "steps", "evaluations", "status")
+    state = first._replace(**{name: merge(name, getattr(first, name)) for name in names})
+    return free, state, finished
+
+
 def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
     """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets."""
     guesses = [problem.initial_guess(scenarios, "45deg")]
@@ -736,10 +787,14 @@ def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
     return jnp.stack(guesses, axis=1)
 
 
-def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig):
-    """The certified check and costs of all instances, in padded chunks of ``batch_size``."""
+def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig, size: int | None = None):
+    """The certified check and costs of all instances, in padded chunks of ``size``.
+
+    ``size`` defaults to ``min(batch_size, instances)``; pass a chunk size compiled
+    before to reuse it.
+    """
     total = free.shape[0]
-    size = min(cfg.batch_size, total)
+    size = min(cfg.batch_size, total) if size is None else size
     finish = _compiled_finish(_compile_key(cfg))
     parts = []
     for begin in range(0, total, size):
@@ -803,7 +858,10 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     invalid = state.status == int(Status.INVALID_INPUT)
     x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
     free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
-    ctrl, energy, length, max_violation, min_sep = _finish(free, instances, invalid, cfg)
+    finished = _finish(free, instances, invalid, cfg)
+    if cfg.repair:
+        free, state, finished = _repair(free, instances, state, finished, cfg)
+    ctrl, energy, length, max_violation, min_sep = finished
     cost = energy if cfg.objective == "energy" else length
     # The best start: the cheapest that passed the check, else the least violating.
     success = (max_violation <= 0.0).reshape(total, starts)

@@ -143,9 +143,14 @@ def test_multi_start_is_never_worse_and_reports_the_winner():
         np.testing.assert_allclose(three.ctrl, one.ctrl, atol=1e-6)
 
 
-def test_paper_preset_success_rate_and_no_false_success():
+@pytest.fixture(scope="module")
+def paper64():
     scen = scenarios.generate(0, 64, "paper")
-    solution = solve(scen)
+    return scen, solve(scen)
+
+
+def test_paper_preset_success_rate_and_no_false_success(paper64):
+    scen, solution = paper64
     rate = float(np.mean(solution.success))
     assert abs(rate - BENCHMARK_SUCCESS) <= 0.08, rate
     # success is exactly the certified re-check, and an independent dense check agrees.
@@ -153,6 +158,24 @@ def test_paper_preset_success_rate_and_no_false_success():
     np.testing.assert_array_equal(np.asarray(max_violation <= 0.0), np.asarray(solution.success))
     dense_check(solution, scen, samples=501)
     assert set(np.unique(solution.status)) <= {int(s) for s in Status}
+
+
+def test_repair_solves_converged_but_uncertified_runs_again(paper64):
+    scen, repaired = paper64
+    plain = solve(scen, config=SolverConfig(repair=False))  # same lanes: no new compile
+    fooled = (np.asarray(plain.status) == Status.CONVERGED) & ~np.asarray(plain.success)
+    assert fooled.sum() >= 2  # the in-loop distance tracked the wrong minima
+    # Only those instances change; their counts are the sums of both passes.
+    for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
+        np.testing.assert_array_equal(np.asarray(getattr(repaired, field))[~fooled],
+                                      np.asarray(getattr(plain, field))[~fooled])  # fmt: skip
+    assert np.all(repaired.inner_iterations[fooled] > plain.inner_iterations[fooled])
+    assert np.all(repaired.outer_iterations[fooled] > plain.outer_iterations[fooled])
+    # Most of them are then certified successes (measured: all of them on this sample).
+    assert np.asarray(repaired.success)[fooled].mean() >= 0.5
+    assert np.all(
+        np.asarray(repaired.max_violation)[fooled] <= np.asarray(plain.max_violation)[fooled]
+    )
 
 
 @pytest.mark.parametrize(

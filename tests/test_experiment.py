@@ -1,0 +1,104 @@
+"""End to end: ``jaxbez paper`` on a handful of runs writes every file with its schema."""
+
+import csv
+import importlib.util
+
+import numpy as np
+import pytest
+
+from jaxbez import cli, verify
+from jaxbez.experiment import PaperConfig
+from jaxbez.report import CSV_COLUMNS, FIGURES, NPZ_KEYS
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import Status
+
+
+def _scenario_from_npz(data) -> Scenario:
+    runs = data["T"].shape[0]
+
+    def each(value):
+        return np.broadcast_to(value, (runs, *np.shape(value)))
+
+    return Scenario(
+        start=data["p0"], start_velocity=data["v0"], final=data["pf"], final_velocity=data["vf"],
+        duration=data["T"], min_speed=each(data["f_min"]), max_speed=each(data["f_max"]),
+        max_accel=each(data["s_max"]), min_separation=each(data["e_min"]),
+        centre=each(data["centre"]), radius=each(data["radius"]),
+        degree=data["ctrl"].shape[-2] - 1,
+    )  # fmt: skip
+
+
+def test_paper_command_writes_every_file_with_its_schema(tmp_path):
+    # Seed 9: runs 0 and 1 are solvable, run 2 is infeasible by construction (its
+    # clearance bound is 34 m < E_min = 60 m).
+    argv = ["paper", "--runs", "3", "--seed", "9", "--out", str(tmp_path), "--processes", "1",
+            "--restart-starts", "3", "--quiet"]  # fmt: skip
+    assert cli.main(argv) == 0
+
+    for name in FIGURES:
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert (tmp_path / "results.parquet").exists() == bool(importlib.util.find_spec("pyarrow"))
+
+    with (tmp_path / "results.csv").open() as f:
+        reader = csv.DictReader(f)
+        assert tuple(reader.fieldnames) == CSV_COLUMNS
+        rows = list(reader)
+    assert [(int(r["scenario"]), r["solver"]) for r in rows] == [
+        (k, solver) for solver in ("jax", "slsqp") for k in range(3)
+    ]
+    statuses = {s.name.lower() for s in Status}
+    for row in rows:
+        assert row["status"] in statuses
+        verified = row["verified"] == "True"
+        assert (row["cause"] == "") == verified
+        if verified:
+            assert float(row["worst_margin"]) >= 0.0
+        assert int(row["iterations"]) >= 1 and int(row["function_evaluations"]) >= 1
+        assert float(row["time_s"]) > 0
+    by_run = {(int(r["scenario"]), r["solver"]): r for r in rows}
+    for solver in ("jax", "slsqp"):
+        assert by_run[(2, solver)]["cause"] == "infeasible-clearance"
+        assert float(by_run[(2, solver)]["clearance_bound"]) < 60.0
+        assert by_run[(2, solver)]["verified"] == "False"
+
+    for solver in ("jax", "slsqp"):
+        with np.load(tmp_path / f"paths_{solver}.npz") as data:
+            assert set(data.files) == set(NPZ_KEYS)
+            assert data["ctrl"].shape == (3, 3, 6, 3)
+            assert data["success"].dtype == bool and data["success"].shape == (3,)
+            for key in ("p0", "v0", "pf", "vf"):
+                assert data[key].shape == (3, 3, 3)
+            assert data["T"].shape == (3,) and data["centre"].shape == (3,)
+            assert all(data[key].shape == () for key in ("f_min", "f_max", "s_max", "e_min",
+                                                          "radius"))  # fmt: skip
+            # No success in the file fails an independent check, redone from the file alone.
+            check = verify.verify(_scenario_from_npz(data), data["ctrl"])
+            assert np.all(np.asarray(check.passed)[data["success"]])
+            assert [by_run[(k, solver)]["verified"] == "True" for k in range(3)] == list(
+                data["success"]
+            )
+            assert not data["success"][2]
+
+    report = (tmp_path / "report.md").read_text()
+    for heading in ("## Success rates", "## Agreement", "## Iterations", "## Failure causes"):
+        assert heading in report
+    assert "| jax vs slsqp |" in report
+
+
+def test_paper_command_rejects_bad_arguments(tmp_path, capsys):
+    out = str(tmp_path / "never")
+    assert cli.main(["paper", "--reference", "fmincon", "--out", out]) == 2
+    assert "unknown reference" in capsys.readouterr().err
+    assert cli.main(["paper", "--runs", "0", "--out", out]) == 2
+    assert "runs" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [(dict(preset="nope"), "preset"), (dict(references=("SLSQP", "SLSQP")), "distinct"),
+     (dict(references=("fmincon",)), "references"), (dict(starts=0), "starts")],
+)  # fmt: skip
+def test_paper_config_validates(changes, message):
+    with pytest.raises(ValueError, match=message):
+        PaperConfig(**changes)
