@@ -117,12 +117,12 @@ class SolverConfig:
             pending instance every ``segment_steps`` iterations. Bounds memory; one
             compilation per lane count.
         length_scale: metres per internal unit of the free variables.
-        repair: instances that stop ``CONVERGED`` but fail the certified check
-            (the in-loop separation tracked the wrong local minima of the distance)
-            are solved once more from their end point, with freshly searched
-            separation trackers and reset multipliers, on the lanes already
-            compiled; their counts add up. Measured on ``generate(0, 252)``: 12 of
-            the 16 feasible failures were of this kind.
+        repair: an instance that stops ``CONVERGED`` while a cold dense distance
+            search finds a violated separation (its trackers followed the wrong
+            local minima of the distance) starts over once, on its lane, from its
+            current point with fresh trackers and zero multipliers, within what is
+            left of its budgets. Without it, 12 of the 16 feasible failures on
+            ``generate(0, 252)`` were of this kind.
         progress: show a progress bar over finished instances.
     """
 
@@ -637,16 +637,22 @@ def _compile_key(cfg: SolverConfig) -> SolverConfig:
 def _compiled_segment(cfg: SolverConfig):
     """jit(vmap(lane)): up to ``segment_steps`` iterations of every running lane.
 
-    A lane flagged ``fresh`` first starts over on its (new) instance; lanes that are
-    not running (finished or idle) do nothing.
+    A lane flagged ``fresh`` first starts over on its (new) instance, with the
+    counts ``spent`` of an earlier pass; lanes that are not running (finished or
+    idle) do nothing.
     """
     init, step = _instance_solver(cfg)
 
     def strict(state):  # no weak types: every call sees the same signature
         return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
 
-    def lane(state, x0, scenario, fresh):
-        state = jax.tree.map(lambda new, old: jnp.where(fresh, new, old), init(x0, scenario), state)
+    def lane(state, x0, scenario, fresh, spent):
+        # ``spent`` (outer, steps, evaluations) of an earlier pass on the same instance:
+        # a repair pass continues the counts and shares the budgets.
+        start = init(x0, scenario)
+        start = start._replace(outer=start.outer + spent[0], steps=start.steps + spent[1],
+                               evaluations=start.evaluations + spent[2])  # fmt: skip
+        state = jax.tree.map(lambda new, old: jnp.where(fresh, new, old), strict(start), state)
         stop = state.steps + cfg.segment_steps
         state = jax.lax.while_loop(
             lambda st: (st.status == _RUNNING) & (st.steps < stop),
@@ -656,6 +662,22 @@ def _compiled_segment(cfg: SolverConfig):
         return strict(state)
 
     return jax.jit(jax.vmap(lane)), jax.vmap(init)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_check(cfg: SolverConfig):
+    """jit(vmap): does the cold dense check see a violated row at ``z``?
+
+    The rows are :class:`ScaledProblem`'s ``residuals`` (the kinematic rows and one
+    separation row per pair from a fresh ``local_min_distance`` search, what the
+    scipy reference uses), against ``feasibility_tol``.
+    """
+
+    def violated(z, x0, scenario):
+        rows = scaled_problem(x0, scenario, cfg).residuals(z)
+        return jnp.max(rows) > cfg.feasibility_tol
+
+    return jax.jit(jax.vmap(violated))
 
 
 @functools.lru_cache(maxsize=16)
@@ -679,33 +701,57 @@ def _take(tree, index):
     return jax.tree.map(lambda x: x[index], tree)
 
 
-def _run_pool(
-    x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress, lanes: int | None = None
-) -> _State:
-    """Solves ``S`` instances on ``min(batch_size, S)`` lanes; returns their final states.
+def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress):
+    """Solves ``S`` instances on ``min(batch_size, S)`` lanes.
 
     The lanes run in segments of ``segment_steps`` iterations; between segments (on
     the host, not per iteration) every finished lane hands its result back and takes
     the next pending instance, so that a batch does not wait for its slowest
     instance before new work starts (continuous batching). One compilation per
-    lane count and config; ``lanes`` (more than ``S`` allowed: the extra lanes
-    solve copies that are thrown away) reuses a lane count compiled before.
+    lane count and config.
+
+    Repair (``cfg.repair``): a lane that stops ``CONVERGED`` although the cold
+    dense separation (:func:`_compiled_check`) says a constraint is violated (its
+    trackers missed a basin of the distance) starts over once, in place, from its
+    current point: fresh trackers, zero multipliers. Its counts carry over and the
+    budgets (``max_steps``, ``max_outer``) are shared by both passes, so a repair
+    never makes the loop longer than ``max_steps``.
+
+    Returns:
+        ``(states, starts)``: the final state of every instance and ``(S, ...)``
+        the point its last pass started from (``x0``, or the repair's start).
     """
     total = x0.shape[0]
-    lanes = min(cfg.batch_size, total) if lanes is None else lanes
+    lanes = min(cfg.batch_size, total)
     segment, init = _compiled_segment(_compile_key(cfg))
-    item = np.where(np.arange(lanes) < total, np.arange(lanes), -1)  # -1: idle
-    pending = min(lanes, total)
-    padded = np.minimum(np.arange(lanes), total - 1)
-    lane_x0, lane_scenario = x0[padded], _take(scenario, padded)
+    starts = np.array(x0)
+    repaired = np.zeros(total, bool)
+    item = np.arange(lanes)  # the instance on each lane; -1: idle
+    pending = lanes
+    lane_x0, lane_scenario = starts[item], _take(scenario, item)
     fresh = np.ones(lanes, bool)
+    spent = np.zeros((lanes, 3), np.int32)  # counts a fresh lane starts from
     shapes = jax.eval_shape(init, lane_x0, lane_scenario)
     state = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
     leaves, treedef = jax.tree.flatten(shapes)
     final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
     while True:
-        state = segment(state, lane_x0, lane_scenario, fresh)
+        state = segment(state, lane_x0, lane_scenario, fresh, spent)
         done = (np.asarray(state.status) != _RUNNING) & (item >= 0)
+        again = np.zeros(lanes, bool)
+        if cfg.repair:
+            candidate = done & (np.asarray(state.status) == int(Status.CONVERGED))
+            candidate &= ~repaired[np.maximum(item, 0)]
+            if candidate.any():
+                violated = np.asarray(_compiled_check(_compile_key(cfg))(
+                    state.z, lane_x0, lane_scenario))  # fmt: skip
+                again = candidate & violated
+        if again.any():
+            k = item[again]
+            repaired[k] = True
+            z = np.asarray(state.z)[again].reshape(starts[k].shape)
+            starts[k] = lane_x0[again] + cfg.length_scale * z
+            done &= ~again
         if done.any():
             for out, leaf in zip(final, jax.tree.leaves(state), strict=True):
                 out[item[done]] = np.asarray(leaf)[done]
@@ -720,56 +766,22 @@ def _run_pool(
             break
         fresh = np.zeros(lanes, bool)
         fresh[new] = True
-        if len(new):
+        fresh |= again
+        spent = np.zeros((lanes, 3), np.int32)
+        counts = (state.outer, state.steps, state.evaluations)
+        spent[again] = np.stack([np.asarray(x)[again] for x in counts], -1)
+        if fresh.any():
+            lane_x0 = np.array(lane_x0)
+            lane_x0[fresh] = starts[item[fresh]]
+            if len(new):
 
-            def refill(lane, full, new=new):
-                lane = np.array(lane)
-                lane[new] = full[item[new]]
-                return lane
+                def refill(lane, full, new=new):
+                    lane = np.array(lane)
+                    lane[new] = full[item[new]]
+                    return lane
 
-            lane_x0 = refill(lane_x0, x0)
-            lane_scenario = jax.tree.map(refill, lane_scenario, scenario)
-    return jax.tree.unflatten(treedef, final)
-
-
-def _repair(free, instances: Scenario, state: _State, finished, cfg: SolverConfig):
-    """Solves the ``CONVERGED`` instances that failed the check once more from their end.
-
-    The second pass starts afresh at the returned point (new separation trackers
-    from the dense grid, zero multipliers) on the lane count and check chunk size
-    of the first pass, so nothing is compiled again. A repaired instance keeps the
-    second pass's point, status and multipliers; its iteration and evaluation
-    counts are the sums of both passes.
-    """
-    max_violation = finished[3]
-    retry = np.flatnonzero((state.status == int(Status.CONVERGED)) & (max_violation > 0.0))
-    if not len(retry):
-        return free, state, finished
-    total = free.shape[0]
-    lanes = min(cfg.batch_size, total)
-    subset = _take(instances, retry)
-    second = _run_pool(free[retry], subset, cfg, None, lanes=lanes)
-    second_free = free[retry] + cfg.length_scale * second.z.reshape(free[retry].shape)
-    second_finished = _finish(second_free, subset, np.zeros(len(retry), bool), cfg, size=lanes)
-    free = free.copy()
-    free[retry] = second_free
-    finished = [np.array(column) for column in finished]
-    for column, update in zip(finished, second_finished, strict=True):
-        column[retry] = update
-    first = state
-
-    def merge(name, old):
-        new = np.array(old)
-        value = np.asarray(getattr(second, name))
-        if name in ("outer", "steps", "evaluations"):
-            value = value + np.asarray(old)[retry]
-        new[retry] = value
-        return new
-
-    # (z stays the first pass's: the returned point is ``free``.)
-    names = ("multipliers", "stationarity", "outer", "steps", "evaluations", "status")
-    state = first._replace(**{name: merge(name, getattr(first, name)) for name in names})
-    return free, state, finished
+                lane_scenario = jax.tree.map(refill, lane_scenario, scenario)
+    return jax.tree.unflatten(treedef, final), starts
 
 
 def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
@@ -787,14 +799,10 @@ def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
     return jnp.stack(guesses, axis=1)
 
 
-def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig, size: int | None = None):
-    """The certified check and costs of all instances, in padded chunks of ``size``.
-
-    ``size`` defaults to ``min(batch_size, instances)``; pass a chunk size compiled
-    before to reuse it.
-    """
+def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig):
+    """The certified check and costs of all instances, in padded chunks of ``batch_size``."""
     total = free.shape[0]
-    size = min(cfg.batch_size, total) if size is None else size
+    size = min(cfg.batch_size, total)
     finish = _compiled_finish(_compile_key(cfg))
     parts = []
     for begin in range(0, total, size):
@@ -851,17 +859,14 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
 
         progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
     try:
-        state = _run_pool(x0, instances, cfg, progress)
+        state, x0 = _run_pool(x0, instances, cfg, progress)  # x0: where each pass started
     finally:
         if progress is not None:
             progress.close()
     invalid = state.status == int(Status.INVALID_INPUT)
     x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
     free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
-    finished = _finish(free, instances, invalid, cfg)
-    if cfg.repair:
-        free, state, finished = _repair(free, instances, state, finished, cfg)
-    ctrl, energy, length, max_violation, min_sep = finished
+    ctrl, energy, length, max_violation, min_sep = _finish(free, instances, invalid, cfg)
     cost = energy if cfg.objective == "energy" else length
     # The best start: the cheapest that passed the check, else the least violating.
     success = (max_violation <= 0.0).reshape(total, starts)

@@ -171,7 +171,7 @@ def test_repair_solves_converged_but_uncertified_runs_again(paper64):
                                       np.asarray(getattr(plain, field))[~fooled])  # fmt: skip
     assert np.all(repaired.inner_iterations[fooled] > plain.inner_iterations[fooled])
     assert np.all(repaired.outer_iterations[fooled] > plain.outer_iterations[fooled])
-    # Most of them are then certified successes (measured: all of them on this sample).
+    # Most of them are then certified successes (measured: both of them on this sample).
     assert np.asarray(repaired.success)[fooled].mean() >= 0.5
     assert np.all(
         np.asarray(repaired.max_violation)[fooled] <= np.asarray(plain.max_violation)[fooled]
