@@ -9,7 +9,7 @@ fmincon then "converges" whenever those samples are satisfied.
 
 This script runs SLSQP (the stand-in for fmincon's SQP) on that formulation. The
 separation row per pair is ``1 - D_paper / E_min``, with the subdivision depth fixed
-per scenario at the initial guess (plus one). It runs on the scenarios of
+per scenario by the paper's rule at the initial guess. It runs on the scenarios of
 ``generate(seed, runs, "paper")`` that :func:`jaxbez.analysis.clearance_bound` proves
 infeasible, and for contrast on as many that it does not. For each run it records
 whether SLSQP reported convergence, the paper's estimate at the answer, and the
@@ -47,15 +47,19 @@ def _problem(scenario, x0, depth, num_samples):
     def cost(z):
         return problem.objective(free(z), scenario, "energy") / cost0
 
-    def rows(z):
-        x = free(z)
-        kinematic = problem.constraints(x, scenario, "sampled", num_samples=num_samples,
-                                        include_separation=False).flat()  # fmt: skip
-        ctrl = problem.control_points(x, scenario)
-        paper = distance._paper_search(ctrl[i], ctrl[j], depth)[0]
-        return jnp.concatenate([kinematic, 1.0 - paper / scenario.min_separation])
+    def kinematic(z):
+        return problem.constraints(free(z), scenario, "sampled", num_samples=num_samples,
+                                   include_separation=False).flat()  # fmt: skip
 
-    return free, cost, rows
+    def separation(z):
+        ctrl = problem.control_points(free(z), scenario)
+        paper = distance._paper_search(ctrl[i], ctrl[j], depth)[0]
+        return 1.0 - paper / scenario.min_separation
+
+    def rows(z):
+        return jnp.concatenate([kinematic(z), separation(z)])
+
+    return free, cost, rows, kinematic, separation
 
 
 @functools.cache
@@ -66,8 +70,10 @@ def _compiled(depth, num_samples):
         return jax.value_and_grad(_problem(scenario, x0, depth, num_samples)[1])(z)
 
     def rows_jac(z, x0, scenario):
-        rows = _problem(scenario, x0, depth, num_samples)[2]
-        return rows(z), jax.jacfwd(rows)(z)
+        _, _, rows, kinematic, separation = _problem(scenario, x0, depth, num_samples)
+        # Few separation rows over many sample pairs: reverse mode for them.
+        jac = jax.numpy.concatenate([jax.jacfwd(kinematic)(z), jax.jacrev(separation)(z)])
+        return rows(z), jac
 
     def rows_only(z, x0, scenario):
         return _problem(scenario, x0, depth, num_samples)[2](z)
@@ -89,13 +95,12 @@ def solve_one(args):
     scenario = jax.tree.map(lambda x: x[index], batch)
     x0 = np.asarray(problem.initial_guess(scenario, "45deg"))
     ctrl0 = problem.control_points(x0, scenario)
-    depth = 0  # the paper's rule (every chord < E_min) at the initial guess, plus one level
+    depth = 0  # the paper's rule (every chord < E_min), at the initial guess
     while depth < 11:
         pieces = np.asarray(bezier.subdivide(ctrl0, depth))
         if np.max(np.linalg.norm(pieces[..., -1, :] - pieces[..., 0, :], axis=-1)) < 60.0:
             break
         depth += 1
-    depth += 1
     cost_grad, rows_jac, rows_only = _compiled(depth, num_samples)
     cache = {}
 
@@ -143,6 +148,7 @@ def main(argv=None) -> None:
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--maxiter", type=int, default=400, help="fmincon's default for SQP")
     parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--limit", type=int, default=None, help="runs per group (default: all)")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
 
@@ -151,13 +157,18 @@ def main(argv=None) -> None:
 
     scen = scenarios.generate(args.seed, args.runs, "paper")
     bound = analysis.clearance_bound(scen).bound
-    infeasible = np.flatnonzero(bound < 60.0)
+    infeasible = np.flatnonzero(bound < 60.0)[: args.limit]
     others = np.flatnonzero(bound >= 60.0)[: len(infeasible)]
     fields = {k: np.asarray(v) for k, v in scen.as_numpy().items()}
     fields["degree"] = int(fields["degree"])
     tasks = [(fields, int(k), args.maxiter, args.samples) for k in [*infeasible, *others]]
     begin = time.perf_counter()
-    with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
+    from jaxbez.reference import _single_threaded_children
+
+    with (
+        _single_threaded_children(),
+        multiprocessing.get_context("spawn").Pool(args.processes) as pool,
+    ):
         results = pool.map(solve_one, tasks, chunksize=1)
     wall = time.perf_counter() - begin
     for r in results:

@@ -76,6 +76,11 @@ class PaperConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
+        if self.processes is not None and (
+            isinstance(self.processes, bool) or not isinstance(self.processes, int)
+            or self.processes < 1
+        ):  # fmt: skip
+            raise ValueError(f"processes must be None or an int >= 1; got {self.processes!r}.")
         if self.preset not in scenarios.PRESETS:
             raise ValueError(
                 f"unknown preset {self.preset!r}; choose from {sorted(scenarios.PRESETS)}."

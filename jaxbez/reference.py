@@ -20,6 +20,7 @@ by scipy's exit flag, which is reported in ``status``.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import multiprocessing
 import os
@@ -195,6 +196,32 @@ def _worker(args):
     return indices, out
 
 
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Environment for worker processes: one XLA/BLAS thread each.
+
+    Each worker is one process per core; XLA's default intra-op thread pool (one
+    thread per core in every process) oversubscribes the machine. Measured on 32
+    paper scenarios, 2 cores: 67 s with two default workers against 30 s for one
+    process, their minimisations 4.7x slower each.
+    """
+    changes = {
+        "XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+                      " intra_op_parallelism_threads=1").strip(),
+        "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+    }  # fmt: skip
+    saved = {name: os.environ.get(name) for name in changes}
+    os.environ.update(changes)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def solve_scipy_batch(
     scenarios: Scenario,
     *,
@@ -240,7 +267,7 @@ def solve_scipy_batch(
                     bar.update(len(indices))
         else:
             context = multiprocessing.get_context("spawn")
-            with context.Pool(processes) as pool:
+            with _single_threaded_children(), context.Pool(processes) as pool:
                 for indices, out in pool.imap_unordered(_worker, tasks):
                     for k, r in zip(indices, out, strict=True):
                         results[k] = r

@@ -296,6 +296,7 @@ def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
         + ".",
         "",
     ]
+    lines += _reproduction_section(result)
     lines += _agreement_section(result)
     lines += _counts_section(result)
     lines += _causes_section(result)
@@ -313,6 +314,62 @@ def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _reproduction_section(result: PaperResult) -> list[str]:
+    """What reproduced and what did not, read off the measured figures."""
+    runs, total = result.runs, result.config.runs
+    paper_rate = 1 - PAPER_FAILURE_RATE
+    e_min = np.asarray(result.scenarios.min_separation)
+    proven = (
+        (result.clearance.bound < e_min) if result.clearance is not None else np.zeros(total, bool)
+    )
+    proven |= result.kinematic > 1 + 1e-6
+    paper_failures = round(PAPER_FAILURE_RATE * PAPER_RUNS)
+    lines = ["## What reproduced and what did not", ""]
+    for name, run in runs.items():
+        k = int(run.verified.sum())
+        low, high = analysis.wilson_interval(k, total)
+        verdict = "reproduced" if low <= paper_rate <= high else "not reproduced"
+        lines.append(
+            f"- Success rate, {name}: {_pct(k, total)} {_interval(k, total)} against "
+            f"the paper's 87.6 %: {verdict} (the interval "
+            f"{'contains' if verdict == 'reproduced' else 'excludes'} 87.6 %)."
+        )
+    n_proven = int(proven.sum())
+    lines.append(
+        f"- Infeasible by construction: {n_proven}/{total} = {_pct(n_proven, total)} "
+        f"{_interval(n_proven, total)} of these scenarios are proven infeasible; the paper "
+        f"reports {paper_failures}/{PAPER_RUNS} = 12.4 % "
+        f"{_interval(paper_failures, PAPER_RUNS)} failures. A solver that reports success on "
+        "every feasible scenario and on no infeasible one fails exactly the proven share or more."
+    )
+    feasible = ~proven
+    if feasible.any():
+        cells = [
+            f"{name} {_pct(int(r.verified[feasible].sum()), int(feasible.sum()))}"
+            for name, r in runs.items()
+        ]
+        anyone = np.any([r.verified for r in runs.values()] + [result.restart], axis=0)
+        cells.append(
+            f"any solver or the restart {_pct(int(anyone[feasible].sum()), int(feasible.sum()))}"
+        )
+        lines.append(
+            f"- On the {int(feasible.sum())} scenarios not proven infeasible: "
+            + ", ".join(cells)
+            + "."
+        )
+    for name, run in runs.items():
+        d = analysis.distribution(
+            run.iterations[run.verified], low=PAPER_ITERATIONS[0], high=PAPER_ITERATIONS[1]
+        )
+        lines.append(
+            f"- Iterations, {name}: median {d.median:.0f}, {100 * d.in_range:.0f} % of "
+            "the successes in the paper's 150-300: "
+            f"{'reproduced' if d.in_range >= 0.5 else 'not reproduced'} (not the same "
+            "quantity: fmincon counted its SQP iterations, these are this solver's own)."
+        )
+    return [*lines, ""]
 
 
 def _agreement_section(result: PaperResult) -> list[str]:

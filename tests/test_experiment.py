@@ -80,7 +80,13 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
             assert not data["success"][2]
 
     report = (tmp_path / "report.md").read_text()
-    for heading in ("## Success rates", "## Agreement", "## Iterations", "## Failure causes"):
+    for heading in (
+        "## Success rates",
+        "## What reproduced",
+        "## Agreement",
+        "## Iterations",
+        "## Failure causes",
+    ):
         assert heading in report
     assert "| jax vs slsqp |" in report
 
@@ -97,7 +103,8 @@ def test_paper_command_rejects_bad_arguments(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [(dict(preset="nope"), "preset"), (dict(references=("SLSQP", "SLSQP")), "distinct"),
-     (dict(references=("fmincon",)), "references"), (dict(starts=0), "starts")],
+     (dict(references=("fmincon",)), "references"), (dict(starts=0), "starts"),
+     (dict(processes=0), "processes")],
 )  # fmt: skip
 def test_paper_config_validates(changes, message):
     with pytest.raises(ValueError, match=message):
