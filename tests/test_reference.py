@@ -1,5 +1,6 @@
 """Tests of jaxbez.reference: the scipy reference against the JAX solver."""
 
+import jax
 import numpy as np
 import pytest
 from cases import crossing_pair, single_vehicle
@@ -42,13 +43,23 @@ def test_budget_exhaustion_is_max_iterations_and_success_is_certified():
     assert result.ctrl.shape == (3, 6, 3)
 
 
-def test_batch_on_two_processes_equals_one_by_one():
-    scen = scenarios.generate(1, 2, "paper")
+def test_batch_on_two_processes_returns_each_scenario_its_own_result():
+    # The workers run single-threaded XLA, the test process does not: float sums differ in
+    # their last bits and SLSQP amplifies that (measured: 2.4 mm on one coordinate), so
+    # pools are compared with pools. Reversing the order must give the same answers,
+    # exactly, each at its own scenario.
+    scen = scenarios.generate(1, 3, "paper")
     pooled = solve_scipy_batch(scen, processes=2, progress=False)
-    for k in range(2):
-        alone = solve_scipy(scen[k])
-        np.testing.assert_allclose(pooled[k].ctrl, alone.ctrl, atol=1e-6)
-        assert pooled[k].status == alone.status and pooled[k].success == alone.success
+    backwards = solve_scipy_batch(jax.tree.map(lambda x: x[::-1], scen), processes=2,
+                                  progress=False)[::-1]  # fmt: skip
+    for k in range(3):
+        np.testing.assert_array_equal(pooled[k].ctrl, backwards[k].ctrl)
+        assert pooled[k].status == backwards[k].status
+        assert pooled[k].success == backwards[k].success
+        np.testing.assert_allclose(pooled[k].ctrl[:, [0, 1, -2, -1]],
+                                   np.asarray(scenarios.fixed_control_points(scen[k])),
+                                   atol=1e-9)  # fmt: skip
+    assert len({float(r.cost) for r in pooled}) == 3  # three different scenarios
 
 
 def test_bad_method_raises():
