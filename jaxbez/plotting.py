@@ -125,7 +125,7 @@ def plot_iterations(runs, *, axes=None, paper_range=(150, 300)):
     bottom.set_xlabel("run")
     for ax in axes:
         ax.set_yscale("log")
-    top.legend(fontsize=7, ncol=3, loc="upper right")
+    top.legend(fontsize=7, ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     return axes
 
 
