@@ -89,31 +89,23 @@ def solve_one(args):
 
     import jaxbez  # noqa: F401  (float64)
     from jaxbez import bezier, problem, verify
+    from jaxbez.reference import last_point_rows
     from jaxbez.scenarios import Scenario
 
     batch = Scenario(**fields)
     scenario = jax.tree.map(lambda x: x[index], batch)
     x0 = np.asarray(problem.initial_guess(scenario, "45deg"))
     ctrl0 = problem.control_points(x0, scenario)
+    e_min = float(scenario.min_separation)
     depth = 0  # the paper's rule (every chord < E_min), at the initial guess
     while depth < 11:
         pieces = np.asarray(bezier.subdivide(ctrl0, depth))
-        if np.max(np.linalg.norm(pieces[..., -1, :] - pieces[..., 0, :], axis=-1)) < 60.0:
+        if np.max(np.linalg.norm(pieces[..., -1, :] - pieces[..., 0, :], axis=-1)) < e_min:
             break
         depth += 1
     cost_grad, rows_jac, rows_only = _compiled(depth, num_samples)
-    cache = {}
-
-    def rows(z, jac=False):
-        key = z.tobytes()
-        if cache.get("key") != key:
-            cache.clear()
-            cache["key"] = key
-        if jac and "jac" not in cache:
-            cache["rows"], cache["jac"] = map(np.asarray, rows_jac(z, x0, scenario))
-        elif "rows" not in cache:
-            cache["rows"] = np.asarray(rows_only(z, x0, scenario))
-        return (cache["rows"], cache["jac"]) if jac else cache["rows"]
+    rows = last_point_rows(lambda z: rows_only(z, x0, scenario),
+                           lambda z: rows_jac(z, x0, scenario))  # fmt: skip
 
     def fun(z):
         value, grad = cost_grad(z, x0, scenario)
@@ -129,7 +121,8 @@ def solve_one(args):
     free = _problem(scenario, x0, depth, num_samples)[0](result.x)
     ctrl = np.asarray(problem.control_points(free, scenario))
     final_rows = rows(result.x)
-    paper_sep = (1.0 - final_rows[-3:]) * 60.0
+    num_pairs = scenario.num_vehicles * (scenario.num_vehicles - 1) // 2
+    paper_sep = (1.0 - final_rows[-num_pairs:]) * e_min
     one = jax.tree.map(lambda x: np.asarray(x)[None], scenario)
     check = verify.verify(one, ctrl[None])
     return dict(

@@ -35,6 +35,7 @@ __all__ = [
     "failure_causes",
     "kinematic_bound",
     "objective_differences",
+    "proven_infeasible",
     "wilson_interval",
 ]
 
@@ -257,6 +258,23 @@ def kinematic_bound(scenarios: Scenario, *, num_samples: int = 33) -> np.ndarray
     return result
 
 
+# Relative slack on the LP optimum before ``kinematic_bound > 1`` counts as a proof
+# (HiGHS's default feasibility tolerance is 1e-7).
+_LP_SLACK = 1e-6
+
+
+def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
+    """``(B,)`` bool: a proof of infeasibility holds (clearance or kinematics).
+
+    Args:
+        clearance: ``(B,)`` :func:`clearance_bound` (m).
+        min_separation: ``(B,)`` or scalar ``E_min`` (m).
+        kinematic: ``(B,)`` :func:`kinematic_bound`.
+    """
+    clearance, kinematic = np.asarray(clearance, float), np.asarray(kinematic, float)
+    return (clearance < np.asarray(min_separation, float)) | (kinematic > 1.0 + _LP_SLACK)
+
+
 def failure_causes(
     success,
     *,
@@ -298,7 +316,7 @@ def failure_causes(
     e_min = np.broadcast_to(np.asarray(min_separation, float), success.shape)
     if not (clearance.shape == kinematic.shape == found.shape == success.shape):
         raise ValueError("success, clearance, kinematic and found_elsewhere must share (B,).")
-    proven = [clearance < e_min, kinematic > 1.0 + 1e-6]
+    proven = [clearance < e_min, kinematic > 1.0 + _LP_SLACK]
     tests = [*proven, found, clearance < (1.0 + near_band) * e_min]
     causes = np.full(success.shape, "unexplained", dtype=object)
     for name, holds in reversed(list(zip(CAUSES[:4], tests, strict=True))):

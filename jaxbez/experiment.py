@@ -257,7 +257,7 @@ def run_paper(out, config: PaperConfig | None = None) -> PaperResult:
     kinematic = analysis.kinematic_bound(scen)
     bound = clearance.bound if clearance is not None else np.full(config.runs, np.inf)
     e_min = np.asarray(scen.min_separation)
-    proven = (bound < e_min) | (kinematic > 1.0 + 1e-6)
+    proven = analysis.proven_infeasible(bound, e_min, kinematic)
     failed_somewhere = ~np.all([r.verified for r in runs.values()], axis=0)
     restart = np.zeros(config.runs, bool)
     restart_wall = 0.0

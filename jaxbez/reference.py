@@ -36,7 +36,7 @@ from jaxbez import bezier, problem, solver
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, Status
 
-__all__ = ["METHODS", "ReferenceResult", "solve_scipy", "solve_scipy_batch"]
+__all__ = ["METHODS", "ReferenceResult", "last_point_rows", "solve_scipy", "solve_scipy_batch"]
 
 METHODS = ("SLSQP", "trust-constr")
 
@@ -76,6 +76,35 @@ class ReferenceResult(NamedTuple):
     time_s: float
     scipy_status: int
     message: str
+
+
+def last_point_rows(rows, rows_and_jacobian):
+    """Constraint rows for scipy, cached at the last point; the Jacobian only on request.
+
+    scipy evaluates the constraints at every line-search trial point but asks for
+    their Jacobian only at accepted iterates, so the two are computed separately.
+
+    Args:
+        rows: ``z -> (G,)``.
+        rows_and_jacobian: ``z -> ((G,), (G, N))``.
+
+    Returns:
+        ``f(z, with_jacobian=False)``: the rows, or ``(rows, jacobian)``, as numpy.
+    """
+    cache: dict = {}
+
+    def cached(z, with_jacobian=False):
+        key = z.tobytes()
+        if cache.get("key") != key:
+            cache.clear()
+            cache["key"] = key
+        if with_jacobian and "jac" not in cache:
+            cache["rows"], cache["jac"] = map(np.asarray, rows_and_jacobian(z))
+        elif "rows" not in cache:
+            cache["rows"] = np.asarray(rows(z))
+        return (cache["rows"], cache["jac"]) if with_jacobian else cache["rows"]
+
+    return cached
 
 
 @functools.partial(jax.jit, static_argnums=3)
@@ -123,20 +152,9 @@ def solve_scipy(
     if not isinstance(scenario, Scenario) or scenario.batch_shape != ():
         raise ValueError("scenario must be one Scenario with batch shape (); index a batch.")
     x0 = np.asarray(problem.initial_guess(scenario, "45deg") if x0 is None else x0, np.float64)
-    # The last point's rows, and its Jacobian once asked for: line-search trial
-    # points need only the rows.
-    cache: dict = {}
-
-    def rows(z, with_jacobian=False):
-        key = z.tobytes()
-        if cache.get("key") != key:
-            cache.clear()
-            cache["key"] = key
-        if with_jacobian and "jac" not in cache:
-            cache["rows"], cache["jac"] = map(np.asarray, _rows_and_jac(z, x0, scenario, cfg))
-        elif "rows" not in cache:
-            cache["rows"] = np.asarray(_rows(z, x0, scenario, cfg))
-        return (cache["rows"], cache["jac"]) if with_jacobian else cache["rows"]
+    rows = last_point_rows(
+        lambda z: _rows(z, x0, scenario, cfg), lambda z: _rows_and_jac(z, x0, scenario, cfg)
+    )
 
     def fun(z):
         value, grad = _cost_and_grad(z, x0, scenario, cfg)

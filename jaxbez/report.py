@@ -27,6 +27,7 @@ __all__ = [
     "CSV_COLUMNS",
     "FIGURES",
     "NPZ_KEYS",
+    "load_paths",
     "write_figures",
     "write_paths",
     "write_report",
@@ -95,7 +96,7 @@ FIGURES = (
 
 def _rows(result: PaperResult):
     names = verify.MARGINS
-    bound = result.clearance.bound if result.clearance is not None else None
+    bound = _clearance(result)
     for name, run in result.runs.items():
         worst_index, worst = (np.asarray(x) for x in run.check.worst())
         for k in range(result.config.runs):
@@ -116,7 +117,7 @@ def _rows(result: PaperResult):
                 **{f"margin_{m}": float(getattr(run.check, m)[k]) for m in names},
                 worst_constraint=names[int(worst_index[k])],
                 worst_margin=float(worst[k]),
-                clearance_bound=float(bound[k]) if bound is not None else float("inf"),
+                clearance_bound=float(bound[k]),
                 kinematic_bound=float(result.kinematic[k]),
                 cause=str(result.causes[name][k]),
             )
@@ -161,6 +162,33 @@ def write_paths(out: pathlib.Path, result: PaperResult) -> list[pathlib.Path]:
         np.savez(path, ctrl=run.ctrl, success=run.verified, **common)
         files.append(path)
     return files
+
+
+def load_paths(path):
+    """Reads a ``paths_<solver>.npz`` back: ``(scenarios, ctrl, success)``.
+
+    Args:
+        path: the file written by :func:`write_paths`.
+
+    Returns:
+        The ``B`` scenarios rebuilt from the file alone, ``ctrl (B, m, n+1, d)`` (m)
+        and ``success (B,)`` (verified when written).
+    """
+    from jaxbez.scenarios import Scenario
+
+    with np.load(path) as data:
+        runs = data["T"].shape[0]
+
+        def each(key):
+            return np.broadcast_to(data[key], (runs, *data[key].shape))
+
+        scenarios = Scenario(
+            start=data["p0"], start_velocity=data["v0"], final=data["pf"],
+            final_velocity=data["vf"], duration=data["T"], min_speed=each("f_min"),
+            max_speed=each("f_max"), max_accel=each("s_max"), min_separation=each("e_min"),
+            centre=each("centre"), radius=each("radius"), degree=data["ctrl"].shape[-2] - 1,
+        )  # fmt: skip
+        return scenarios, data["ctrl"], data["success"]
 
 
 def _typical(result: PaperResult) -> int:
@@ -316,15 +344,19 @@ def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
     return path
 
 
+def _clearance(result: PaperResult) -> np.ndarray:
+    """``(B,)`` the clearance bound (m); ``inf`` with one vehicle."""
+    if result.clearance is None:
+        return np.full(result.config.runs, np.inf)
+    return np.asarray(result.clearance.bound)
+
+
 def _reproduction_section(result: PaperResult) -> list[str]:
     """What reproduced and what did not, read off the measured figures."""
     runs, total = result.runs, result.config.runs
     paper_rate = 1 - PAPER_FAILURE_RATE
     e_min = np.asarray(result.scenarios.min_separation)
-    proven = (
-        (result.clearance.bound < e_min) if result.clearance is not None else np.zeros(total, bool)
-    )
-    proven |= result.kinematic > 1 + 1e-6
+    proven = analysis.proven_infeasible(_clearance(result), e_min, result.kinematic)
     paper_failures = round(PAPER_FAILURE_RATE * PAPER_RUNS)
     lines = ["## What reproduced and what did not", ""]
     for name, run in runs.items():
@@ -462,11 +494,12 @@ def _causes_section(result: PaperResult) -> list[str]:
         bound = result.clearance.bound
         proven = int(np.sum(bound < e_min))
         total = result.config.runs
+        by_kinematics = int(np.sum(analysis.proven_infeasible(np.inf, e_min, result.kinematic)))
         lines += [
             "",
             f"Proven infeasible by the clearance bound: {proven}/{total} = "
             f"{_pct(proven, total)} {_interval(proven, total)}; by the kinematic "
-            f"relaxation: {int(np.sum(result.kinematic > 1 + 1e-6))} (largest "
+            f"relaxation: {by_kinematics} (largest "
             f"bound {np.max(result.kinematic):.2f} of s_max).",
             "",
             "Verified success rate by clearance bound:",

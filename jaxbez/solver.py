@@ -121,8 +121,7 @@ class SolverConfig:
             search finds a violated separation (its trackers followed the wrong
             local minima of the distance) starts over once, on its lane, from its
             current point with fresh trackers and zero multipliers, within what is
-            left of its budgets. Without it, 12 of the 16 feasible failures on
-            ``generate(0, 252)`` were of this kind.
+            left of its budgets (``docs/solver.md`` has the measured effect).
         progress: show a progress bar over finished instances.
     """
 

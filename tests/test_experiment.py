@@ -8,24 +8,8 @@ import pytest
 
 from jaxbez import cli, verify
 from jaxbez.experiment import PaperConfig
-from jaxbez.report import CSV_COLUMNS, FIGURES, NPZ_KEYS
-from jaxbez.scenarios import Scenario
+from jaxbez.report import CSV_COLUMNS, FIGURES, NPZ_KEYS, load_paths
 from jaxbez.solver import Status
-
-
-def _scenario_from_npz(data) -> Scenario:
-    runs = data["T"].shape[0]
-
-    def each(value):
-        return np.broadcast_to(value, (runs, *np.shape(value)))
-
-    return Scenario(
-        start=data["p0"], start_velocity=data["v0"], final=data["pf"], final_velocity=data["vf"],
-        duration=data["T"], min_speed=each(data["f_min"]), max_speed=each(data["f_max"]),
-        max_accel=each(data["s_max"]), min_separation=each(data["e_min"]),
-        centre=each(data["centre"]), radius=each(data["radius"]),
-        degree=data["ctrl"].shape[-2] - 1,
-    )  # fmt: skip
 
 
 def test_paper_command_writes_every_file_with_its_schema(tmp_path):
@@ -72,7 +56,9 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
             assert all(data[key].shape == () for key in ("f_min", "f_max", "s_max", "e_min",
                                                           "radius"))  # fmt: skip
             # No success in the file fails an independent check, redone from the file alone.
-            check = verify.verify(_scenario_from_npz(data), data["ctrl"])
+            scen, ctrl, success = load_paths(tmp_path / f"paths_{solver}.npz")
+            np.testing.assert_array_equal(success, data["success"])
+            check = verify.verify(scen, ctrl)
             assert np.all(np.asarray(check.passed)[data["success"]])
             assert [by_run[(k, solver)]["verified"] == "True" for k in range(3)] == list(
                 data["success"]
