@@ -38,7 +38,9 @@ def main():
         status = collections.Counter(Status(int(s)).name for s in np.asarray(out.status))
         print(
             f"{text}: success {int(out.success.sum())}/{args.batch}, "
-            f"{1e3 * elapsed / args.batch:.1f} ms/scenario, max violation "
+            f"{1e3 * elapsed / args.batch:.1f} ms/scenario, median inner/outer iterations "
+            f"{np.median(out.inner_iterations):.0f}/{np.median(out.outer_iterations):.0f}, "
+            f"max violation "
             f"{float(out.max_violation.max()):.3g}, {dict(status)}",
             flush=True,
         )

@@ -50,6 +50,7 @@ __all__ = [
     "evaluate",
     "product",
     "split",
+    "squared_derivative_forms",
     "subdivide",
 ]
 
@@ -426,6 +427,71 @@ def product(a: ControlPoints, b: ControlPoints) -> BernsteinCoeffs:
             f"{b.shape[-1]}."
         )
     return _product(a, b)
+
+
+def _hodograph_matrix(n: int, order: int) -> np.ndarray:
+    """``(n+1-order, n+1)``: the ``order``-th hodograph as a matrix (``s`` derivatives)."""
+    matrix = np.eye(n + 1)
+    for k in range(order):
+        degree = n - k
+        matrix = degree * (matrix[1:] - matrix[:-1])
+    return matrix
+
+
+@functools.lru_cache(maxsize=64)
+def squared_derivative_forms(
+    n: int, order: int = 1, depth: int | None = 0, num_samples: int | None = None
+) -> np.ndarray:
+    """Quadratic forms giving ``|d^order P / ds^order|^2`` from the control points.
+
+    ``|P^(r)(s)|^2`` is a quadratic form of the control points ``P (n+1, d)``, the
+    same one in every coordinate: each returned matrix ``M[k]`` gives one value
+    ``sum_d P[:, d] @ M[k] @ P[:, d] = einsum("ij,id,jd->", M[k], P, P)``. Two kinds:
+
+    * ``num_samples=None``: the Bernstein coefficients of ``|P^(r)|^2`` (degree
+      ``2 (n - r)``) on each of the ``2**depth`` pieces of :func:`subdivide`, piece
+      by piece (what ``subdivide(product(D, D)[..., None], depth)`` gives for the
+      hodograph ``D``): they bound the squared derivative on every piece;
+    * ``num_samples=K``: its values at ``K`` equally spaced parameters, ends
+      included.
+
+    The matrices are symmetric and built on the host (cached). Divide by
+    ``T**(2 r)`` for derivatives with respect to time ``tau = s T``. With them the
+    value and the gradient ``2 M[k] @ P`` of every row cost one small matrix
+    product, which the solver uses instead of differentiating the construction.
+
+    Args:
+        n: degree of the curve.
+        order: derivative order, ``1 <= order <= n``.
+        depth: subdivision depth (coefficient forms).
+        num_samples: number of samples (sample forms), or ``None``.
+
+    Returns:
+        ``(2**depth (2 (n - order) + 1), n+1, n+1)`` or ``(num_samples, n+1, n+1)``.
+
+    Examples:
+        >>> forms = squared_derivative_forms(2, 1)  # |P'|^2 of a quadratic, degree 2
+        >>> forms.shape
+        (3, 3, 3)
+    """
+    n = _as_count(n, "n", 1)
+    order = _as_count(order, "order", 1, n)
+    hodograph = _hodograph_matrix(n, order)  # (q+1, n+1), q = n - order
+    q = n - order
+    if num_samples is not None:
+        samples = _as_count(num_samples, "num_samples", 2)
+        basis = np.asarray(_bernstein(q, jnp.linspace(0.0, 1.0, samples)))  # (K, q+1)
+        rows = basis @ hodograph  # (K, n+1): P^(r)(s_k) = rows[k] @ P
+        forms = rows[:, :, None] * rows[:, None, :]
+    else:
+        depth = _as_count(depth, "depth", 0, _MAX_SUBDIVISION_DEPTH)
+        tensor = _product_tensor(q, q)  # (q+1, q+1, 2q+1)
+        coefficients = np.einsum("ijk,ia,jb->kab", tensor, hodograph, hodograph)
+        pieces = _subdivision_matrices(2 * q, depth)  # (2**depth, 2q+1, 2q+1)
+        forms = np.einsum("plk,kab->plab", pieces, coefficients).reshape(-1, n + 1, n + 1)
+    forms = 0.5 * (forms + np.swapaxes(forms, -1, -2))
+    forms.setflags(write=False)
+    return forms
 
 
 def _rounding_allowance(coeffs: Array, depth: int) -> Array:

@@ -239,18 +239,67 @@ class Solution(NamedTuple):
 # ------------------------------------------------------------ one instance
 
 
+class Linearization(NamedTuple):
+    """The solver's rows at a point and their Jacobian, kept in the problem's blocks.
+
+    Every kinematic row (speed, acceleration, airspace) depends on one vehicle's
+    free points only, so its Jacobian is stored per vehicle, ``(m, R, L)`` with
+    ``L = (n-3) d`` local variables, instead of a dense ``(m R, N)`` matrix that
+    is mostly zeros; the separation rows (few) are dense.
+
+    Attributes:
+        values: ``(G,)`` rows ``g + margin``: the ``m R`` kinematic rows
+            vehicle-major (row ``v R + r``), then the ``P K`` separation rows.
+        kinematic: ``(m, R, L)`` derivatives of vehicle ``v``'s rows with respect
+            to its own scaled variables ``z[v L:(v+1) L]``.
+        separation: ``(P K, N)`` derivatives of the separation rows.
+    """
+
+    values: Array
+    kinematic: Array
+    separation: Array
+
+    def transpose_times(self, weights: Array) -> Array:
+        """``J^T weights``: ``(G,)`` -> ``(N,)``."""
+        m, rows, _ = self.kinematic.shape
+        kin = jnp.einsum("vrl,vr->vl", self.kinematic, weights[: m * rows].reshape(m, rows))
+        return kin.reshape(-1) + self.separation.T @ weights[m * rows :]
+
+    def gram(self, weights: Array) -> Array:
+        """``J^T diag(weights) J``: ``(G,)`` -> ``(N, N)``, block-diagonal plus separation."""
+        m, rows, local = self.kinematic.shape
+        w = weights[: m * rows].reshape(m, rows)
+        blocks = jnp.einsum("vrl,vr,vrk->vlk", self.kinematic, w, self.kinematic)
+        eye = jnp.eye(m, dtype=blocks.dtype)
+        kin = (eye[:, None, :, None] * blocks[:, :, None, :]).reshape(m * local, m * local)
+        sep = self.separation
+        return kin + sep.T @ (weights[m * rows :, None] * sep)
+
+    def dense(self) -> Array:
+        """The whole ``(G, N)`` Jacobian (tests and diagnostics)."""
+        m, rows, _ = self.kinematic.shape
+        eye = jnp.eye(m, dtype=self.kinematic.dtype)
+        kin = (eye[:, None, :, None] * self.kinematic[:, :, None, :]).reshape(m * rows, -1)
+        return jnp.concatenate([kin, self.separation])
+
+
 class ScaledProblem(NamedTuple):
     """The problem of one scenario in the solver's scaled variables ``z (N,)``.
 
     ``free(z) = x0 + length_scale * z`` are the free points (m); ``cost(z)`` is the
     objective divided by its value at ``x0``; ``residuals(z)`` are the constraint
-    rows ``g + margin`` with one separation row per vehicle pair, a cold
+    rows ``g + margin`` in :meth:`jaxbez.problem.Constraints.flat`'s order, with
+    one separation row per vehicle pair, a cold
     :func:`jaxbez.distance.local_min_distance` (what the scipy baseline uses).
 
     The solver's rows are ``tracked_residuals(z, trackers) (G,)``: the same
-    kinematic rows and ``K`` separation rows per pair, the distances at the
+    kinematic rows, vehicle-major (``kinematic_order`` maps them to ``residuals``'
+    block order), and ``K`` separation rows per pair, the distances at the
     parameters ``trackers (P, K, 2)`` of tracked local minima;
-    ``tracked_jacobian(z, trackers)`` returns them with their Jacobian ``(G, N)``;
+    ``tracked_jacobian(z, trackers)`` returns them with their Jacobian as a
+    :class:`Linearization`, in closed form (the squared speed and acceleration are
+    quadratic forms of the control points, :func:`jaxbez.bezier.squared_derivative_forms`;
+    a distance between two fixed curve points is linear in them up to the norm);
     ``initial_trackers(z)`` finds the trackers and ``update_trackers(z, trackers)``
     moves them with the curves (between iterations, not differentiated).
     """
@@ -263,6 +312,48 @@ class ScaledProblem(NamedTuple):
     update_trackers: object
     free: object
     size: int
+    kinematic_order: np.ndarray
+
+
+def _kinematic_forms(n: int, cfg: SolverConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The speed and acceleration forms of ``cfg.mode`` (``s`` derivatives)."""
+    if cfg.mode == "certified":
+        kwargs = dict(depth=cfg.bound_depth)
+    else:
+        kwargs = dict(depth=None, num_samples=cfg.num_samples)
+    speed = bezier.squared_derivative_forms(n, 1, **kwargs)
+    accel = bezier.squared_derivative_forms(n, 2, **kwargs)
+    return speed, accel
+
+
+# Below this fraction of E_min two curve points count as touching (the distance's
+# gradient is then undefined; see _separating_normal). Far above round-off (1e-13 m
+# at kilometre coordinates), far below any distance that matters.
+_TOUCHING = 1e-6
+
+
+def _separating_normal(tangent_a: Array, tangent_b: Array) -> Array:
+    """Unit vectors ``(..., d)`` normal to both tangents (to ``tangent_a`` in 2-D).
+
+    The direction in which two paths that cross at a point can be pushed apart;
+    for parallel tangents (or in 2-D) a normal of ``tangent_a``, for a zero
+    tangent the first axis.
+    """
+    norm_a2 = jnp.sum(tangent_a**2, -1, keepdims=True)
+    if tangent_a.shape[-1] == 3:
+        candidates = [  # (vector, its squared norm for unit-angle tangents)
+            (jnp.cross(tangent_a, tangent_b), norm_a2 * jnp.sum(tangent_b**2, -1, keepdims=True)),
+            (jnp.cross(tangent_a, jnp.array([0.0, 0.0, 1.0])), norm_a2),
+            (jnp.cross(tangent_a, jnp.array([1.0, 0.0, 0.0])), norm_a2),
+        ]
+    else:
+        candidates = [(jnp.stack([-tangent_a[..., 1], tangent_a[..., 0]], -1), norm_a2)]
+    out = jnp.zeros_like(tangent_a).at[..., 0].set(1.0)
+    for vector, scale in candidates[::-1]:  # the first usable candidate wins
+        norm2 = jnp.sum(vector**2, -1, keepdims=True)
+        usable = norm2 > 1e-12 * scale
+        out = jnp.where(usable, vector / jnp.sqrt(jnp.where(usable, norm2, 1.0)), out)
+    return out
 
 
 def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> ScaledProblem:
@@ -276,6 +367,8 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     cfg = config
     scale = cfg.length_scale
     shape = x0.shape
+    num_vehicles, num_free, dim = shape
+    n = scenario.degree
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
 
     def free(z):
@@ -327,50 +420,107 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
         )  # fmt: skip
         return jax.vmap(update)(*pairs(z), trackers)
 
-    num_vehicles, local = shape[0], int(np.prod(shape[1:]))
+    # Kinematic rows in closed form: |P'|^2 and |P''|^2 (s derivatives) are quadratic
+    # forms of the control points; rows = weight * form + offset, per vehicle
+    # [speed_min, speed_max, accel, airspace] (problem.constraints' rows).
+    speed_forms, accel_forms = _kinematic_forms(n, cfg)
+    duration2 = scenario.duration**2
+    speed_weight = 1.0 / duration2
+    min_weight = -speed_weight / scenario.min_speed**2
+    max_weight = speed_weight / scenario.max_speed**2
+    accel_weight = 1.0 / (duration2**2 * scenario.max_accel**2)
+    radius2 = scenario.radius**2
+    num_rows = 2 * len(speed_forms) + len(accel_forms) + num_free  # per vehicle
 
-    def kinematic_flat(z):
-        return jnp.concatenate(kinematic_rows(free(z))) + cfg.constraint_margin
+    def kinematic(z, with_jacobian):
+        x = free(z)
+        ctrl = problem.control_points(x, scenario)  # (m, n+1, d)
+        gram = jnp.einsum("vid,vjd->vij", ctrl, ctrl)
+        speed2 = jnp.einsum("qij,vij->vq", speed_forms, gram)
+        accel2 = jnp.einsum("qij,vij->vq", accel_forms, gram)
+        offset = x - scenario.centre
+        values = jnp.concatenate(
+            [1.0 + min_weight * speed2, max_weight * speed2 - 1.0, accel_weight * accel2 - 1.0,
+             jnp.sum(offset**2, -1) / radius2 - 1.0], axis=1,
+        ) + cfg.constraint_margin  # fmt: skip
+        if not with_jacobian:
+            return values.reshape(-1), None
+        inner = slice(2, n - 1)  # the free points' columns
+        d_speed = 2.0 * scale * jnp.einsum("qfj,vjd->vqfd", speed_forms[:, inner], ctrl)
+        d_accel = (
+            2.0 * scale * accel_weight * jnp.einsum("qfj,vjd->vqfd", accel_forms[:, inner], ctrl)
+        )
+        eye = jnp.eye(num_free, dtype=x.dtype)
+        d_air = (2.0 * scale / radius2) * eye[None, :, :, None] * offset[:, None, :, :]
+        jac = jnp.concatenate(
+            [min_weight * d_speed, max_weight * d_speed, d_accel, d_air], axis=1
+        ).reshape(num_vehicles, num_rows, num_free * dim)
+        return values.reshape(-1), jac
 
-    def separation_flat(z, trackers):
-        track = functools.partial(distance._tracked_distances, refine_steps=0)
-        sep = jax.vmap(track)(*pairs(z), trackers)  # (P, K)
-        return 1.0 - sep.reshape(-1) / scenario.min_separation + cfg.constraint_margin
+    # Separation rows: distances between the curve points at the trackers' parameters.
+    one_hot = np.eye(num_vehicles)
+    pair_map = one_hot[pair_i], one_hot[pair_j]  # (P, m) each
+
+    def separation(z, trackers, with_jacobian):
+        a, b = pairs(z)
+        basis_a = bezier._bernstein(n, trackers[..., 0])  # (P, K, n+1)
+        basis_b = bezier._bernstein(n, trackers[..., 1])
+        diff = jnp.einsum("pki,pid->pkd", basis_a, a) - jnp.einsum("pki,pid->pkd", basis_b, b)
+        dist = bezier._safe_norm(diff)
+        values = (1.0 - dist / scenario.min_separation + cfg.constraint_margin).reshape(-1)
+        if not with_jacobian:
+            return values, None
+        # Where the paths touch (distance ~0, e.g. two exactly crossing paths) the
+        # norm has no gradient; any unit u gives the lower bound |a-b| >= u.(a-b),
+        # and the one that separates crossing paths is normal to both tangents.
+        touching = dist <= _TOUCHING * scenario.min_separation
+        tangent_a = jnp.einsum("pki,pid->pkd", bezier._bernstein(n - 1, trackers[..., 0]),
+                               bezier._hodograph(a))  # fmt: skip
+        tangent_b = jnp.einsum("pki,pid->pkd", bezier._bernstein(n - 1, trackers[..., 1]),
+                               bezier._hodograph(b))  # fmt: skip
+        normal = _separating_normal(tangent_a, tangent_b)
+        unit = jnp.where(
+            touching[..., None], normal, diff / jnp.where(touching, 1.0, dist)[..., None]
+        )
+        factor = scale / scenario.min_separation
+        d_a = -factor * basis_a[..., 2 : n - 1, None] * unit[..., None, :]  # (P, K, n-3, d)
+        d_b = factor * basis_b[..., 2 : n - 1, None] * unit[..., None, :]
+        jac = jnp.einsum("pv,pkl->pkvl", pair_map[0], d_a.reshape(*d_a.shape[:2], -1))
+        jac += jnp.einsum("pv,pkl->pkvl", pair_map[1], d_b.reshape(*d_b.shape[:2], -1))
+        return values, jac.reshape(values.shape[0], -1)
 
     def tracked_residuals(z, trackers):
-        # Separation: distances at the trackers' parameters, held fixed within an
-        # iteration (update_trackers refines them between iterations).
+        kin, _ = kinematic(z, False)
         if not len(pair_i):
-            return kinematic_flat(z)
-        return jnp.concatenate([kinematic_flat(z), separation_flat(z, trackers)])
+            return kin
+        return jnp.concatenate([kin, separation(z, trackers, False)[0]])
 
     def tracked_jacobian(z, trackers):
-        """``(g (G,), J (G, N))`` of :func:`tracked_residuals`, cheaply.
-
-        Every kinematic row depends on one vehicle's points only, so perturbing the
-        same local coordinate of every vehicle at once gives each row's derivative
-        with respect to its own vehicle's coordinate (Curtis-Powell-Reid column
-        compression): ``local = (n-3) d`` JVPs instead of ``N = m local``. The rows
-        of each block are vehicle-major (``problem.constraints``' layout).
-        """
-        g_kin, jvp_kin = jax.linearize(kinematic_flat, z)
-        seeds = jnp.tile(jnp.eye(local), (1, num_vehicles))  # (local, N)
-        compressed = jax.vmap(jvp_kin)(seeds).T  # (G_kin, local)
-        sizes = [block.shape[-1] for block in kinematic_rows(x0)]
-        owner = np.concatenate([np.repeat(np.arange(num_vehicles), n // num_vehicles)
-                                for n in sizes])  # fmt: skip
-        mask = jnp.asarray(np.arange(num_vehicles)[None, :] == owner[:, None], z.dtype)
-        jac = (mask[:, :, None] * compressed[:, None, :]).reshape(len(owner), -1)
+        kin, jac = kinematic(z, True)
         if not len(pair_i):
-            return g_kin, jac
-        g_sep, jvp_sep = jax.linearize(lambda z: separation_flat(z, trackers), z)
-        jac_sep = jax.vmap(jvp_sep, out_axes=1)(jnp.eye(z.shape[0]))
-        return jnp.concatenate([g_kin, g_sep]), jnp.concatenate([jac, jac_sep])
+            return Linearization(kin, jac, jnp.zeros((0, z.shape[0]), z.dtype))
+        sep, jac_sep = separation(z, trackers, True)
+        return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep)
 
     return ScaledProblem(
         cost, residuals, tracked_residuals, tracked_jacobian, initial_trackers,
-        update_trackers, free, int(np.prod(shape)),
+        update_trackers, free, int(np.prod(shape)), _kinematic_order(num_vehicles, n, cfg),
     )  # fmt: skip
+
+
+def _kinematic_order(num_vehicles: int, n: int, cfg: SolverConfig) -> np.ndarray:
+    """``order[k]``: the tracked (vehicle-major) row of block-order kinematic row ``k``.
+
+    Block order is :meth:`jaxbez.problem.Constraints.flat`'s: speed_min, speed_max,
+    accel, airspace, each vehicle-major.
+    """
+    speed, accel = _kinematic_forms(n, cfg)
+    sizes = [len(speed), len(speed), len(accel), n - 3]
+    starts = np.cumsum([0, *sizes[:-1]])
+    return np.concatenate([
+        (np.arange(num_vehicles)[:, None] * sum(sizes) + start + np.arange(size)).reshape(-1)
+        for start, size in zip(starts, sizes, strict=True)
+    ])  # fmt: skip
 
 
 class _State(NamedTuple):
@@ -388,6 +538,26 @@ class _State(NamedTuple):
     opt_state: object  # optax L-BFGS state (inner="lbfgs"); None otherwise
     hess_f0: Array  # (N, N) the cost's Hessian at the start (exact for the energy)
     damping: Array  # Levenberg-Marquardt damping of the (Gauss-)Newton model
+
+
+def _damped_newton_direction(hess: Array, grad: Array, damping: Array, objective: str) -> Array:
+    """``-(|H| + damping I)^-1 grad`` for the symmetric ``(N, N)`` model ``H``.
+
+    ``|H|`` takes absolute eigenvalues (the arc-length cost is not convex); the
+    Levenberg-Marquardt damping keeps steps short where the model, which ignores
+    inactive rows, would send them into new constraints. For the energy the model
+    is positive semi-definite (a convex quadratic cost plus a Gauss-Newton term), so
+    ``|H| = H`` and a Cholesky solve gives the same direction at a tenth of the
+    eigendecomposition's cost; a round-off relative to ``H``'s diagonal keeps the
+    factorisation defined when the penalty makes ``H`` huge.
+    """
+    if objective == "energy":
+        size = hess.shape[0]
+        shift = damping + 1e-13 * jnp.max(jnp.abs(jnp.diag(hess)))
+        factor = jnp.linalg.cholesky(hess + shift * jnp.eye(size, dtype=hess.dtype))
+        return -jax.scipy.linalg.cho_solve((factor, True), grad)
+    eigenvalues, vectors = jnp.linalg.eigh(hess)
+    return -vectors @ ((vectors.T @ grad) / (jnp.abs(eigenvalues) + damping))
 
 
 def _instance_solver(cfg: SolverConfig):
@@ -462,13 +632,14 @@ def _instance_solver(cfg: SolverConfig):
         # newly found closest pair); within the iteration they are fixed, so the
         # line search sees the same smooth rows as the Jacobian.
         trackers = prob.update_trackers(st.z, st.trackers)
-        g, jac = prob.tracked_jacobian(st.z, trackers)  # (G,), (G, N)
+        lin = prob.tracked_jacobian(st.z, trackers)  # rows (G,), Jacobian by blocks
+        g = lin.values
         f, grad_f = jax.value_and_grad(prob.cost)(st.z)
         hess_f = hess_f0 if cfg.objective == "energy" else jax.hessian(prob.cost)(st.z)
 
         # Multiplier estimate and KKT test at the current point.
         estimate = jnp.clip(st.multipliers + st.penalty * g, 0.0, cfg.multiplier_max)
-        stationarity = jnp.max(jnp.abs(grad_f + jac.T @ estimate))
+        stationarity = jnp.max(jnp.abs(grad_f + lin.transpose_times(estimate)))
         infeasibility = jnp.max(jnp.maximum(g, 0.0))
         complementarity = jnp.max(jnp.abs(jnp.minimum(-g, estimate)))
         converged = (
@@ -477,7 +648,9 @@ def _instance_solver(cfg: SolverConfig):
             & (stationarity <= cfg.stationarity_tol)
         )
         # Outer update (ALGENCAN) once the inner problem is solved or has had its steps.
-        grad_l = grad_f + jac.T @ (st.penalty * jnp.maximum(0.0, g + st.multipliers / st.penalty))
+        grad_l = grad_f + lin.transpose_times(
+            st.penalty * jnp.maximum(0.0, g + st.multipliers / st.penalty)
+        )
         inner_done = (jnp.max(jnp.abs(grad_l)) <= cfg.stationarity_tol) | (
             st.since_update >= cfg.inner_steps
         )
@@ -501,20 +674,14 @@ def _instance_solver(cfg: SolverConfig):
 
         shifted = jnp.maximum(0.0, g + multipliers / penalty)
         value = f + 0.5 * penalty * jnp.sum(shifted**2) - 0.5 * jnp.sum(multipliers**2) / penalty
-        grad = grad_f + jac.T @ (penalty * shifted)
+        grad = grad_f + lin.transpose_times(penalty * shifted)
         opt_state = st.opt_state
         if cfg.inner == "gauss-newton":
             # Gauss-Newton model of the augmented Lagrangian: the cost's Hessian plus
             # penalty * J_A^T J_A over the rows that are active in it.
-            active_jac = jac * (shifted > 0)[:, None]
-            hess = hess_f + penalty * active_jac.T @ active_jac
+            hess = hess_f + penalty * lin.gram((shifted > 0).astype(g.dtype))
             hess = 0.5 * (hess + hess.T)
-            # |eigenvalues| (the arc-length cost is not convex) plus Levenberg-Marquardt
-            # damping: the model ignores inactive rows, so long steps that would
-            # activate them are damped until steps are accepted at full length.
-            eigenvalues, vectors = jnp.linalg.eigh(hess)
-            magnitude = jnp.abs(eigenvalues) + st.damping
-            direction = -vectors @ ((vectors.T @ grad) / magnitude)
+            direction = _damped_newton_direction(hess, grad, st.damping, cfg.objective)
             # Not a descent direction (numerically): fall back to steepest descent.
             direction = jnp.where(
                 jnp.all(jnp.isfinite(direction)) & (direction @ grad < 0), direction, -grad
@@ -880,6 +1047,11 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     def take(x):
         return jnp.asarray(x[index])
 
+    # Multipliers in Constraints.flat's block order (the solver keeps its rows
+    # vehicle-major); the separation rows follow as they are.
+    kinematic = _kinematic_order(scenarios.num_vehicles, scenarios.degree, cfg)
+    row_order = np.concatenate([kinematic, np.arange(len(kinematic), state.multipliers.shape[1])])
+
     return Solution(
         ctrl=take(ctrl),
         free=take(free),
@@ -894,6 +1066,6 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
         outer_iterations=take(state.outer),
         inner_iterations=take(state.steps),
         function_evaluations=take(state.evaluations),
-        multipliers=take(state.multipliers),
+        multipliers=take(state.multipliers[:, row_order]),
         start_index=jnp.asarray(best),
     )

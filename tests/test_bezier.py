@@ -290,6 +290,37 @@ def test_product_matches_pointwise_dot(a, b):
     np.testing.assert_allclose(values, expected, atol=1e-13 * max(scale, 1e-300))
 
 
+@pytest.mark.parametrize("n, order, depth", [(4, 1, 0), (5, 1, 2), (5, 2, 2), (9, 2, 1)])
+def test_squared_derivative_forms_give_the_squared_derivative(rng, n, order, depth):
+    ctrl = random_curves(rng, n, 3, 1, scale=100.0)[0]
+    # Sample forms: |P^(r)(s)|^2 at equally spaced s; order 1 against the oracle's
+    # hodograph, order 2 against evaluating the second hodograph.
+    samples = bezier.squared_derivative_forms(n, order, num_samples=9)
+    s = np.linspace(0.0, 1.0, 9)
+    if order == 1:
+        curve = oracle.Curve(np.asfortranarray(ctrl.T), degree=n)
+        expected = np.array([np.sum(curve.evaluate_hodograph(x) ** 2) for x in s])
+    else:
+        expected = np.sum(np.asarray(bezier.evaluate(bezier.derivative(ctrl, order), s)) ** 2, -1)
+    values = np.einsum("kij,id,jd->k", samples, ctrl, ctrl)
+    np.testing.assert_allclose(values, expected, rtol=1e-12, atol=1e-12 * expected.max())
+    # Coefficient forms: piece p's Bernstein polynomial, at local parameter u, is the
+    # squared derivative at (p + u) / 2**depth; its coefficients bound it.
+    forms = bezier.squared_derivative_forms(n, order, depth)
+    pieces = 2**depth
+    assert forms.shape == (pieces * (2 * (n - order) + 1), n + 1, n + 1)
+    np.testing.assert_array_equal(forms, np.swapaxes(forms, 1, 2))
+    coeffs = np.einsum("kij,id,jd->k", forms, ctrl, ctrl).reshape(pieces, -1)
+    u = np.linspace(0.0, 1.0, 7)
+    for p in range(pieces):
+        local = np.asarray(bezier.evaluate(coeffs[p][:, None], u))[:, 0]
+        at = np.asarray(bezier.evaluate(bezier.derivative(ctrl, order), (p + u) / pieces))
+        truth = np.sum(at**2, -1)
+        np.testing.assert_allclose(local, truth, rtol=1e-11, atol=1e-11 * truth.max())
+        assert coeffs[p].min() <= truth.min() + 1e-9 * truth.max()
+        assert coeffs[p].max() >= truth.max() - 1e-9 * truth.max()
+
+
 @given(
     hnp.arrays(
         np.float64,

@@ -201,16 +201,53 @@ def test_bad_input_raises():
         solve(square)
 
 
-def test_compressed_jacobian_equals_the_dense_one():
-    config = SolverConfig()
+@pytest.mark.parametrize("mode", ["certified", "sampled"])
+def test_closed_form_jacobian_equals_the_dense_one(mode):
+    config = SolverConfig(mode=mode)
     for scen in (scenarios.generate(7, 1, "paper")[0],):
         x0 = problem.initial_guess(scen, "random", key=jax.random.key(1), spread=500.0)
         scaled = scaled_problem(x0, scen, config)
         z = 0.1 * jax.random.normal(jax.random.key(2), (scaled.size,))
         trackers = scaled.initial_trackers(z)
-        g, jac = jax.jit(scaled.tracked_jacobian)(z, trackers)
+        lin = jax.jit(scaled.tracked_jacobian)(z, trackers)
         dense = jax.jit(jax.jacfwd(scaled.tracked_residuals))(z, trackers)
         rows = jax.jit(scaled.tracked_residuals)(z, trackers)
-        np.testing.assert_allclose(g, rows, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(jac, dense, rtol=1e-10, atol=1e-12)
-        assert jac.shape == (g.shape[0], scaled.size)
+        np.testing.assert_allclose(lin.values, rows, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(lin.dense(), dense, rtol=1e-10, atol=1e-12)
+        assert lin.dense().shape == (rows.shape[0], scaled.size)
+        # The closed-form rows are problem.constraints' rows (plus the margin) and the
+        # distances at the trackers.
+        cold = scaled.residuals(z)
+        kinematic = len(scaled.kinematic_order)
+        np.testing.assert_allclose(rows[scaled.kinematic_order], cold[:kinematic], atol=1e-13)
+        ctrl = problem.control_points(scaled.free(z), scen)
+        i, j = distance.pair_indices(scen.num_vehicles)
+        sep = jax.vmap(lambda a, b, t: distance._tracked_distances(a, b, t, 0))(
+            ctrl[i], ctrl[j], trackers
+        )
+        expected = 1.0 - sep.reshape(-1) / scen.min_separation + config.constraint_margin
+        np.testing.assert_allclose(rows[kinematic:], expected, atol=1e-13)
+        # The structured products are the dense ones.
+        weights = jax.random.uniform(jax.random.key(3), rows.shape)
+        matrix = np.asarray(lin.dense())
+        np.testing.assert_allclose(lin.transpose_times(weights), matrix.T @ weights, atol=1e-12)
+        np.testing.assert_allclose(
+            lin.gram(weights), matrix.T @ (weights[:, None] * matrix), atol=1e-11
+        )
+
+
+def test_separating_normal_is_a_unit_normal_of_both_tangents():
+    from jaxbez.solver import _separating_normal
+
+    rng = np.random.default_rng(5)
+    a, b = rng.normal(size=(2, 8, 3))
+    normal = np.asarray(_separating_normal(jnp.asarray(a), jnp.asarray(b)))
+    np.testing.assert_allclose(np.linalg.norm(normal, axis=-1), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(np.sum(normal * a, -1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.sum(normal * b, -1), 0.0, atol=1e-12)
+    # Parallel tangents: still a unit normal of the tangent; 2-D: the tangent's normal.
+    parallel = np.asarray(_separating_normal(jnp.asarray(a), jnp.asarray(2.0 * a)))
+    np.testing.assert_allclose(np.sum(parallel * a, -1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(parallel, axis=-1), 1.0, rtol=1e-12)
+    flat = np.asarray(_separating_normal(jnp.asarray(a[:, :2]), jnp.asarray(b[:, :2])))
+    np.testing.assert_allclose(np.sum(flat * a[:, :2], -1), 0.0, atol=1e-12)
