@@ -8,14 +8,18 @@
 * :func:`wilson_interval`, :func:`agreement`, :func:`objective_differences` and
   :func:`distribution` are the statistics of the paper's experiment.
 
-numpy (and scipy's ``linprog``) on host arrays; nothing here is jit-compiled.
+numpy (and scipy's ``linprog``) on host arrays, except the clearance grid, which is
+jit-compiled (the solver screens every batch with it).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 from typing import NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier
@@ -170,27 +174,34 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         raise ValueError("clearance_bound needs at least two vehicles.")
     if isinstance(num_times, bool) or not isinstance(num_times, int) or num_times < 2:
         raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
-    anchors = np.stack([s["start"], s["final"]], axis=2)  # (B, m, 2, d)
-    tangents = np.stack([s["start_velocity"], -s["final_velocity"]], axis=2)
-    accel = s["max_accel"][:, None, None]
-    horizon = np.minimum(np.sqrt(2 * s["min_separation"] / s["max_accel"]), s["duration"])
-    times = np.linspace(0.0, 1.0, num_times)[None, :] * horizon[:, None]  # (B, K)
-    growth = 0.5 * accel * (times[:, :, None] ** 2 + times[:, None, :] ** 2)  # (B, K, K)
-    num = len(horizon)
-    best = np.full(num, np.inf)
-    which = np.zeros((num, 4), int)
+    fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
+                             "min_separation", "duration")]  # fmt: skip
+    bound, which = _clearance_grid(*fields, num_times=num_times)
+    which = np.asarray(which)
+    return Clearance(np.asarray(bound), *which.T)
+
+
+@functools.partial(jax.jit, static_argnames="num_times")
+def _clearance_grid(start, final, start_velocity, final_velocity, max_accel, min_separation,
+                    duration, *, num_times):  # fmt: skip
+    """:func:`clearance_bound`'s minimum over the grid, every pair and end: ``(B,)``, ``(B, 4)``."""
+    anchors = jnp.stack([start, final], axis=2)  # (B, m, 2, d)
+    tangents = jnp.stack([start_velocity, -final_velocity], axis=2)
+    horizon = jnp.minimum(jnp.sqrt(2 * min_separation / max_accel), duration)
+    times = jnp.linspace(0.0, 1.0, num_times)[None, :] * horizon[:, None]  # (B, K)
+    growth = 0.5 * max_accel[:, None, None] * (times[:, :, None] ** 2 + times[:, None, :] ** 2)
     m = anchors.shape[1]
-    for i, j, end_i, end_j in itertools.product(range(m), range(m), range(2), range(2)):
-        if j <= i:
-            continue
+    combos = np.array([(i, j, a, b) for i, j, a, b in itertools.product(range(m), range(m),
+                       range(2), range(2)) if j > i])  # fmt: skip
+    values = []
+    for i, j, end_i, end_j in combos:  # a dozen or so: unrolled, one fused pass each
         point_i = anchors[:, i, end_i, None] + tangents[:, i, end_i, None] * times[..., None]
         point_j = anchors[:, j, end_j, None] + tangents[:, j, end_j, None] * times[..., None]
-        gap = np.linalg.norm(point_i[:, :, None] - point_j[:, None, :], axis=-1) + growth
-        value = gap.reshape(num, -1).min(axis=-1)
-        better = value < best
-        best = np.where(better, value, best)
-        which[better] = (i, j, end_i, end_j)
-    return Clearance(best, *which.T)
+        gap = jnp.linalg.norm(point_i[:, :, None] - point_j[:, None, :], axis=-1) + growth
+        values.append(gap.reshape(gap.shape[0], -1).min(axis=-1))
+    values = jnp.stack(values, axis=-1)  # (B, combos)
+    best = jnp.argmin(values, axis=-1)  # the first minimum, as in a loop over combos
+    return jnp.take_along_axis(values, best[:, None], axis=-1)[:, 0], jnp.asarray(combos)[best]
 
 
 def kinematic_bound(scenarios: Scenario, *, num_samples: int = 33) -> np.ndarray:

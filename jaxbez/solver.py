@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxbez import bezier, distance, problem
+from jaxbez import analysis, bezier, distance, problem
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
 
@@ -57,9 +57,16 @@ class Status(enum.IntEnum):
     STALLED = 2  # penalty at its cap and infeasibility no longer falling
     NON_FINITE = 3  # a NaN/inf appeared; the last finite iterate is returned
     INVALID_INPUT = 4  # non-finite scenario data or initial guess: not attempted
+    INFEASIBLE = 5  # proven infeasible before the solve (clearance bound): not attempted
 
 
 _RUNNING = -1
+# Grid of the clearance-bound screen (analysis.clearance_bound's default is 97; 33
+# proves 99.7 % as many paper scenarios infeasible at a ninth of the cost).
+_SCREEN_TIMES = 33
+# Lanes per call of the repair's cold check (it runs on the few lanes that just
+# converged, gathered and padded to this size: one compilation).
+_CHECK_CHUNK = 32
 # Levenberg-Marquardt damping of the inner model, in units of the scaled cost's
 # curvature (the cost is divided by its initial value, lengths are in km).
 _DAMPING_START, _DAMPING_MIN, _DAMPING_MAX = 1e-2, 1e-8, 1e12
@@ -122,6 +129,12 @@ class SolverConfig:
             local minima of the distance) starts over once, on its lane, from its
             current point with fresh trackers and zero multipliers, within what is
             left of its budgets (``docs/solver.md`` has the measured effect).
+        screen: before solving, prove scenarios infeasible where
+            :func:`jaxbez.analysis.clearance_bound` (the end positions, velocities
+            and the acceleration bound leave two vehicles closer than ``E_min``
+            whatever the paths) shows it; those get :attr:`Status.INFEASIBLE` and
+            are not attempted (their returned point is the initial guess, checked
+            like any other).
         progress: show a progress bar over finished instances.
     """
 
@@ -151,9 +164,10 @@ class SolverConfig:
     separation_trackers: int = 3
     separation_refine: int = 2
     certify_tol: float = 1e-3
-    batch_size: int = 1024
+    batch_size: int = 256
     length_scale: float = 1000.0
     repair: bool = True
+    screen: bool = True
     progress: bool = False
 
     def __post_init__(self):
@@ -795,7 +809,14 @@ def certify(
 def _compile_key(cfg: SolverConfig) -> SolverConfig:
     """The config with the fields that do not change the compiled code normalised."""
     return dataclasses.replace(
-        cfg, progress=False, batch_size=1, seed=0, random_spread=1.0, num_starts=1, repair=True
+        cfg,
+        progress=False,
+        batch_size=1,
+        seed=0,
+        random_spread=1.0,
+        num_starts=1,
+        repair=True,
+        screen=True,
     )
 
 
@@ -846,6 +867,24 @@ def _compiled_check(cfg: SolverConfig):
     return jax.jit(jax.vmap(violated))
 
 
+def _check_lanes(z, lane_x0, lane_scenario, selected: np.ndarray, cfg: SolverConfig) -> np.ndarray:
+    """:func:`_compiled_check` on the ``selected`` lanes only, ``(lanes,)`` bool.
+
+    The selected lanes (a few per segment) are gathered into padded chunks of
+    ``_CHECK_CHUNK``, so that the check costs what they need, not a full pool.
+    """
+    check = _compiled_check(_compile_key(cfg))
+    index = np.flatnonzero(selected)
+    size = min(_CHECK_CHUNK, len(selected))
+    out = np.zeros(len(selected), bool)
+    z = np.asarray(z)
+    for begin in range(0, len(index), size):
+        chunk = index[np.minimum(np.arange(begin, begin + size), len(index) - 1)]
+        violated = np.asarray(check(z[chunk], lane_x0[chunk], _take(lane_scenario, chunk)))
+        out[chunk] = violated
+    return out
+
+
 @functools.lru_cache(maxsize=16)
 def _compiled_finish(cfg: SolverConfig):
     """jit(vmap(certified check + costs)) of final points."""
@@ -867,8 +906,8 @@ def _take(tree, index):
     return jax.tree.map(lambda x: x[index], tree)
 
 
-def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress):
-    """Solves ``S`` instances on ``min(batch_size, S)`` lanes.
+def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress, lanes: int):
+    """Solves ``S`` instances on ``lanes`` lanes (some idle if ``S < lanes``).
 
     The lanes run in segments of ``segment_steps`` iterations; between segments (on
     the host, not per iteration) every finished lane hands its result back and takes
@@ -888,14 +927,13 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress):
         the point its last pass started from (``x0``, or the repair's start).
     """
     total = x0.shape[0]
-    lanes = min(cfg.batch_size, total)
     segment, init = _compiled_segment(_compile_key(cfg))
     starts = np.array(x0)
     repaired = np.zeros(total, bool)
-    item = np.arange(lanes)  # the instance on each lane; -1: idle
-    pending = lanes
-    lane_x0, lane_scenario = starts[item], _take(scenario, item)
-    fresh = np.ones(lanes, bool)
+    item = np.where(np.arange(lanes) < total, np.arange(lanes), -1)  # instance per lane; -1: idle
+    pending = min(lanes, total)
+    lane_x0, lane_scenario = starts[item], _take(scenario, item)  # idle lanes: a copy
+    fresh = item >= 0
     spent = np.zeros((lanes, 3), np.int32)  # counts a fresh lane starts from
     shapes = jax.eval_shape(init, lane_x0, lane_scenario)
     state = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
@@ -909,9 +947,7 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress):
             candidate = done & (np.asarray(state.status) == int(Status.CONVERGED))
             candidate &= ~repaired[np.maximum(item, 0)]
             if candidate.any():
-                violated = np.asarray(_compiled_check(_compile_key(cfg))(
-                    state.z, lane_x0, lane_scenario))  # fmt: skip
-                again = candidate & violated
+                again = candidate & _check_lanes(state.z, lane_x0, lane_scenario, candidate, cfg)
         if again.any():
             k = item[again]
             repaired[k] = True
@@ -948,6 +984,41 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress):
 
                 lane_scenario = jax.tree.map(refill, lane_scenario, scenario)
     return jax.tree.unflatten(treedef, final), starts
+
+
+def _screen(scenarios: Scenario, cfg: SolverConfig) -> np.ndarray:
+    """``(B,)`` bool: proven infeasible by the clearance bound (``cfg.screen``)."""
+    if not cfg.screen or scenarios.num_vehicles < 2:
+        return np.zeros(scenarios.batch_shape, bool)
+    bound = analysis.clearance_bound(scenarios, num_times=_SCREEN_TIMES).bound
+    return bound < np.asarray(scenarios.min_separation)  # NaN data: False, then invalid
+
+
+def _run_screened(x0: np.ndarray, scenario: Scenario, screened: np.ndarray, cfg, progress):
+    """:func:`_run_pool` on the instances not ``screened``; the others are not attempted.
+
+    A screened instance keeps its initial guess (``z = 0``), gets
+    :attr:`Status.INFEASIBLE`, no iterations and an infinite stationarity.
+    """
+    run = np.flatnonzero(~screened)
+    _, init = _compiled_segment(_compile_key(cfg))
+    shapes = jax.eval_shape(init, x0[:1], _take(scenario, np.arange(1)))
+    state = jax.tree.map(lambda x: np.zeros((len(x0), *x.shape[1:]), x.dtype), shapes)
+    state = state._replace(
+        status=np.full(len(x0), int(Status.INFEASIBLE), state.status.dtype),
+        stationarity=np.full(len(x0), np.inf),
+    )
+    starts = np.array(x0)
+    if progress is not None:
+        progress.update(int(screened.sum()))
+    if len(run):
+        # The lane count depends on the batch, not on how many were screened: one
+        # compilation per batch size, whatever the data.
+        lanes = min(cfg.batch_size, len(x0))
+        solved, starts[run] = _run_pool(x0[run], _take(scenario, run), cfg, progress, lanes)
+        for full, part in zip(jax.tree.leaves(state), jax.tree.leaves(solved), strict=True):
+            full[run] = part
+    return state, starts
 
 
 def _initial_guesses(scenarios: Scenario, cfg: SolverConfig) -> Array:
@@ -1024,8 +1095,9 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
         from tqdm.auto import tqdm
 
         progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
+    screened = np.repeat(_screen(scenarios, cfg), starts)
     try:
-        state, x0 = _run_pool(x0, instances, cfg, progress)  # x0: where each pass started
+        state, x0 = _run_screened(x0, instances, screened, cfg, progress)
     finally:
         if progress is not None:
             progress.close()

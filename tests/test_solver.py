@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from cases import crossing_pair, single_vehicle
 
-from jaxbez import bezier, distance, problem, scenarios
+from jaxbez import analysis, bezier, distance, problem, scenarios
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import Solution, SolverConfig, Status, certify, scaled_problem, solve
 
@@ -119,15 +119,28 @@ def test_infeasible_and_non_finite_scenarios_get_their_status():
     leaves[0] = leaves[0].at[2, 0, 0].set(np.nan)  # leaf 0 is `start`
     broken = jax.tree.unflatten(treedef, leaves)
     solution = solve(broken)
+    # The clearance screen proves scenario 1 infeasible (its start points are 20 m
+    # apart): not attempted, and the certified check of its initial guess fails.
+    assert int(solution.status[1]) == Status.INFEASIBLE
+    assert int(solution.inner_iterations[1]) == 0
     assert not bool(solution.success[1])
-    assert int(solution.status[1]) in (Status.STALLED, Status.MAX_ITERATIONS)
-    assert float(solution.max_violation[1]) > 0.6  # 1 - 20/60, less what the margin allows
+    assert float(solution.max_violation[1]) > 0.6  # 1 - 20/60
     assert float(solution.min_separation[1]) <= 20.0 + 1e-6
-    assert int(solution.status[2]) == Status.INVALID_INPUT
-    assert not bool(solution.success[2])
-    assert int(solution.outer_iterations[2]) == 0
-    # The healthy scenario of the same batch is unaffected by its neighbours.
+    # Without the screen the solver tries, and fails with its own status.
+    tried = solve(broken, config=SolverConfig(screen=False))
+    assert not bool(tried.success[1])
+    assert int(tried.status[1]) in (Status.STALLED, Status.MAX_ITERATIONS)
+    assert int(tried.inner_iterations[1]) > 0
+    assert float(tried.max_violation[1]) > 0.6  # 1 - 20/60, less what the margin allows
+    assert float(tried.min_separation[1]) <= 20.0 + 1e-6
+    for out in (solution, tried):
+        assert int(out.status[2]) == Status.INVALID_INPUT
+        assert not bool(out.success[2])
+        assert int(out.outer_iterations[2]) == 0
+    # The healthy scenario of the same batch is unaffected by its neighbours, and
+    # the screen changes nothing for it.
     np.testing.assert_allclose(solution.ctrl[0], solve(good).ctrl[0], atol=1e-6)
+    np.testing.assert_array_equal(solution.ctrl[0], tried.ctrl[0])
 
 
 def test_multi_start_is_never_worse_and_reports_the_winner():
@@ -158,6 +171,13 @@ def test_paper_preset_success_rate_and_no_false_success(paper64):
     np.testing.assert_array_equal(np.asarray(max_violation <= 0.0), np.asarray(solution.success))
     dense_check(solution, scen, samples=501)
     assert set(np.unique(solution.status)) <= {int(s) for s in Status}
+    # The screen: what it skips, the default (finer) clearance grid proves infeasible.
+    screened = np.asarray(solution.status) == Status.INFEASIBLE
+    assert screened.sum() >= 4  # about 1 in 6 paper scenarios
+    bound = analysis.clearance_bound(scen).bound
+    assert np.all(bound[screened] < np.asarray(scen.min_separation)[screened])
+    assert not np.any(np.asarray(solution.success)[screened])
+    assert np.all(np.asarray(solution.inner_iterations)[screened] == 0)
 
 
 def test_repair_solves_converged_but_uncertified_runs_again(paper64):
