@@ -60,7 +60,7 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
     jax.block_until_ready(solver.solve(invalid_batch(scen), config=config))
     compile_s = time.perf_counter() - start
     times = []
-    for _ in range(1 if size >= 4096 else repeats):
+    for _ in range(1 if size >= 4096 else repeats):  # one run of the largest
         start = time.perf_counter()
         out = jax.block_until_ready(solver.solve(scen, config=config))
         times.append(time.perf_counter() - start)
@@ -105,7 +105,9 @@ def main():
     parser.add_argument("--batches", default="64,256,1024,4096")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
-        "--pooled", default="4096@1024", help="SIZE@LANES runs: more scenarios than lanes"
+        "--pooled",
+        default="1024@256,4096@256,16384@256",
+        help="SIZE@LANES runs: more scenarios than lanes",
     )
     parser.add_argument("--slsqp", type=int, default=64, help="scenarios for the SLSQP loop")
     parser.add_argument("--seed", type=int, default=0)
@@ -183,10 +185,17 @@ def main():
         batch = [r["batch"] for r in one]
         ax.loglog(batch, [r["scenarios_per_s"] for r in one], "o-", label="jaxbez.solve")
         ax.loglog(batch, [r["solved_per_s"] for r in one], "s--", label="jaxbez.solve, solved")
+        pooled = collections.defaultdict(list)
         for r in rows:
             if r["lanes"] != r["batch"]:
-                ax.loglog([r["batch"]], [r["scenarios_per_s"]], "^", color="C2",
-                          label=f"{r['batch']} scenarios on {r['lanes']} lanes")  # fmt: skip
+                pooled[r["lanes"]].append(r)
+        for k, (lanes, group) in enumerate(sorted(pooled.items())):
+            group.sort(key=lambda r: r["batch"])
+            sizes_on = [r["batch"] for r in group]
+            ax.loglog(sizes_on, [r["scenarios_per_s"] for r in group], "^-", color=f"C{k + 2}",
+                      label=f"on {lanes} lanes (continuous batching)")  # fmt: skip
+            ax.loglog(sizes_on, [r["solved_per_s"] for r in group], "v--", color=f"C{k + 2}",
+                      label=f"on {lanes} lanes, solved")  # fmt: skip
         ax.axhline(slsqp_rate, color="k", ls=":", label="scipy SLSQP loop")
         ax.axhline(1000.0, color="r", ls="-.", lw=0.8, label="target: 1000 solved/s")
         ax.set_xlabel("batch size (paper preset scenarios)")

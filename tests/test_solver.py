@@ -18,7 +18,7 @@ from jaxbez.solver import Solution, SolverConfig, Status, certify, scaled_proble
 
 # Success rate of the default config on the paper preset, measured by
 # experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
-BENCHMARK_SUCCESS = 0.794
+BENCHMARK_SUCCESS = 0.795
 
 
 def closed_form_minimum_energy(ctrl):

@@ -1,0 +1,93 @@
+"""Where one solver iteration spends its time: each part jitted alone under vmap.
+
+On ``generate(0, B, "paper")`` after 20 iterations of the default solver, times (median
+of 7 calls, after compilation) per scenario of: the whole iteration (``step``), the
+iteration with fewer line-search trials, and its parts: the tracker update, the rows
+with their closed-form Jacobian, the rows alone (one line-search trial), the
+Gauss-Newton matrix (Jacobian included), a Cholesky solve and an eigendecomposition of
+an ``N x N`` model, and the cost with its gradient. Noisy on a shared machine: compare
+figures of one run only.
+
+Usage:
+    python experiments/profile_step.py [--batch 1024]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxbez  # noqa: F401  (float64)
+from jaxbez import problem, scenarios
+from jaxbez.solver import SolverConfig, _instance_solver, scaled_problem
+
+
+def median_us(fn, args, batch: int, repeats: int = 7) -> float:
+    fn = jax.jit(fn)
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return 1e6 * float(np.median(times)) / batch
+
+
+def part(name: str, cfg: SolverConfig):
+    """One part of an iteration, for one instance (vmapped by the caller)."""
+
+    def run(state, x0, scenario):
+        prob = scaled_problem(x0, scenario, cfg)
+        size = prob.size
+        model = state.hess_f0 + jnp.outer(state.z, state.z) + jnp.eye(size)
+        if name == "trackers":
+            return prob.update_trackers(state.z, state.trackers)
+        if name == "rows + Jacobian":
+            return prob.tracked_jacobian(state.z, state.trackers)
+        if name == "rows":
+            return prob.tracked_residuals(state.z, state.trackers)
+        if name == "Gauss-Newton matrix":
+            lin = prob.tracked_jacobian(state.z, state.trackers)
+            return lin.gram((lin.values > -0.5).astype(lin.values.dtype))
+        if name == "Cholesky solve":
+            return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(model), True), state.z)
+        if name == "eigendecomposition":
+            return jnp.linalg.eigh(model)
+        if name == "cost + gradient":
+            return jax.value_and_grad(prob.cost)(state.z)
+        raise ValueError(name)
+
+    return run
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--batch", type=int, default=1024)
+    args = parser.parse_args()
+    batch, cfg = args.batch, SolverConfig()
+    scen = scenarios.generate(0, batch, "paper")
+    x0 = problem.initial_guess(scen, "45deg")
+    init, step = _instance_solver(cfg)
+    state = jax.jit(jax.vmap(init))(x0, scen)
+    warm = jax.jit(
+        jax.vmap(lambda s, x, sc: jax.lax.fori_loop(0, 20, lambda i, t: step(t, x, sc), s))
+    )
+    state = jax.block_until_ready(warm(state, x0, scen))
+    args_ = (state, x0, scen)
+    print(f"B = {batch}, after 20 iterations; us per scenario (median of 7 calls)")
+    print(f"{'step':32s} {median_us(jax.vmap(step), args_, batch):8.1f}")
+    for trials in (0, 2):
+        _, fewer = _instance_solver(SolverConfig(max_backtracking=trials))
+        label = f"step, max_backtracking={trials}"
+        print(f"{label:32s} {median_us(jax.vmap(fewer), args_, batch):8.1f}")
+    for name in ("trackers", "rows + Jacobian", "rows", "Gauss-Newton matrix",
+                 "Cholesky solve", "eigendecomposition", "cost + gradient"):  # fmt: skip
+        print(f"{name:32s} {median_us(jax.vmap(part(name, cfg)), args_, batch):8.1f}")
+
+
+if __name__ == "__main__":
+    main()
