@@ -37,13 +37,18 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
         assert (row["cause"] == "") == verified
         if verified:
             assert float(row["worst_margin"]) >= 0.0
-        assert int(row["iterations"]) >= 1 and int(row["function_evaluations"]) >= 1
+        if row["status"] == "infeasible":  # screened by the JAX solver: not attempted
+            assert row["solver"] == "jax" and not verified
+            assert int(row["iterations"]) == 0 and int(row["function_evaluations"]) == 0
+        else:
+            assert int(row["iterations"]) >= 1 and int(row["function_evaluations"]) >= 1
         assert float(row["time_s"]) > 0
     by_run = {(int(r["scenario"]), r["solver"]): r for r in rows}
     for solver in ("jax", "slsqp"):
         assert by_run[(2, solver)]["cause"] == "infeasible-clearance"
         assert float(by_run[(2, solver)]["clearance_bound"]) < 60.0
         assert by_run[(2, solver)]["verified"] == "False"
+    assert by_run[(2, "jax")]["status"] == "infeasible"
 
     for solver in ("jax", "slsqp"):
         with np.load(tmp_path / f"paths_{solver}.npz") as data:

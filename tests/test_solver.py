@@ -221,10 +221,36 @@ def test_bad_input_raises():
         solve(square)
 
 
-@pytest.mark.parametrize("mode", ["certified", "sampled"])
-def test_closed_form_jacobian_equals_the_dense_one(mode):
+def _planar(scen):
+    """The same scenarios projected on x-y (d = 2)."""
+    fields = {name: np.array(value) for name, value in scen.as_numpy().items()}
+    degree = int(fields.pop("degree"))
+    for name in ("start", "start_velocity", "final", "final_velocity", "centre"):
+        fields[name] = fields[name][..., :2]
+    return Scenario(**fields, degree=degree)
+
+
+SHAPES = {  # (m, degree, d): the issue's range, ends included
+    "paper": lambda: scenarios.generate(7, 1, "paper")[0],
+    "m2-degree4-planar": lambda: _planar(
+        scenarios.generate(7, 1, "paper", num_vehicles=2, degree=4)
+    )[0],
+    "m8-degree9": lambda: scenarios.generate(7, 1, "swarm", degree=9)[0],
+}
+
+
+@pytest.mark.parametrize(
+    ("mode", "shape"),
+    [
+        ("certified", "paper"),
+        ("sampled", "paper"),
+        ("certified", "m2-degree4-planar"),
+        ("certified", "m8-degree9"),
+    ],
+)
+def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     config = SolverConfig(mode=mode)
-    for scen in (scenarios.generate(7, 1, "paper")[0],):
+    for scen in (SHAPES[shape](),):
         x0 = problem.initial_guess(scen, "random", key=jax.random.key(1), spread=500.0)
         scaled = scaled_problem(x0, scen, config)
         z = 0.1 * jax.random.normal(jax.random.key(2), (scaled.size,))
@@ -233,7 +259,13 @@ def test_closed_form_jacobian_equals_the_dense_one(mode):
         dense = jax.jit(jax.jacfwd(scaled.tracked_residuals))(z, trackers)
         rows = jax.jit(scaled.tracked_residuals)(z, trackers)
         np.testing.assert_allclose(lin.values, rows, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(lin.dense(), dense, rtol=1e-10, atol=1e-12)
+        # Where two tracked points touch (planar paths cross) the norm has no gradient
+        # and the rows use a separating normal instead (tested on its own below):
+        # nonzero, where automatic differentiation gives a direction of round-off.
+        touching = np.asarray(rows) >= 1.0 + config.constraint_margin - 1e-6
+        matrix = np.asarray(lin.dense())
+        np.testing.assert_allclose(matrix[~touching], dense[~touching], rtol=1e-10, atol=1e-12)
+        assert np.all(np.isfinite(matrix)) and np.all(np.abs(matrix[touching]).max(1) > 0)
         assert lin.dense().shape == (rows.shape[0], scaled.size)
         # The closed-form rows are problem.constraints' rows (plus the margin) and the
         # distances at the trackers.
@@ -249,7 +281,6 @@ def test_closed_form_jacobian_equals_the_dense_one(mode):
         np.testing.assert_allclose(rows[kinematic:], expected, atol=1e-13)
         # The structured products are the dense ones.
         weights = jax.random.uniform(jax.random.key(3), rows.shape)
-        matrix = np.asarray(lin.dense())
         np.testing.assert_allclose(lin.transpose_times(weights), matrix.T @ weights, atol=1e-12)
         np.testing.assert_allclose(
             lin.gram(weights), matrix.T @ (weights[:, None] * matrix), atol=1e-11
