@@ -429,15 +429,6 @@ def product(a: ControlPoints, b: ControlPoints) -> BernsteinCoeffs:
     return _product(a, b)
 
 
-def _hodograph_matrix(n: int, order: int) -> np.ndarray:
-    """``(n+1-order, n+1)``: the ``order``-th hodograph as a matrix (``s`` derivatives)."""
-    matrix = np.eye(n + 1)
-    for k in range(order):
-        degree = n - k
-        matrix = degree * (matrix[1:] - matrix[:-1])
-    return matrix
-
-
 @functools.lru_cache(maxsize=64)
 def squared_derivative_forms(
     n: int, order: int = 1, depth: int | None = 0, num_samples: int | None = None
@@ -476,7 +467,9 @@ def squared_derivative_forms(
     """
     n = _as_count(n, "n", 1)
     order = _as_count(order, "order", 1, n)
-    hodograph = _hodograph_matrix(n, order)  # (q+1, n+1), q = n - order
+    hodograph = np.eye(n + 1)  # the hodograph applied to the identity: its matrix
+    for _ in range(order):
+        hodograph = _hodograph(hodograph)  # (q+1, n+1) at the end, q = n - order
     q = n - order
     if num_samples is not None:
         samples = _as_count(num_samples, "num_samples", 2)

@@ -340,6 +340,12 @@ def _kinematic_forms(n: int, cfg: SolverConfig) -> tuple[np.ndarray, np.ndarray]
     return speed, accel
 
 
+def _kinematic_sizes(n: int, cfg: SolverConfig) -> list[int]:
+    """Rows per vehicle of the blocks speed_min, speed_max, accel and airspace."""
+    speed, accel = _kinematic_forms(n, cfg)
+    return [len(speed), len(speed), len(accel), n - 3]
+
+
 # Below this fraction of E_min two curve points count as touching (the distance's
 # gradient is then undefined; see _separating_normal). Far above round-off (1e-13 m
 # at kilometre coordinates), far below any distance that matters.
@@ -444,7 +450,7 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     max_weight = speed_weight / scenario.max_speed**2
     accel_weight = 1.0 / (duration2**2 * scenario.max_accel**2)
     radius2 = scenario.radius**2
-    num_rows = 2 * len(speed_forms) + len(accel_forms) + num_free  # per vehicle
+    num_rows = sum(_kinematic_sizes(n, cfg))  # per vehicle
 
     def kinematic(z, with_jacobian):
         x = free(z)
@@ -475,11 +481,14 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     one_hot = np.eye(num_vehicles)
     pair_map = one_hot[pair_i], one_hot[pair_j]  # (P, m) each
 
+    def at(ctrl, params):  # (P, k+1, d) curves at (P, K) parameters -> (P, K, d)
+        basis = bezier._bernstein(ctrl.shape[-2] - 1, params)
+        return jnp.einsum("pki,pid->pkd", basis, ctrl), basis
+
     def separation(z, trackers, with_jacobian):
         a, b = pairs(z)
-        basis_a = bezier._bernstein(n, trackers[..., 0])  # (P, K, n+1)
-        basis_b = bezier._bernstein(n, trackers[..., 1])
-        diff = jnp.einsum("pki,pid->pkd", basis_a, a) - jnp.einsum("pki,pid->pkd", basis_b, b)
+        (point_a, basis_a), (point_b, basis_b) = at(a, trackers[..., 0]), at(b, trackers[..., 1])
+        diff = point_a - point_b
         dist = bezier._safe_norm(diff)
         values = (1.0 - dist / scenario.min_separation + cfg.constraint_margin).reshape(-1)
         if not with_jacobian:
@@ -488,10 +497,8 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
         # norm has no gradient; any unit u gives the lower bound |a-b| >= u.(a-b),
         # and the one that separates crossing paths is normal to both tangents.
         touching = dist <= _TOUCHING * scenario.min_separation
-        tangent_a = jnp.einsum("pki,pid->pkd", bezier._bernstein(n - 1, trackers[..., 0]),
-                               bezier._hodograph(a))  # fmt: skip
-        tangent_b = jnp.einsum("pki,pid->pkd", bezier._bernstein(n - 1, trackers[..., 1]),
-                               bezier._hodograph(b))  # fmt: skip
+        tangent_a, _ = at(bezier._hodograph(a), trackers[..., 0])
+        tangent_b, _ = at(bezier._hodograph(b), trackers[..., 1])
         normal = _separating_normal(tangent_a, tangent_b)
         unit = jnp.where(
             touching[..., None], normal, diff / jnp.where(touching, 1.0, dist)[..., None]
@@ -528,8 +535,7 @@ def _kinematic_order(num_vehicles: int, n: int, cfg: SolverConfig) -> np.ndarray
     Block order is :meth:`jaxbez.problem.Constraints.flat`'s: speed_min, speed_max,
     accel, airspace, each vehicle-major.
     """
-    speed, accel = _kinematic_forms(n, cfg)
-    sizes = [len(speed), len(speed), len(accel), n - 3]
+    sizes = _kinematic_sizes(n, cfg)
     starts = np.cumsum([0, *sizes[:-1]])
     return np.concatenate([
         (np.arange(num_vehicles)[:, None] * sum(sizes) + start + np.arange(size)).reshape(-1)
