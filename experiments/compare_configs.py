@@ -40,6 +40,7 @@ def main():
             f"{text}: success {int(out.success.sum())}/{args.batch}, "
             f"{1e3 * elapsed / args.batch:.1f} ms/scenario, median inner/outer iterations "
             f"{np.median(out.inner_iterations):.0f}/{np.median(out.outer_iterations):.0f}, "
+            f"mean inner {np.mean(out.inner_iterations):.1f}, "
             f"max violation "
             f"{float(out.max_violation.max()):.3g}, {dict(status)}",
             flush=True,

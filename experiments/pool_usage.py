@@ -1,0 +1,101 @@
+"""Where a pooled jaxbez.solve spends its time and its lane-iterations.
+
+On ``generate(seed, B, "paper")`` (a second call, after compilation), for the default
+config and for ``screen=False``: the wall time of the loop's segments, of the repair's
+cold checks, of the final certified check and of the screen; the lane-iterations the
+segments ran against the iterations the instances used; and the mean inner iterations
+by status. For ``screen=False``, the share of all iterations spent on the scenarios
+that ``analysis.clearance_bound`` proves infeasible.
+
+The timings wrap the solver's internal functions (``solver._compiled_segment``,
+``_compiled_check``, ``_finish``, ``_screen``); they are a diagnostic, not an API.
+
+Usage:
+    python experiments/pool_usage.py [--batch 4096] [--lanes 256] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+import jax
+import numpy as np
+
+import jaxbez
+from jaxbez import analysis, scenarios, solver
+from jaxbez.solver import SolverConfig, Status
+
+SECONDS = collections.defaultdict(float)
+LANE_ITERATIONS = [0]
+
+
+def timed(name, fn):
+    def run(*args, **kwargs):
+        start = time.perf_counter()
+        out = jax.block_until_ready(fn(*args, **kwargs))
+        SECONDS[name] += time.perf_counter() - start
+        return out
+
+    return run
+
+
+def instrument(cfg: SolverConfig):
+    """Wraps the solver's internals so that every call is timed and counted."""
+    segment_of, check_of = solver._compiled_segment, solver._compiled_check
+
+    def segment_wrapped(key):
+        segment, init = segment_of(key)
+
+        def counted(state, x0, scenario, fresh, spent):
+            LANE_ITERATIONS[0] += len(fresh) * cfg.segment_steps  # upper bound per call
+            return timed("segments", segment)(state, x0, scenario, fresh, spent)
+
+        return counted, init
+
+    solver._compiled_segment = segment_wrapped
+    solver._compiled_check = lambda key: timed("repair checks", check_of(key))
+    solver._finish = timed("final certified check", solver._finish)
+    solver._screen = timed("screen", solver._screen)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--batch", type=int, default=4096)
+    parser.add_argument("--lanes", type=int, default=256)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    scen = scenarios.generate(args.seed, args.batch, "paper")
+    proven = analysis.clearance_bound(scen).bound < np.asarray(scen.min_separation)
+    base = SolverConfig(batch_size=args.lanes)
+    instrument(base)
+    unscreened = SolverConfig(batch_size=args.lanes, screen=False)
+    for label, cfg in (("default", base), ("screen=False", unscreened)):
+        jaxbez.solve(scen[: args.lanes], config=cfg)  # compile
+        SECONDS.clear()
+        LANE_ITERATIONS[0] = 0
+        start = time.perf_counter()
+        out = jaxbez.solve(scen, config=cfg)
+        total = time.perf_counter() - start
+        used = np.asarray(out.inner_iterations)
+        status = np.asarray(out.status)
+        print(f"\n{label}: {total:.1f} s, success {float(np.mean(out.success)):.4f}, "
+              f"mean inner iterations {used.mean():.1f}")  # fmt: skip
+        for name, seconds in SECONDS.items():
+            print(f"  {name}: {seconds:.1f} s")
+        ran = LANE_ITERATIONS[0]
+        print(f"  lane-iterations run (at most) {ran}, used {used.sum()} "
+              f"({100 * (1 - used.sum() / ran):.0f} % idle)")  # fmt: skip
+        for code in Status:
+            mask = status == code
+            if mask.any():
+                print(f"  {code.name}: {mask.sum()} runs, mean inner iterations "
+                      f"{used[mask].mean():.1f}")  # fmt: skip
+        if not cfg.screen:
+            print(f"  proven infeasible: {proven.mean():.3f} of the runs, "
+                  f"{used[proven].sum() / used.sum():.3f} of the iterations")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
