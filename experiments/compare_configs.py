@@ -1,7 +1,9 @@
 """Compare SolverConfig variants on the same paper scenarios (success, time, statuses).
 
 Each variant is a Python dict of SolverConfig fields. Times are a second call (after
-compilation) on one pool of B lanes.
+compilation) on the default pool of lanes (``batch_size``). Every variant after the
+first is compared with the first on the same scenarios: who succeeds, and the relative
+cost on the common successes.
 
 Usage:
     python experiments/compare_configs.py [--batch 8] [--seed 0] "{}" "{'inner': 'lbfgs'}"
@@ -29,6 +31,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     scen = scenarios.generate(args.seed, args.batch, "paper")
+    first = None
     for text in args.variants:
         config = SolverConfig(**ast.literal_eval(text))
         jax.block_until_ready(jaxbez.solve(scen, config=config))  # compile
@@ -45,6 +48,19 @@ def main():
             f"{float(out.max_violation.max()):.3g}, {dict(status)}",
             flush=True,
         )
+        success, cost = np.asarray(out.success), np.asarray(out.cost)
+        if first is None:
+            first = success, cost
+        else:
+            both = success & first[0]
+            relative = (cost[both] - first[1][both]) / first[1][both]
+            print(
+                f"    against the first: both succeed {both.sum()}, only this "
+                f"{(success & ~first[0]).sum()}, only the first {(first[0] & ~success).sum()}; "
+                f"relative cost median {np.median(relative):.2e}, 90th percentile "
+                f"{np.percentile(relative, 90):.2e}, max {relative.max():.2e}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -11,12 +11,15 @@ The timings wrap the solver's internal functions (``solver._compiled_segment``,
 ``_compiled_check``, ``_finish``, ``_screen``); they are a diagnostic, not an API.
 
 Usage:
-    python experiments/pool_usage.py [--batch 4096] [--lanes 256] [--seed 0]
+    python experiments/pool_usage.py [--batch 4096] [--lanes 256] [--seed 0] [VARIANT ...]
+
+Each VARIANT is a dict of SolverConfig fields (default: ``"{}" "{'screen': False}"``).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import collections
 import time
 
@@ -41,7 +44,7 @@ def timed(name, fn):
     return run
 
 
-def instrument(cfg: SolverConfig):
+def instrument():
     """Wraps the solver's internals so that every call is timed and counted."""
     segment_of, check_of = solver._compiled_segment, solver._compiled_check
 
@@ -49,7 +52,7 @@ def instrument(cfg: SolverConfig):
         segment, init = segment_of(key)
 
         def counted(state, x0, scenario, fresh, spent):
-            LANE_ITERATIONS[0] += len(fresh) * cfg.segment_steps  # upper bound per call
+            LANE_ITERATIONS[0] += len(fresh) * key.segment_steps  # upper bound per call
             return timed("segments", segment)(state, x0, scenario, fresh, spent)
 
         return counted, init
@@ -65,13 +68,16 @@ def main():
     parser.add_argument("--batch", type=int, default=4096)
     parser.add_argument("--lanes", type=int, default=256)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "variants", nargs="*", default=["{}", "{'screen': False}"],
+        help="dicts of SolverConfig fields (default: the default config, then screen=False)",
+    )  # fmt: skip
     args = parser.parse_args()
     scen = scenarios.generate(args.seed, args.batch, "paper")
     proven = analysis.clearance_bound(scen).bound < np.asarray(scen.min_separation)
-    base = SolverConfig(batch_size=args.lanes)
-    instrument(base)
-    unscreened = SolverConfig(batch_size=args.lanes, screen=False)
-    for label, cfg in (("default", base), ("screen=False", unscreened)):
+    configs = [SolverConfig(batch_size=args.lanes, **ast.literal_eval(v)) for v in args.variants]
+    instrument()
+    for label, cfg in zip(args.variants, configs, strict=True):
         jaxbez.solve(scen[: args.lanes], config=cfg)  # compile
         SECONDS.clear()
         LANE_ITERATIONS[0] = 0

@@ -110,13 +110,17 @@ class SolverConfig:
         multiplier_max: multipliers are clipped to ``[0, multiplier_max]``.
         bound_depth: subdivision depth of the certified Bernstein bounds.
         num_samples: samples per path in ``"sampled"`` mode.
-        separation_samples: grid samples per path of the in-loop distance at each
-            evaluation (the start uses twice as many).
+        separation_samples: grid samples per path of the in-loop tracker search
+            (the start uses twice as many).
         separation_starts: the start's grid is cut into ``separation_starts**2``
             blocks, each refined once.
         separation_trackers: closest-point candidates tracked per vehicle pair
             from one evaluation to the next (warm starts).
-        separation_refine: Newton steps per candidate and evaluation.
+        separation_refine: Newton steps per tracker and iteration.
+        separation_search_every: the trackers' grid search (a new basin may take a
+            slot) runs every this many iterations of a segment, from its first; in
+            the others the trackers are only refined. The search is the largest part
+            of an iteration (``docs/solver.md``).
         certify_tol: absolute tolerance (m) of the branch-and-bound distance in the
             final check (the bound stays certified; a looser one only costs margin).
         batch_size: lanes of the compiled solve: at most this many instances
@@ -151,7 +155,7 @@ class SolverConfig:
     segment_steps: int = 25
     lbfgs_memory: int = 10
     feasibility_tol: float = 1e-6
-    stationarity_tol: float = 1e-6
+    stationarity_tol: float = 1e-4
     constraint_margin: float = 1e-4
     penalty_growth: float = 10.0
     decrease_ratio: float = 0.5
@@ -163,6 +167,7 @@ class SolverConfig:
     separation_starts: int = 4
     separation_trackers: int = 3
     separation_refine: int = 2
+    separation_search_every: int = 4
     certify_tol: float = 1e-3
     batch_size: int = 256
     length_scale: float = 1000.0
@@ -183,7 +188,8 @@ class SolverConfig:
             num_starts=1, max_steps=1, max_outer=1, inner_steps=1, max_backtracking=0,
             segment_steps=1,
             lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
-            separation_starts=1, separation_trackers=1, separation_refine=0, batch_size=1,
+            separation_starts=1, separation_trackers=1, separation_refine=0,
+            separation_search_every=1, batch_size=1,
         )  # fmt: skip
         for name, least in counts.items():
             value = getattr(self, name)
@@ -314,8 +320,9 @@ class ScaledProblem(NamedTuple):
     :class:`Linearization`, in closed form (the squared speed and acceleration are
     quadratic forms of the control points, :func:`jaxbez.bezier.squared_derivative_forms`;
     a distance between two fixed curve points is linear in them up to the norm);
-    ``initial_trackers(z)`` finds the trackers and ``update_trackers(z, trackers)``
-    moves them with the curves (between iterations, not differentiated).
+    ``initial_trackers(z)`` finds the trackers and ``update_trackers(z, trackers,
+    search)`` moves them with the curves (between iterations, not differentiated;
+    with ``search`` false, Newton refinement only, without the grid search).
     """
 
     cost: object
@@ -431,14 +438,24 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
         )  # fmt: skip
         return jax.vmap(start)(*pairs(z))
 
-    def update_trackers(z, trackers):
+    def update_trackers(z, trackers, search=True):
         if not len(pair_i):
             return trackers
         update = functools.partial(
             distance._update_trackers, num_samples=cfg.separation_samples,
             refine_steps=cfg.separation_refine,
         )  # fmt: skip
-        return jax.vmap(update)(*pairs(z), trackers)
+
+        def refine(a, b, trackers):
+            a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
+            return distance._refine_pairs(a, b, trackers, cfg.separation_refine)[0]
+
+        a, b = pairs(z)
+        return jax.lax.cond(
+            search,
+            lambda: jax.vmap(update)(a, b, trackers),
+            lambda: jax.vmap(refine)(a, b, trackers),
+        )
 
     # Kinematic rows in closed form: |P'|^2 and |P''|^2 (s derivatives) are quadratic
     # forms of the control points; rows = weight * form + offset, per vehicle
@@ -635,7 +652,7 @@ def _instance_solver(cfg: SolverConfig):
         )
         return state
 
-    def step(st: _State, x0: Array, scenario: Scenario) -> _State:
+    def step(st: _State, x0: Array, scenario: Scenario, search=True) -> _State:
         x0, _ = sanitize(x0, scenario)
         prob = scaled_problem(x0, scenario, cfg)
         hess_f0 = st.hess_f0
@@ -651,7 +668,7 @@ def _instance_solver(cfg: SolverConfig):
         # Between iterations the trackers follow the moving curves (and may take a
         # newly found closest pair); within the iteration they are fixed, so the
         # line search sees the same smooth rows as the Jacobian.
-        trackers = prob.update_trackers(st.z, st.trackers)
+        trackers = prob.update_trackers(st.z, st.trackers, search)
         lin = prob.tracked_jacobian(st.z, trackers)  # rows (G,), Jacobian by blocks
         g = lin.values
         f, grad_f = jax.value_and_grad(prob.cost)(st.z)
@@ -828,7 +845,7 @@ def _compile_key(cfg: SolverConfig) -> SolverConfig:
 
 @functools.lru_cache(maxsize=16)
 def _compiled_segment(cfg: SolverConfig):
-    """jit(vmap(lane)): up to ``segment_steps`` iterations of every running lane.
+    """jit: up to ``segment_steps`` iterations of every running lane (a loop of vmap(step)).
 
     A lane flagged ``fresh`` first starts over on its (new) instance, with the
     counts ``spent`` of an earlier pass; lanes that are not running (finished or
@@ -839,22 +856,39 @@ def _compiled_segment(cfg: SolverConfig):
     def strict(state):  # no weak types: every call sees the same signature
         return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
 
-    def lane(state, x0, scenario, fresh, spent):
+    def restart(state, x0, scenario, fresh, spent):
         # ``spent`` (outer, steps, evaluations) of an earlier pass on the same instance:
         # a repair pass continues the counts and shares the budgets.
         start = init(x0, scenario)
         start = start._replace(outer=start.outer + spent[0], steps=start.steps + spent[1],
                                evaluations=start.evaluations + spent[2])  # fmt: skip
-        state = jax.tree.map(lambda new, old: jnp.where(fresh, new, old), strict(start), state)
-        stop = state.steps + cfg.segment_steps
-        state = jax.lax.while_loop(
-            lambda st: (st.status == _RUNNING) & (st.steps < stop),
-            lambda st: strict(step(st, x0, scenario)),
-            strict(state),
-        )
-        return strict(state)
+        return strict(jax.tree.map(lambda new, old: jnp.where(fresh, new, old), start, state))
 
-    return jax.jit(jax.vmap(lane)), jax.vmap(init)
+    def advance(state, x0, scenario, search):
+        new = strict(step(state, x0, scenario, search))
+        running = state.status == _RUNNING
+        return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
+
+    def segment(state, x0, scenario, fresh, spent):
+        # The loop runs outside the vmap: its counter is one scalar for all lanes, so
+        # the tracker search every ``separation_search_every`` iterations is a real
+        # branch. Every instance starts at a segment's start, so its own iterations
+        # meet the same schedule whatever lane or batch it runs in.
+        state = jax.vmap(restart)(state, x0, scenario, fresh, spent)
+        lanes = jax.vmap(advance, in_axes=(0, 0, 0, None))
+
+        def body(carry):
+            k, st = carry
+            return k + 1, lanes(st, x0, scenario, k % cfg.separation_search_every == 0)
+
+        _, state = jax.lax.while_loop(
+            lambda carry: (carry[0] < cfg.segment_steps) & jnp.any(carry[1].status == _RUNNING),
+            body,
+            (jnp.array(0), state),
+        )
+        return state
+
+    return jax.jit(segment), jax.vmap(init)
 
 
 @functools.lru_cache(maxsize=16)

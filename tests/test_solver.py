@@ -62,7 +62,7 @@ def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
     expected = closed_form_minimum_energy(ctrl0)
     # The closed-form optimum must be strictly feasible for the test to mean anything.
     assert float(problem.constraints(expected[None, None], scen).flat().max()) < -0.05
-    config = SolverConfig()
+    config = SolverConfig(stationarity_tol=1e-6)  # tight: the bound below is in metres
     solution = solve(scen, config=config)
     assert bool(solution.success[0])
     assert int(solution.status[0]) == Status.CONVERGED
@@ -203,6 +203,7 @@ def test_repair_solves_converged_but_uncertified_runs_again(paper64):
     [
         (dict(inner="bfgs"), "inner"),
         (dict(max_steps=0), "max_steps"),
+        (dict(separation_search_every=0), "separation_search_every"),
         (dict(penalty_growth=1.0), "penalty_growth"),
         (dict(constraint_margin=-1e-3), "constraint_margin"),
         (dict(feasibility_tol=float("nan")), "feasibility_tol"),
