@@ -697,6 +697,14 @@ def _update_trackers(a, b, trackers, num_samples, refine_steps, same=1e-3):
     return jnp.where(replace & (jnp.arange(count) == target)[:, None], new, slots)
 
 
+def _refine_trackers(a, b, trackers, refine_steps):
+    """Refines ``trackers (K, 2)`` by Newton steps only: :func:`_update_trackers`
+    without its grid search (cheaper; no new basin can take a slot). Not
+    differentiated."""
+    a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
+    return _refine_pairs(a, b, trackers, refine_steps)[0]
+
+
 def _initial_trackers(a, b, num_samples, num_starts, num_trackers, same=1e-3):
     """``(num_trackers, 2)`` refined local minima from the block grid, best first.
 

@@ -445,11 +445,7 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
             distance._update_trackers, num_samples=cfg.separation_samples,
             refine_steps=cfg.separation_refine,
         )  # fmt: skip
-
-        def refine(a, b, trackers):
-            a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
-            return distance._refine_pairs(a, b, trackers, cfg.separation_refine)[0]
-
+        refine = functools.partial(distance._refine_trackers, refine_steps=cfg.separation_refine)
         a, b = pairs(z)
         return jax.lax.cond(
             search,

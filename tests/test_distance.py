@@ -477,3 +477,20 @@ def test_trackers_follow_their_minimum_and_adopt_a_closer_one():
     far = jnp.array([[1.0, 0.0], [1.0, 0.0]])  # both slots on the bar's far end
     updated = distance._update_trackers(u_shape, bar, far, 16, 4)
     assert float(jnp.min(distance._tracked_distances(u_shape, bar, updated, 4))) < 1e-3
+
+
+def test_refine_only_trackers_descend_but_adopt_no_new_basin():
+    # A wide U and a bar through both arms. One tracker starts near the right crossing
+    # and descends onto it; the other sits at a stationary pair (the U's bottom middle
+    # below the bar's middle, 1 apart) and stays: without the grid search nothing
+    # offers it the left crossing.
+    u_shape = jnp.array([[0.0, 1.0], [0.0, -1.0], [2.0, -1.0], [2.0, 1.0]])
+    bar = jnp.array([[-0.5, 0.5], [2.5, 0.5]])
+    start = jnp.array([[0.85, 0.8], [0.5, 0.5]])
+    before = np.asarray(distance._tracked_distances(u_shape, bar, start, 0))
+    refined = distance._refine_trackers(u_shape, bar, start, 4)
+    after = np.asarray(distance._tracked_distances(u_shape, bar, refined, 0))
+    assert np.all(after <= before + 1e-12)
+    assert after[0] < 1e-3 < before[0]
+    np.testing.assert_allclose(after[1], 1.0, atol=1e-9)
+    np.testing.assert_allclose(refined[1], start[1], atol=1e-9)
