@@ -1,12 +1,14 @@
 """Compare SolverConfig variants on the same paper scenarios (success, time, statuses).
 
-Each variant is a Python dict of SolverConfig fields. Times are a second call (after
-compilation) on the default pool of lanes (``batch_size``). Every variant after the
+Each variant is a Python dict of SolverConfig fields. Times are calls after compilation
+(all variants compiled first; with ``--repeats N``, N calls each, alternating between the
+variants, median and range) on the default pool of lanes (``batch_size``). Every variant after the
 first is compared with the first on the same scenarios: who succeeds, and the relative
 cost on the common successes.
 
 Usage:
-    python experiments/compare_configs.py [--batch 8] [--seed 0] "{}" "{'inner': 'lbfgs'}"
+    python experiments/compare_configs.py [--batch 8] [--seed 0] [--preset paper]
+        [--overrides "{'num_vehicles': 16}"] [--repeats 1] "{}" "{'inner': 'lbfgs'}"
 """
 
 from __future__ import annotations
@@ -29,19 +31,37 @@ def main():
     parser.add_argument("variants", nargs="+", help="dicts of SolverConfig fields")
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--preset", default="paper")
+    parser.add_argument(
+        "--overrides", default="{}", help="dict of scenarios.generate overrides, e.g. "
+        "\"{'num_vehicles': 16}\"",
+    )  # fmt: skip
+    parser.add_argument(
+        "--repeats", type=int, default=1,
+        help="timed calls per variant, alternating between the variants",
+    )  # fmt: skip
     args = parser.parse_args()
-    scen = scenarios.generate(args.seed, args.batch, "paper")
-    first = None
-    for text in args.variants:
-        config = SolverConfig(**ast.literal_eval(text))
+    scen = scenarios.generate(
+        args.seed, args.batch, args.preset, **ast.literal_eval(args.overrides)
+    )
+    configs = [SolverConfig(**ast.literal_eval(text)) for text in args.variants]
+    for config in configs:
         jax.block_until_ready(jaxbez.solve(scen, config=config))  # compile
-        start = time.perf_counter()
-        out = jax.block_until_ready(jaxbez.solve(scen, config=config))
-        elapsed = time.perf_counter() - start
+    seconds = [[] for _ in configs]
+    outs = [None] * len(configs)
+    for _ in range(args.repeats):
+        for k, config in enumerate(configs):
+            start = time.perf_counter()
+            outs[k] = jax.block_until_ready(jaxbez.solve(scen, config=config))
+            seconds[k].append(time.perf_counter() - start)
+    first = None
+    for text, out, times in zip(args.variants, outs, seconds, strict=True):
         status = collections.Counter(Status(int(s)).name for s in np.asarray(out.status))
+        times_ms = 1e3 * np.array(times) / args.batch
+        spread = f" ({times_ms.min():.1f}-{times_ms.max():.1f})" if len(times) > 1 else ""
         print(
             f"{text}: success {int(out.success.sum())}/{args.batch}, "
-            f"{1e3 * elapsed / args.batch:.1f} ms/scenario, median inner/outer iterations "
+            f"{np.median(times_ms):.1f}{spread} ms/scenario, median inner/outer iterations "
             f"{np.median(out.inner_iterations):.0f}/{np.median(out.outer_iterations):.0f}, "
             f"mean inner {np.mean(out.inner_iterations):.1f}, "
             f"max violation "
