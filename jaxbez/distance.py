@@ -281,9 +281,13 @@ def _search(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
     def pad(x, fill):
         return jnp.concatenate([x, jnp.full((capacity - x.shape[0], *x.shape[1:]), fill, x.dtype)])
 
+    # The frontier is kept sorted by lower bound (empty slots last): its first
+    # `batch` slots are the most promising ones.
+    order = jnp.argsort(lower)
     frontier = _Frontier(
-        pad(pa, 0.0), pad(pb, 0.0), pad(s0, 0.0), pad(t0, 0.0), pad(depth, 0), pad(lower, jnp.inf)
-    )
+        pad(pa[order], 0.0), pad(pb[order], 0.0), pad(s0[order], 0.0), pad(t0[order], 0.0),
+        pad(depth[order], 0), pad(lower[order], jnp.inf),
+    )  # fmt: skip
     state = _SearchState(
         frontier, upper[best], s[best], t[best], jnp.array(jnp.inf), jnp.array(0, jnp.int32)
     )
@@ -297,7 +301,7 @@ def _search(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
 
     def step(st: _SearchState):
         fr = st.frontier
-        _, idx = jax.lax.top_k(-fr.lower, batch)  # the `batch` most promising slots
+        idx = jnp.arange(batch)  # the `batch` most promising slots (sorted frontier)
         parent_active = jnp.isfinite(fr.lower[idx])
         ca, cb, cs0, ct0, cdepth = _children(fr, idx)
         c_lower, c_upper, c_s, c_t = bound_many(ca, cb, cs0, ct0, cdepth)
@@ -323,7 +327,7 @@ def _search(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
         hopeless = pool.lower >= upper - tol
         retired = jnp.minimum(st.retired_lower, jnp.min(jnp.where(hopeless, pool.lower, jnp.inf)))
         pool_lower = jnp.where(hopeless, jnp.inf, pool.lower)
-        # Keep the `capacity` best; what falls off keeps its bound in `retired`.
+        # Keep the `capacity` best, sorted; what falls off keeps its bound in `retired`.
         order = jnp.argsort(pool_lower)
         retired = jnp.minimum(retired, pool_lower[order[capacity]])
         keep = order[:capacity]
