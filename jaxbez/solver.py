@@ -44,6 +44,7 @@ import optax
 
 from jaxbez import analysis, bezier, distance, problem
 from jaxbez._types import Array
+from jaxbez.linesearch import scale_by_parallel_backtracking
 from jaxbez.scenarios import Scenario
 
 __all__ = ["Solution", "SolverConfig", "Status", "certify", "solve"]
@@ -67,6 +68,9 @@ _SCREEN_TIMES = 33
 # Lanes per call of the repair's cold check (it runs on the few lanes that just
 # converged, gathered and padded to this size: one compilation).
 _CHECK_CHUNK = 32
+# Lanes started per step of the segment's restart loop: a segment starts only its
+# fresh lanes (a few dozen of 256 in a pool's steady state), in chunks of this size.
+_RESTART_CHUNK = 32
 # Levenberg-Marquardt damping of the inner model, in units of the scaled cost's
 # curvature (the cost is divided by its initial value, lengths are in km).
 _DAMPING_START, _DAMPING_MIN, _DAMPING_MAX = 1e-2, 1e-8, 1e12
@@ -86,6 +90,11 @@ class SolverConfig:
             checked certified.
         objective: ``"energy"`` (default) or ``"length"``.
         inner: inner minimiser, ``"gauss-newton"`` (default) or ``"lbfgs"``.
+        linesearch: the Gauss-Newton step's Armijo backtracking: ``"parallel"``
+            (default; every trial step at once, in closed form,
+            :func:`jaxbez.linesearch.scale_by_parallel_backtracking`) or
+            ``"sequential"`` (``optax.scale_by_backtracking_linesearch``); both
+            choose the same step (up to round-off in the trial values).
         num_starts: initial guesses per scenario: the 45-degree guess, then the line
             guess, then random perturbations of the line.
         random_spread: standard deviation of the random starts' offsets (m).
@@ -145,6 +154,7 @@ class SolverConfig:
     mode: str = "certified"
     objective: str = "energy"
     inner: str = "gauss-newton"
+    linesearch: str = "parallel"
     num_starts: int = 1
     random_spread: float = 1000.0
     seed: int = 0
@@ -180,6 +190,7 @@ class SolverConfig:
             mode=("certified", "sampled"),
             objective=("energy", "length"),
             inner=("gauss-newton", "lbfgs"),
+            linesearch=("parallel", "sequential"),
         )
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -328,6 +339,7 @@ class ScaledProblem(NamedTuple):
     cost: object
     residuals: object
     tracked_residuals: object
+    tracked_residuals_along: object
     tracked_jacobian: object
     initial_trackers: object
     update_trackers: object
@@ -465,17 +477,27 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     radius2 = scenario.radius**2
     num_rows = sum(_kinematic_sizes(n, cfg))  # per vehicle
 
+    sizes = _kinematic_sizes(n, cfg)
+    # rows = linear(Gram matrix of the control points, |offset|^2) + constant, per
+    # vehicle; the constants are per row of [speed_min, speed_max, accel, airspace].
+    constant = np.concatenate(
+        [np.full(size, value) for size, value in zip(sizes, [1.0, -1.0, -1.0, -1.0], strict=True)]
+    ) + cfg.constraint_margin  # fmt: skip
+
+    def linear(gram, offset2):  # (..., m, n+1, n+1), (..., m, n-3) -> (..., m, R)
+        speed2 = jnp.einsum("qij,...vij->...vq", speed_forms, gram)
+        accel2 = jnp.einsum("qij,...vij->...vq", accel_forms, gram)
+        return jnp.concatenate(
+            [min_weight * speed2, max_weight * speed2, accel_weight * accel2, offset2 / radius2],
+            axis=-1,
+        )
+
     def kinematic(z, with_jacobian):
         x = free(z)
         ctrl = problem.control_points(x, scenario)  # (m, n+1, d)
         gram = jnp.einsum("vid,vjd->vij", ctrl, ctrl)
-        speed2 = jnp.einsum("qij,vij->vq", speed_forms, gram)
-        accel2 = jnp.einsum("qij,vij->vq", accel_forms, gram)
         offset = x - scenario.centre
-        values = jnp.concatenate(
-            [1.0 + min_weight * speed2, max_weight * speed2 - 1.0, accel_weight * accel2 - 1.0,
-             jnp.sum(offset**2, -1) / radius2 - 1.0], axis=1,
-        ) + cfg.constraint_margin  # fmt: skip
+        values = linear(gram, jnp.sum(offset**2, -1)) + constant
         if not with_jacobian:
             return values.reshape(-1), None
         inner = slice(2, n - 1)  # the free points' columns
@@ -497,6 +519,9 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     def at(ctrl, params):  # (P, k+1, d) curves at (P, K) parameters -> (P, K, d)
         basis = bezier._bernstein(ctrl.shape[-2] - 1, params)
         return jnp.einsum("pki,pid->pkd", basis, ctrl), basis
+
+    def tracked_difference(ctrl, trackers):  # (m, n+1, d) -> (P, K, d): a's point - b's
+        return at(ctrl[pair_i], trackers[..., 0])[0] - at(ctrl[pair_j], trackers[..., 1])[0]
 
     def separation(z, trackers, with_jacobian):
         a, b = pairs(z)
@@ -529,6 +554,36 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
             return kin
         return jnp.concatenate([kin, separation(z, trackers, False)[0]])
 
+    def tracked_residuals_along(z, trackers, direction, rates):
+        # Closed form along a line: the kinematic rows are linear in the control
+        # points' Gram matrix, which is quadratic in the step; a distance between
+        # curve points at fixed parameters is the norm of a difference affine in it.
+        x = free(z)
+        ctrl = problem.control_points(x, scenario)
+        step = scale * direction.reshape(shape)
+        dctrl = jnp.zeros_like(ctrl).at[:, 2 : n - 1].set(step)
+        cross = jnp.einsum("vid,vjd->vij", ctrl, dctrl)
+        grams = jnp.stack(
+            [jnp.einsum("vid,vjd->vij", ctrl, ctrl), cross + jnp.swapaxes(cross, -1, -2),
+             jnp.einsum("vid,vjd->vij", dctrl, dctrl)]
+        )  # fmt: skip
+        offset = x - scenario.centre
+        offset2 = jnp.stack(
+            [jnp.sum(offset**2, -1), 2.0 * jnp.sum(offset * step, -1), jnp.sum(step**2, -1)]
+        )
+        c0, c1, c2 = linear(grams, offset2).reshape(3, -1)
+        c0 = c0 + np.tile(constant, num_vehicles)
+        kin = c0 + rates[:, None] * (c1 + rates[:, None] * c2)  # (T, m R)
+        if not len(pair_i):
+            return kin
+        diff = tracked_difference(ctrl, trackers) + rates[:, None, None, None] * (
+            tracked_difference(dctrl, trackers)
+        )  # (T, P, K, d)
+        dist = bezier._safe_norm(diff).reshape(len(rates), -1)
+        return jnp.concatenate(
+            [kin, 1.0 - dist / scenario.min_separation + cfg.constraint_margin], axis=1
+        )
+
     def tracked_jacobian(z, trackers):
         kin, jac = kinematic(z, True)
         if not len(pair_i):
@@ -537,7 +592,8 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
         return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep)
 
     return ScaledProblem(
-        cost, residuals, tracked_residuals, tracked_jacobian, initial_trackers,
+        cost, residuals, tracked_residuals, tracked_residuals_along, tracked_jacobian,
+        initial_trackers,
         update_trackers, free, int(np.prod(shape)), _kinematic_order(num_vehicles, n, cfg),
     )  # fmt: skip
 
@@ -599,9 +655,14 @@ def _instance_solver(cfg: SolverConfig):
     ``init(x0, scenario) -> state`` and ``step(state, x0, scenario) -> state``; an
     instance is done when ``state.status != _RUNNING``.
     """
-    linesearch = optax.scale_by_backtracking_linesearch(
-        max_backtracking_steps=cfg.max_backtracking, decrease_factor=0.5, slope_rtol=1e-4
-    )
+    if cfg.linesearch == "parallel":
+        linesearch = scale_by_parallel_backtracking(
+            cfg.max_backtracking, decrease_factor=0.5, slope_rtol=1e-4
+        )
+    else:
+        linesearch = optax.scale_by_backtracking_linesearch(
+            max_backtracking_steps=cfg.max_backtracking, decrease_factor=0.5, slope_rtol=1e-4
+        )
     lbfgs = optax.lbfgs(
         memory_size=cfg.lbfgs_memory,
         linesearch=optax.scale_by_zoom_linesearch(
@@ -719,11 +780,35 @@ def _instance_solver(cfg: SolverConfig):
             direction = jnp.where(
                 jnp.all(jnp.isfinite(direction)) & (direction @ grad < 0), direction, -grad
             )
+            extra = {}
+            if cfg.linesearch == "parallel":
+                slope_f = grad_f @ direction
+                curvature_f = direction @ hess_f @ direction
+
+                def line_value_fn(rates):
+                    # The augmented Lagrangian at z + rate * direction for all rates:
+                    # the rows in closed form, the energy is quadratic (exactly), the
+                    # arc length is evaluated at each rate.
+                    rows = prob.tracked_residuals_along(st.z, trackers, direction, rates)
+                    if cfg.objective == "energy":
+                        costs = f + rates * (slope_f + 0.5 * rates * curvature_f)
+                    else:
+                        costs = jax.vmap(lambda r: prob.cost(st.z + r * direction))(rates)
+                    shifted_t = jnp.maximum(0.0, rows + multipliers / penalty)
+                    return (
+                        costs + 0.5 * penalty * jnp.sum(shifted_t**2, -1)
+                        - 0.5 * jnp.sum(multipliers**2) / penalty
+                    )  # fmt: skip
+
+                extra = dict(line_value_fn=line_value_fn)
             updates, ls_state = linesearch.update(
                 direction, linesearch.init(st.z), st.z, value=value, grad=grad,
-                value_fn=value_fn,
+                value_fn=value_fn, **extra,
             )  # fmt: skip
-            trials = ls_state.info.num_linesearch_steps
+            if cfg.linesearch == "parallel":  # every trial is evaluated
+                trials = jnp.array(cfg.max_backtracking + 1)
+            else:
+                trials = ls_state.info.num_linesearch_steps
             accepted = ls_state.value < value
             z = jnp.where(accepted, st.z + updates, st.z)
             full_step = accepted & (ls_state.learning_rate >= 1.0)
@@ -852,13 +937,33 @@ def _compiled_segment(cfg: SolverConfig):
     def strict(state):  # no weak types: every call sees the same signature
         return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
 
-    def restart(state, x0, scenario, fresh, spent):
+    def start(x0, scenario, spent):
         # ``spent`` (outer, steps, evaluations) of an earlier pass on the same instance:
         # a repair pass continues the counts and shares the budgets.
-        start = init(x0, scenario)
-        start = start._replace(outer=start.outer + spent[0], steps=start.steps + spent[1],
-                               evaluations=start.evaluations + spent[2])  # fmt: skip
-        return strict(jax.tree.map(lambda new, old: jnp.where(fresh, new, old), start, state))
+        new = init(x0, scenario)
+        return strict(new._replace(outer=new.outer + spent[0], steps=new.steps + spent[1],
+                                   evaluations=new.evaluations + spent[2]))  # fmt: skip
+
+    def restart(state, x0, scenario, fresh, spent):
+        # Only the fresh lanes are started (initial trackers and the cost's Hessian
+        # cost about an iteration), gathered in chunks of _RESTART_CHUNK.
+        lanes = fresh.shape[0]
+        chunk = min(_RESTART_CHUNK, lanes)
+        index = jnp.nonzero(fresh, size=lanes + chunk, fill_value=lanes)[0]
+
+        def body(carry):
+            k, state = carry
+            lane = jax.lax.dynamic_slice(index, (k * chunk,), (chunk,))  # `lanes`: none
+            safe = jnp.minimum(lane, lanes - 1)
+            new = jax.vmap(start)(x0[safe], _take(scenario, safe), spent[safe])
+            state = jax.tree.map(lambda s, n: s.at[lane].set(n, mode="drop"), state, new)
+            return k + 1, state
+
+        count = jnp.sum(fresh)
+        _, state = jax.lax.while_loop(
+            lambda carry: carry[0] * chunk < count, body, (jnp.array(0), state)
+        )
+        return state
 
     def advance(state, x0, scenario, search):
         new = strict(step(state, x0, scenario, search))
@@ -870,7 +975,7 @@ def _compiled_segment(cfg: SolverConfig):
         # the tracker search every ``separation_search_every`` iterations is a real
         # branch. Every instance starts at a segment's start, so its own iterations
         # meet the same schedule whatever lane or batch it runs in.
-        state = jax.vmap(restart)(state, x0, scenario, fresh, spent)
+        state = restart(state, x0, scenario, fresh, spent)
         lanes = jax.vmap(advance, in_axes=(0, 0, 0, None))
 
         def body(carry):

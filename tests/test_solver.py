@@ -270,7 +270,7 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
         assert lin.dense().shape == (rows.shape[0], scaled.size)
         # The closed-form rows are problem.constraints' rows (plus the margin) and the
         # distances at the trackers.
-        cold = scaled.residuals(z)
+        cold = jax.jit(scaled.residuals)(z)
         kinematic = len(scaled.kinematic_order)
         np.testing.assert_allclose(rows[scaled.kinematic_order], cold[:kinematic], atol=1e-13)
         ctrl = problem.control_points(scaled.free(z), scen)
@@ -280,6 +280,13 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
         )
         expected = 1.0 - sep.reshape(-1) / scen.min_separation + config.constraint_margin
         np.testing.assert_allclose(rows[kinematic:], expected, atol=1e-13)
+        # Along a line (the line search's trials) the closed form is the rows at each point.
+        direction = 0.05 * jax.random.normal(jax.random.key(4), z.shape)
+        rates = 0.5 ** jnp.arange(11.0)
+        along = jax.jit(scaled.tracked_residuals_along)(z, trackers, direction, rates)
+        points = z + rates[:, None] * direction
+        at_each = jax.vmap(scaled.tracked_residuals, in_axes=(0, None))(points, trackers)
+        np.testing.assert_allclose(along, at_each, rtol=1e-12, atol=1e-13)
         # The structured products are the dense ones.
         weights = jax.random.uniform(jax.random.key(3), rows.shape)
         np.testing.assert_allclose(lin.transpose_times(weights), matrix.T @ weights, atol=1e-12)
@@ -303,3 +310,28 @@ def test_separating_normal_is_a_unit_normal_of_both_tangents():
     np.testing.assert_allclose(np.linalg.norm(parallel, axis=-1), 1.0, rtol=1e-12)
     flat = np.asarray(_separating_normal(jnp.asarray(a[:, :2]), jnp.asarray(b[:, :2])))
     np.testing.assert_allclose(np.sum(flat * a[:, :2], -1), 0.0, atol=1e-12)
+
+
+def test_parallel_and_sequential_line_searches_take_the_same_steps():
+    # The parallel line search (closed-form trials, all at once) chooses the step the
+    # sequential optax backtracking chooses: the iterates agree to round-off.
+    from jaxbez.solver import _instance_solver
+
+    scen = scenarios.generate(3, 4, "paper")
+    x0 = problem.initial_guess(scen, "45deg")
+    runs = {}
+    for linesearch in ("parallel", "sequential"):
+        init, step = _instance_solver(SolverConfig(linesearch=linesearch))
+        state = jax.jit(jax.vmap(init))(x0, scen)
+        advance = jax.jit(jax.vmap(step))
+        for _ in range(12):
+            state = advance(state, x0, scen)
+        runs[linesearch] = state
+    parallel, sequential = runs["parallel"], runs["sequential"]
+    assert np.all(np.asarray(parallel.steps) == 12)
+    assert float(jnp.max(jnp.abs(parallel.z))) > 1e-3  # the iterates moved
+    np.testing.assert_allclose(parallel.z, sequential.z, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(parallel.penalty, sequential.penalty, rtol=1e-12)
+    # The parallel search evaluates every trial; the sequential one stops early.
+    assert np.all(np.asarray(parallel.evaluations) == 12 * (1 + 11))
+    assert np.all(np.asarray(sequential.evaluations) <= np.asarray(parallel.evaluations))
