@@ -4,9 +4,10 @@ On the ``paper`` preset (``scenarios.generate(seed, B, "paper")``), for each bat
 size B solved by one ``jaxbez.solve`` call with ``batch_size=B`` (B lanes), and for
 the ``--pooled`` runs (more scenarios than lanes: continuous batching): the compile
 time (a first call on NaN scenarios of the same shapes, which compiles everything
-and stops at once), scenarios per second after compilation (median of
-``--repeats`` runs; one run for B >= 4096), the process's peak RSS so far, the
-certified success rate, median inner/outer iterations and the status counts.
+and stops at once, and one on ``tail_lanes`` lanes for the pool's tail), scenarios
+per second after compilation (median of ``--repeats`` runs; one run for B >= 4096),
+the process's peak RSS so far, the certified success rate, median inner/outer
+iterations and the status counts.
 
 Baseline, in the same run on the first ``--slsqp`` scenarios: a plain
 per-scenario ``scipy.optimize.minimize(method="SLSQP")`` loop over the same
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import json
 import platform
 import resource
@@ -58,6 +60,10 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
     # function and then stops at once (all INVALID_INPUT).
     start = time.perf_counter()
     jax.block_until_ready(solver.solve(invalid_batch(scen), config=config))
+    if 0 < config.tail_lanes < min(lanes, size):
+        # The pool's tail runs on tail_lanes lanes: compile that lane count too.
+        tail = dataclasses.replace(config, batch_size=config.tail_lanes)
+        jax.block_until_ready(solver.solve(invalid_batch(scen[: config.tail_lanes]), config=tail))
     compile_s = time.perf_counter() - start
     times = []
     for _ in range(1 if size >= 4096 else repeats):  # one run of the largest

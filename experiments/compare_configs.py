@@ -2,9 +2,10 @@
 
 Each variant is a Python dict of SolverConfig fields. Times are calls after compilation
 (all variants compiled first; with ``--repeats N``, N calls each, alternating between the
-variants, median and range) on the default pool of lanes (``batch_size``). Every variant after the
-first is compared with the first on the same scenarios: who succeeds, and the relative
-cost on the common successes.
+variants, median and range) on the default pool of lanes (``batch_size``): wall time, and
+the process's CPU time over all threads, which other tenants of a shared machine disturb
+less. Every variant after the first is compared with the first on the same scenarios:
+who succeeds, and the relative cost on the common successes.
 
 Usage:
     python experiments/compare_configs.py [--batch 8] [--seed 0] [--preset paper]
@@ -48,20 +49,25 @@ def main():
     for config in configs:
         jax.block_until_ready(jaxbez.solve(scen, config=config))  # compile
     seconds = [[] for _ in configs]
+    cpu_seconds = [[] for _ in configs]
     outs = [None] * len(configs)
     for _ in range(args.repeats):
         for k, config in enumerate(configs):
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             outs[k] = jax.block_until_ready(jaxbez.solve(scen, config=config))
             seconds[k].append(time.perf_counter() - start)
+            cpu_seconds[k].append(time.process_time() - cpu_start)
     first = None
-    for text, out, times in zip(args.variants, outs, seconds, strict=True):
+    for text, out, times, cpu in zip(args.variants, outs, seconds, cpu_seconds, strict=True):
         status = collections.Counter(Status(int(s)).name for s in np.asarray(out.status))
         times_ms = 1e3 * np.array(times) / args.batch
         spread = f" ({times_ms.min():.1f}-{times_ms.max():.1f})" if len(times) > 1 else ""
+        cpu_ms = 1e3 * np.array(cpu) / args.batch
+        cpu_spread = f" ({cpu_ms.min():.1f}-{cpu_ms.max():.1f})" if len(cpu) > 1 else ""
         print(
             f"{text}: success {int(out.success.sum())}/{args.batch}, "
-            f"{np.median(times_ms):.1f}{spread} ms/scenario, median inner/outer iterations "
+            f"{np.median(times_ms):.1f}{spread} ms/scenario (CPU time, all threads: "
+            f"{np.median(cpu_ms):.1f}{cpu_spread}), median inner/outer iterations "
             f"{np.median(out.inner_iterations):.0f}/{np.median(out.outer_iterations):.0f}, "
             f"mean inner {np.mean(out.inner_iterations):.1f}, "
             f"max violation "

@@ -11,8 +11,11 @@ The algorithm (``docs/solver.md`` has the details and references):
 * a safeguarded Powell-Hestenes-Rockafellar augmented Lagrangian for ``g(x) <= 0``
   (ALGENCAN's multiplier and penalty rules, KKT-based stopping);
 * the inner minimiser is a damped Gauss-Newton direction on the augmented Lagrangian
-  with ``optax.scale_by_backtracking_linesearch`` (default), or ``optax.lbfgs`` with
-  its zoom line search (``inner="lbfgs"``, measured slower; kept for comparison);
+  with Armijo backtracking, all trial steps at once in closed form
+  (:func:`jaxbez.linesearch.scale_by_parallel_backtracking`, an optax transform that
+  takes the step ``optax.scale_by_backtracking_linesearch`` takes) (default), or
+  ``optax.lbfgs`` with its zoom line search (``inner="lbfgs"``, measured slower; kept
+  for comparison);
 * the inner and outer iterations are **one flat loop**: every iteration takes one
   inner step, and an instance whose inner problem is solved (or has had
   ``inner_steps`` steps) updates its multipliers and penalty in the same iteration.
@@ -136,6 +139,11 @@ class SolverConfig:
             (scenario x start) run at once; a lane that finishes takes the next
             pending instance every ``segment_steps`` iterations. Bounds memory; one
             compilation per lane count.
+        tail_lanes: once no instance is pending and at most this many are running
+            (the pool's tail: the slowest instances, on a mostly idle pool), they
+            continue on a pool of this many lanes, which costs less per iteration
+            (one more compilation, for this lane count). 0, or not fewer than the
+            pool's lanes: never.
         length_scale: metres per internal unit of the free variables.
         repair: an instance that stops ``CONVERGED`` while a cold dense distance
             search finds a violated separation (its trackers followed the wrong
@@ -180,6 +188,7 @@ class SolverConfig:
     separation_search_every: int = 4
     certify_tol: float = 1e-3
     batch_size: int = 256
+    tail_lanes: int = 64
     length_scale: float = 1000.0
     repair: bool = True
     screen: bool = True
@@ -200,7 +209,7 @@ class SolverConfig:
             segment_steps=1,
             lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
             separation_starts=1, separation_trackers=1, separation_refine=0,
-            separation_search_every=1, batch_size=1,
+            separation_search_every=1, batch_size=1, tail_lanes=0,
         )  # fmt: skip
         for name, least in counts.items():
             value = getattr(self, name)
@@ -916,6 +925,7 @@ def _compile_key(cfg: SolverConfig) -> SolverConfig:
         cfg,
         progress=False,
         batch_size=1,
+        tail_lanes=0,
         seed=0,
         random_spread=1.0,
         num_starts=1,
@@ -1107,6 +1117,17 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress, l
         pending += len(new)
         if np.all(item < 0):
             break
+        if pending >= total and 0 < cfg.tail_lanes < lanes and np.sum(item >= 0) <= cfg.tail_lanes:
+            # The tail: the running lanes (and idle ones to fill up) move to a pool of
+            # tail_lanes lanes. Idle lanes are not running (finished, or never used).
+            keep = np.concatenate([np.flatnonzero(item >= 0), np.flatnonzero(item < 0)])
+            keep = keep[: cfg.tail_lanes]
+            taken = np.zeros(lanes, bool)
+            taken[new] = True  # lanes that just took the last pending instances
+            state = _take(state, keep)
+            lane_x0, lane_scenario = lane_x0[keep], _take(lane_scenario, keep)
+            item, again, new = item[keep], again[keep], np.flatnonzero(taken[keep])
+            lanes = cfg.tail_lanes
         fresh = np.zeros(lanes, bool)
         fresh[new] = True
         fresh |= again
@@ -1118,7 +1139,7 @@ def _run_pool(x0: np.ndarray, scenario: Scenario, cfg: SolverConfig, progress, l
             lane_x0[fresh] = starts[item[fresh]]
             if len(new):
 
-                def refill(lane, full, new=new):
+                def refill(lane, full, new=new, item=item):
                     lane = np.array(lane)
                     lane[new] = full[item[new]]
                     return lane

@@ -95,14 +95,34 @@ def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
     dense_check(solution, scen)
 
 
-def test_batched_solve_equals_solving_each_alone():
+def test_batched_solve_equals_solving_each_alone(monkeypatch):
+    import jaxbez.solver as solver_module
+
     scen = scenarios.generate(3, 3, "paper")
-    batched = solve(scen)
-    one_by_one = solve(scen, config=SolverConfig(batch_size=1))  # one lane, in turn
-    alone = solve(scen[1:2])
-    for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
-        np.testing.assert_allclose(getattr(one_by_one, field), getattr(batched, field), atol=1e-6)
-        np.testing.assert_allclose(getattr(alone, field)[0], getattr(batched, field)[1], atol=1e-6)
+    # Two lanes for three instances: the third waits for a free lane, and the last
+    # one running moves to a pool of one lane (the tail).
+    lane_counts = []
+    compiled = solver_module._compiled_segment
+
+    def spy(key):
+        segment, init = compiled(key)
+
+        def counted(state, *args):
+            lane_counts.append(state.z.shape[0])
+            return segment(state, *args)
+
+        return counted, init
+
+    monkeypatch.setattr(solver_module, "_compiled_segment", spy)
+    batched = solve(scen, config=SolverConfig(batch_size=2, tail_lanes=1))
+    monkeypatch.undo()
+    assert lane_counts[0] == 2 and lane_counts[-1] == 1, lane_counts
+    for k in range(3):
+        alone = solve(scen[k : k + 1])
+        for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
+            np.testing.assert_allclose(
+                getattr(alone, field)[0], getattr(batched, field)[k], atol=1e-6
+            )
     assert batched.ctrl.shape == (3, 3, 6, 3)
     assert batched.multipliers.shape[0] == 3
 
@@ -204,6 +224,8 @@ def test_repair_solves_converged_but_uncertified_runs_again(paper64):
         (dict(inner="bfgs"), "inner"),
         (dict(max_steps=0), "max_steps"),
         (dict(separation_search_every=0), "separation_search_every"),
+        (dict(tail_lanes=-1), "tail_lanes"),
+        (dict(linesearch="zoom"), "linesearch"),
         (dict(penalty_growth=1.0), "penalty_growth"),
         (dict(constraint_margin=-1e-3), "constraint_margin"),
         (dict(feasibility_tol=float("nan")), "feasibility_tol"),
