@@ -314,22 +314,35 @@ def _search(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
         s = jnp.where(improved, c_s[best], st.s)
         t = jnp.where(improved, c_t[best], st.t)
 
-        # Pool = frontier without the parents, plus the children.
+        # Pool = frontier without the parents (its first `batch` slots), plus the children.
         pool = _Frontier(
-            jnp.concatenate([fr.a, ca]),
-            jnp.concatenate([fr.b, cb]),
-            jnp.concatenate([fr.s0, cs0]),
-            jnp.concatenate([fr.t0, ct0]),
-            jnp.concatenate([fr.depth, cdepth]),
-            jnp.concatenate([fr.lower.at[idx].set(jnp.inf), c_lower]),
+            jnp.concatenate([fr.a[batch:], ca]),
+            jnp.concatenate([fr.b[batch:], cb]),
+            jnp.concatenate([fr.s0[batch:], cs0]),
+            jnp.concatenate([fr.t0[batch:], ct0]),
+            jnp.concatenate([fr.depth[batch:], cdepth]),
+            jnp.concatenate([fr.lower[batch:], c_lower]),
         )
         # Retire what cannot bring the gap below tol; keep their bounds.
         hopeless = pool.lower >= upper - tol
         retired = jnp.minimum(st.retired_lower, jnp.min(jnp.where(hopeless, pool.lower, jnp.inf)))
         pool_lower = jnp.where(hopeless, jnp.inf, pool.lower)
         # Keep the `capacity` best, sorted; what falls off keeps its bound in `retired`.
-        order = jnp.argsort(pool_lower)
-        retired = jnp.minimum(retired, pool_lower[order[capacity]])
+        # The rest of the frontier is sorted already (masking keeps it so: the hopeless
+        # are a suffix), so only the children are sorted, then merged (ties: frontier
+        # first, then by index; the order a stable sort of the whole pool gives).
+        rest = capacity - batch
+        rest_lower, child_lower = pool_lower[:rest], pool_lower[rest:]
+        child_order = jnp.argsort(child_lower)
+        child_sorted = child_lower[child_order]
+        count = functools.partial(jnp.searchsorted, method="compare_all")
+        position = jnp.concatenate([
+            jnp.arange(rest) + count(child_sorted, rest_lower, "left"),  # children below
+            jnp.arange(4 * batch) + count(rest_lower, child_sorted, "right"),  # rest at or below
+        ])  # fmt: skip
+        source = jnp.concatenate([jnp.arange(rest), rest + child_order])
+        order = jnp.zeros_like(source).at[position].set(source)  # pool index by rank
+        retired = jnp.minimum(retired, pool_lower[order[capacity]])  # pool: capacity + 3 batch
         keep = order[:capacity]
         frontier = _Frontier(
             pool.a[keep], pool.b[keep], pool.s0[keep], pool.t0[keep], pool.depth[keep],
