@@ -307,7 +307,7 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
         rates = 0.5 ** jnp.arange(11.0)
         along = jax.jit(scaled.tracked_residuals_along)(z, trackers, direction, rates)
         points = z + rates[:, None] * direction
-        at_each = jax.vmap(scaled.tracked_residuals, in_axes=(0, None))(points, trackers)
+        at_each = jax.jit(jax.vmap(scaled.tracked_residuals, in_axes=(0, None)))(points, trackers)
         np.testing.assert_allclose(along, at_each, rtol=1e-12, atol=1e-13)
         # The structured products are the dense ones.
         weights = jax.random.uniform(jax.random.key(3), rows.shape)
@@ -341,11 +341,13 @@ def test_parallel_and_sequential_line_searches_take_the_same_steps():
 
     scen = scenarios.generate(3, 4, "paper")
     x0 = problem.initial_guess(scen, "45deg")
+    init, _ = _instance_solver(SolverConfig())
+    start = jax.jit(jax.vmap(init))(x0, scen)  # init does not depend on the line search
     runs = {}
     for linesearch in ("parallel", "sequential"):
-        init, step = _instance_solver(SolverConfig(linesearch=linesearch))
-        state = jax.jit(jax.vmap(init))(x0, scen)
+        _, step = _instance_solver(SolverConfig(linesearch=linesearch))
         advance = jax.jit(jax.vmap(step))
+        state = start
         for _ in range(12):
             state = advance(state, x0, scen)
         runs[linesearch] = state
