@@ -198,6 +198,11 @@ def test_paper_preset_success_rate_and_no_false_success(paper64):
     assert np.all(bound[screened] < np.asarray(scen.min_separation)[screened])
     assert not np.any(np.asarray(solution.success)[screened])
     assert np.all(np.asarray(solution.inner_iterations)[screened] == 0)
+    # The default line search evaluates all its 11 trial steps in every iteration (and
+    # the iteration's own rows once): the count is exact.
+    np.testing.assert_array_equal(
+        np.asarray(solution.function_evaluations), 12 * np.asarray(solution.inner_iterations)
+    )
 
 
 def test_repair_solves_converged_but_uncertified_runs_again(paper64):
@@ -332,30 +337,3 @@ def test_separating_normal_is_a_unit_normal_of_both_tangents():
     np.testing.assert_allclose(np.linalg.norm(parallel, axis=-1), 1.0, rtol=1e-12)
     flat = np.asarray(_separating_normal(jnp.asarray(a[:, :2]), jnp.asarray(b[:, :2])))
     np.testing.assert_allclose(np.sum(flat * a[:, :2], -1), 0.0, atol=1e-12)
-
-
-def test_parallel_and_sequential_line_searches_take_the_same_steps():
-    # The parallel line search (closed-form trials, all at once) chooses the step the
-    # sequential optax backtracking chooses: the iterates agree to round-off.
-    from jaxbez.solver import _instance_solver
-
-    scen = scenarios.generate(3, 4, "paper")
-    x0 = problem.initial_guess(scen, "45deg")
-    init, _ = _instance_solver(SolverConfig())
-    start = jax.jit(jax.vmap(init))(x0, scen)  # init does not depend on the line search
-    runs = {}
-    for linesearch in ("parallel", "sequential"):
-        _, step = _instance_solver(SolverConfig(linesearch=linesearch))
-        advance = jax.jit(jax.vmap(step))
-        state = start
-        for _ in range(12):
-            state = advance(state, x0, scen)
-        runs[linesearch] = state
-    parallel, sequential = runs["parallel"], runs["sequential"]
-    assert np.all(np.asarray(parallel.steps) == 12)
-    assert float(jnp.max(jnp.abs(parallel.z))) > 1e-3  # the iterates moved
-    np.testing.assert_allclose(parallel.z, sequential.z, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(parallel.penalty, sequential.penalty, rtol=1e-12)
-    # The parallel search evaluates every trial; the sequential one stops early.
-    assert np.all(np.asarray(parallel.evaluations) == 12 * (1 + 11))
-    assert np.all(np.asarray(sequential.evaluations) <= np.asarray(parallel.evaluations))
