@@ -484,9 +484,8 @@ def scaled_problem(x0: Array, scenario: Scenario, config: SolverConfig) -> Scale
     max_weight = speed_weight / scenario.max_speed**2
     accel_weight = 1.0 / (duration2**2 * scenario.max_accel**2)
     radius2 = scenario.radius**2
-    num_rows = sum(_kinematic_sizes(n, cfg))  # per vehicle
-
     sizes = _kinematic_sizes(n, cfg)
+    num_rows = sum(sizes)  # per vehicle
     # rows = linear(Gram matrix of the control points, |offset|^2) + constant, per
     # vehicle; the constants are per row of [speed_min, speed_max, accel, airspace].
     constant = np.concatenate(
