@@ -2,7 +2,9 @@
 
 On ``generate(0, B, "paper")`` after 20 iterations of the default solver, times (median
 of 7 calls, after compilation) per scenario of: the whole iteration (``step``), the
-iteration with fewer line-search trials, and its parts: the tracker update, the rows
+iteration without the trackers' grid search (the solver runs it on every
+``separation_search_every``-th iteration only), the iteration with fewer line-search
+trials, and its parts: the tracker update (with and without the grid search), the rows
 with their closed-form Jacobian, the rows alone (one line-search trial), the
 Gauss-Newton matrix (Jacobian included), a Cholesky solve and an eigendecomposition of
 an ``N x N`` model, and the cost with its gradient. Noisy on a shared machine: compare
@@ -46,6 +48,8 @@ def part(name: str, cfg: SolverConfig):
         model = state.hess_f0 + jnp.outer(state.z, state.z) + jnp.eye(size)
         if name == "trackers":
             return prob.update_trackers(state.z, state.trackers)
+        if name == "trackers, refinement only":
+            return prob.update_trackers(state.z, state.trackers, search=False)
         if name == "rows + Jacobian":
             return prob.tracked_jacobian(state.z, state.trackers)
         if name == "rows":
@@ -80,12 +84,15 @@ def main():
     args_ = (state, x0, scen)
     print(f"B = {batch}, after 20 iterations; us per scenario (median of 7 calls)")
     print(f"{'step':32s} {median_us(jax.vmap(step), args_, batch):8.1f}")
+    refine_only = jax.vmap(lambda st, x, sc: step(st, x, sc, search=False))
+    print(f"{'step, no grid search':32s} {median_us(refine_only, args_, batch):8.1f}")
     for trials in (0, 2):
         _, fewer = _instance_solver(SolverConfig(max_backtracking=trials))
         label = f"step, max_backtracking={trials}"
         print(f"{label:32s} {median_us(jax.vmap(fewer), args_, batch):8.1f}")
-    for name in ("trackers", "rows + Jacobian", "rows", "Gauss-Newton matrix",
-                 "Cholesky solve", "eigendecomposition", "cost + gradient"):  # fmt: skip
+    for name in ("trackers", "trackers, refinement only", "rows + Jacobian", "rows",
+                 "Gauss-Newton matrix", "Cholesky solve", "eigendecomposition",
+                 "cost + gradient"):  # fmt: skip
         print(f"{name:32s} {median_us(jax.vmap(part(name, cfg)), args_, batch):8.1f}")
 
 
