@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
-from jaxbez import scenarios, solver
+from jaxbez import problem, scenarios, solver
 from jaxbez.reference import solve_scipy
 from jaxbez.solver import SolverConfig, Status
 
@@ -64,6 +64,12 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
         # The pool's tail runs on tail_lanes lanes: compile that lane count too.
         tail = dataclasses.replace(config, batch_size=config.tail_lanes)
         jax.block_until_ready(solver.solve(invalid_batch(scen[: config.tail_lanes]), config=tail))
+    # The repair's cold check runs on lanes that stopped CONVERGED, which NaN instances
+    # never do: compile it here too, on the chunk shape the pool uses.
+    chunk = min(solver._CHECK_CHUNK, lanes, size)
+    x0 = np.asarray(problem.initial_guess(scen[:chunk]))
+    z = np.zeros((chunk, x0[0].size))
+    solver._check_lanes(z, x0, scen[:chunk], np.ones(chunk, bool), config)
     compile_s = time.perf_counter() - start
     times = []
     for _ in range(1 if size >= 4096 else repeats):  # one run of the largest
