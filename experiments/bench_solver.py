@@ -19,6 +19,8 @@ the median relative objective difference on the scenarios both solve.
 Usage:
     python experiments/bench_solver.py [--batches 64,256,1024,4096] [--repeats 3]
         [--slsqp 64] [--json docs/solver_benchmark.json] [--plot docs/solver_benchmark.png]
+    python experiments/bench_solver.py --batches "" --pooled 100000@256 --slsqp 0
+        (throughput rows only: no baseline, no plot)
 """
 
 from __future__ import annotations
@@ -121,12 +123,14 @@ def main():
         default="1024@256,4096@256,16384@256",
         help="SIZE@LANES runs: more scenarios than lanes",
     )
-    parser.add_argument("--slsqp", type=int, default=64, help="scenarios for the SLSQP loop")
+    parser.add_argument(
+        "--slsqp", type=int, default=64, help="scenarios for the SLSQP loop (0: none)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
     args = parser.parse_args()
-    sizes = [int(b) for b in args.batches.split(",")]
+    sizes = [int(b) for b in args.batches.split(",") if b]
     print(f"machine: {platform.processor() or platform.machine()}, "
           f"{jax.device_count()} x {jax.devices()[0].platform}, jax {jax.__version__}")  # fmt: skip
 
@@ -150,9 +154,16 @@ def main():
             flush=True,
         )
 
+    if args.json and not args.slsqp:  # --slsqp 0: throughput rows only
+        with open(args.json, "w") as handle:
+            json.dump(dict(batches=rows, slsqp=None), handle, indent=1)
+    if not args.slsqp:
+        return
     # SLSQP baseline on the first --slsqp scenarios (the same scenarios as the
     # first rows of every batch: generate() is prefix-stable for a seed).
     count = args.slsqp
+    if not any(size >= count for size in sizes):
+        raise SystemExit(f"--slsqp {count} needs a --batches size of at least {count}.")
     scen = scenarios.generate(args.seed, count, "paper")
     reference = slsqp_loop(scen, SolverConfig())
     base = next(size for size in sizes if size >= count)

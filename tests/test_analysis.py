@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from jaxbez import bezier, problem, scenarios, verify
+from jaxbez import analysis, bezier, problem, scenarios, verify
 from jaxbez.analysis import (
     CAUSES,
     agreement,
@@ -77,6 +77,19 @@ def test_clearance_bound_finer_grid_only_tightens_it():
     fine = clearance_bound(scen, num_times=385).bound  # nested: every 4th point is coarse's
     assert np.all(fine <= coarse + 1e-9)
     assert np.max(coarse - fine) < 2.0
+
+
+def test_clearance_bound_in_chunks_equals_one_call(monkeypatch):
+    scen = scenarios.generate(0, 8, "paper")
+    whole = clearance_bound(scen, num_times=17)
+    monkeypatch.setattr(analysis, "_CLEARANCE_CHUNK", 3)  # 3 + 3 + 2 (padded to 3)
+    parts = clearance_bound(scen, num_times=17)
+    # The same values, up to the last bit of a norm (XLA vectorises a batch of 3
+    # differently from one of 8), and the same pair and ends.
+    np.testing.assert_allclose(parts.bound, whole.bound, rtol=1e-15, atol=0)
+    for field in ("first", "second", "first_end", "second_end"):
+        np.testing.assert_array_equal(getattr(parts, field), getattr(whole, field))
+    assert whole.bound.shape == (8,)
 
 
 def test_clearance_bound_is_above_the_separation_of_any_admissible_paths():
