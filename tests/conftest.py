@@ -1,17 +1,22 @@
 """Test configuration: float64 everywhere, reproducible property tests, one compilation cache."""
 
 import os
+import shutil
 import tempfile
 
 # One persistent compilation cache for the whole test run, shared by the pytest-xdist
 # workers and by the scipy reference's spawned worker processes (they inherit the
-# environment): each of them would otherwise compile the same solver again. The
-# directory is new for every run (the workers of one run share its id), so a run never
-# reuses another run's compilations.
-_run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
-_cache = (os.path.join(tempfile.gettempdir(), f"jaxbez-tests-jit-{_run}") if _run
-          else tempfile.mkdtemp(prefix="jaxbez-tests-jit-"))  # fmt: skip
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _cache)
+# environment), which would otherwise each compile the same solver again. The directory
+# is new for every run and removed at its end, so a run never reuses another run's
+# compilations; a directory the user set is used as it is, and kept.
+_OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
+if _OWN_CACHE:
+    _run = os.environ.get("PYTEST_XDIST_TESTRUNUID")  # set in workers only
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = (
+        os.path.join(tempfile.gettempdir(), f"jaxbez-tests-jit-{_run}")
+        if _run
+        else tempfile.mkdtemp(prefix="jaxbez-tests-jit-")
+    )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 
 import jax  # noqa: E402
@@ -32,3 +37,9 @@ settings.load_profile("jaxbez")
 def rng():
     """A fresh, seeded numpy generator per test."""
     return np.random.default_rng(20261212)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """The process that made the run's cache (not a worker) removes it at the end."""
+    if _OWN_CACHE and "PYTEST_XDIST_WORKER" not in os.environ:
+        shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
