@@ -31,6 +31,7 @@ SHAPES = [  # (label, preset, overrides, planar)
     ("m=3, n=5, d=3 (paper)", "paper", dict(), False),
     ("m=3, n=9, d=3", "abreast", dict(degree=9), False),
     ("m=4, n=7, d=3", "crossing", dict(degree=7), False),
+    ("m=8, n=5, d=3", "swarm", dict(), False),
     ("m=16, n=5, d=3", "abreast", dict(num_vehicles=16), False),
 ]
 

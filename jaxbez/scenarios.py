@@ -334,7 +334,13 @@ def _crossing(key, num, p):
 
 
 def _swarm(key, num, p):
-    """Random starts in a disk; a grid formation, ``row_size`` abreast, at the end."""
+    """Random starts in a disk; a stepped grid formation, ``row_size`` abreast, at the end.
+
+    Each row is ``formation_spacing`` behind and above the one ahead. Rows at one
+    altitude would put every follower in trail behind a leader: the leader's path
+    passes within reach of the follower's end point, and the acceleration bound then
+    proves the scenario infeasible (:func:`jaxbez.analysis.clearance_bound`).
+    """
     m = p["num_vehicles"]
     keys = jax.random.split(key, 5)
     xy = _uniform_disk(keys[0], (num, m), p["region_radius"])
@@ -348,11 +354,13 @@ def _swarm(key, num, p):
     row, col = np.divmod(np.arange(m), p["row_size"])
     forward = jnp.stack([jnp.cos(heading), jnp.sin(heading), jnp.zeros_like(heading)], -1)
     left = jnp.stack([-jnp.sin(heading), jnp.cos(heading), jnp.zeros_like(heading)], -1)
+    up = jnp.array([0.0, 0.0, 1.0])
     spacing = p["formation_spacing"]
     final = (
         lead[:, None, :]
         - (spacing * row)[None, :, None] * forward[:, None, :]
         + (spacing * col)[None, :, None] * left[:, None, :]
+        + (spacing * row)[None, :, None] * up
     )
     return dict(
         start=start,
@@ -376,7 +384,8 @@ PRESETS: dict[str, dict] = {
         _PAPER, sampler="crossing", num_vehicles=4, ring_radius=4000.0, angle_jitter=0.05
     ),
     # m = 8 (up to 16 by override) random starts, final grid formation 4 abreast with
-    # 150 m spacing, rows 150 m apart, lead uniform in a 4 km disk at altitude 0.
+    # 150 m spacing, each row 150 m behind and 150 m above the one ahead, lead uniform
+    # in a 4 km disk at altitude 0.
     "swarm": dict(_PAPER, sampler="swarm", num_vehicles=8, row_size=4),
 }
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from jaxbez import scenarios
+from jaxbez import analysis, scenarios
 from jaxbez.scenarios import Scenario
 
 NUM = 3000  # draws for the statistical checks (seeded: deterministic)
@@ -101,10 +101,27 @@ def test_other_presets():
 
     swarm = scenarios.generate(1, 20, "swarm", num_vehicles=16)
     assert swarm.num_vehicles == 16
-    final = np.asarray(swarm.final)
+    final, vf = np.asarray(swarm.final), np.asarray(swarm.final_velocity)
     gaps = np.linalg.norm(final[:, :, None] - final[:, None, :], axis=-1)
     gaps[:, np.arange(16), np.arange(16)] = np.inf
     np.testing.assert_allclose(gaps.min(axis=(1, 2)), 150.0, rtol=1e-12)
+    # Row r (vehicles 4r..4r+3) is 150 m behind and 150 m above row r - 1.
+    heading = vf[:, 0] / np.linalg.norm(vf[:, 0], axis=-1, keepdims=True)
+    behind = final[:, 4:] - final[:, :-4]
+    np.testing.assert_allclose(np.sum(behind * heading[:, None], -1), -150.0, rtol=1e-12)
+    np.testing.assert_allclose(behind[..., 2], 150.0, rtol=1e-12)
+
+
+def test_swarm_is_not_infeasible_by_construction():
+    # With its rows at one altitude every follower was in trail behind a leader, and the
+    # clearance bound proved all draws infeasible; stepped rows leave a few proven so
+    # by their random starts only.
+    for m in (8, 16):
+        bound = analysis.clearance_bound(scenarios.generate(1, 256, "swarm", num_vehicles=m))
+        assert np.mean(bound.bound < 60.0) < 0.05, m
+        # The end formation alone is never the cause: the bound comes from a start.
+        ends = (bound.first_end == 1) & (bound.second_end == 1) & (bound.bound < 60.0)
+        assert not ends.any(), m
 
 
 def test_overrides_and_unknown_names():
