@@ -179,19 +179,20 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
     fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
                              "min_separation", "duration")]  # fmt: skip
-    # In padded chunks of _CLEARANCE_CHUNK scenarios (one compilation): the grid's
-    # differences take about 0.3 MB per scenario at the default num_times, 3.4 GB
-    # at once for 16384 scenarios.
+    # Larger batches in padded chunks of _CLEARANCE_CHUNK scenarios (one compilation):
+    # the grid's differences take about 0.3 MB per scenario at the default num_times,
+    # 3.4 GB at once for 16384 scenarios.
     total = fields[0].shape[0]
-    size = min(total, _CLEARANCE_CHUNK)
+    if total <= _CLEARANCE_CHUNK:
+        bound, which = _clearance_grid(*fields, num_times=num_times)
+        return Clearance(np.asarray(bound), *np.asarray(which).T)
     bounds, whiches = [], []
-    for begin in range(0, total, size):
-        index = np.minimum(np.arange(begin, begin + size), total - 1)  # last: repeated
+    for begin in range(0, total, _CLEARANCE_CHUNK):
+        index = np.minimum(np.arange(begin, begin + _CLEARANCE_CHUNK), total - 1)  # padded
         bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)
         bounds.append(np.asarray(bound)[: total - begin])
         whiches.append(np.asarray(which)[: total - begin])
-    which = np.concatenate(whiches)
-    return Clearance(np.concatenate(bounds), *which.T)
+    return Clearance(np.concatenate(bounds), *np.concatenate(whiches).T)
 
 
 @functools.partial(jax.jit, static_argnames="num_times")
