@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier
+from jaxbez._chunks import padded_chunks
 from jaxbez.scenarios import Scenario, fixed_control_points
 
 __all__ = [
@@ -187,8 +188,7 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         bound, which = _clearance_grid(*fields, num_times=num_times)
         return Clearance(np.asarray(bound), *np.asarray(which).T)
     bounds, whiches = [], []
-    for begin in range(0, total, _CLEARANCE_CHUNK):
-        index = np.minimum(np.arange(begin, begin + _CLEARANCE_CHUNK), total - 1)  # padded
+    for begin, index in padded_chunks(total, _CLEARANCE_CHUNK):
         bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)
         bounds.append(np.asarray(bound)[: total - begin])
         whiches.append(np.asarray(which)[: total - begin])

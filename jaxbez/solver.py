@@ -46,6 +46,7 @@ import numpy as np
 import optax
 
 from jaxbez import analysis, bezier, distance, problem
+from jaxbez._chunks import padded_chunks
 from jaxbez._types import Array
 from jaxbez.linesearch import scale_by_parallel_backtracking
 from jaxbez.scenarios import Scenario
@@ -1028,8 +1029,8 @@ def _check_lanes(z, lane_x0, lane_scenario, selected: np.ndarray, cfg: SolverCon
     size = min(_CHECK_CHUNK, len(selected))
     out = np.zeros(len(selected), bool)
     z = np.asarray(z)
-    for begin in range(0, len(index), size):
-        chunk = index[np.minimum(np.arange(begin, begin + size), len(index) - 1)]
+    for _, position in padded_chunks(len(index), size):
+        chunk = index[position]
         violated = np.asarray(check(z[chunk], lane_x0[chunk], _take(lane_scenario, chunk)))
         out[chunk] = violated
     return out
@@ -1203,9 +1204,7 @@ def _finish(free, scenario: Scenario, invalid, cfg: SolverConfig):
     size = min(cfg.batch_size, total)
     finish = _compiled_finish(_compile_key(cfg))
     parts = []
-    for begin in range(0, total, size):
-        # The last chunk is padded by repeating its last instance: same shape.
-        index = np.minimum(np.arange(begin, begin + size), total - 1)
+    for begin, index in padded_chunks(total, size):
         out = finish(free[index], _take(scenario, index), invalid[index])
         parts.append([np.asarray(x)[: total - begin] for x in out])
     return [np.concatenate(column) for column in zip(*parts, strict=True)]

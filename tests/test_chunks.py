@@ -1,0 +1,15 @@
+"""Tests of jaxbez._chunks against hand-written chunkings."""
+
+import numpy as np
+
+from jaxbez._chunks import padded_chunks
+
+
+def test_padded_chunks_repeat_the_last_position():
+    chunks = [(begin, index.tolist()) for begin, index in padded_chunks(5, 2)]
+    assert chunks == [(0, [0, 1]), (2, [2, 3]), (4, [4, 4])]
+    assert [index.tolist() for _, index in padded_chunks(4, 4)] == [[0, 1, 2, 3]]
+    assert list(padded_chunks(0, 3)) == []
+    # Every position is covered once by the kept part of its chunk.
+    kept = np.concatenate([index[: 7 - begin] for begin, index in padded_chunks(7, 3)])
+    np.testing.assert_array_equal(kept, np.arange(7))
