@@ -24,7 +24,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import bezier
-from jaxbez.bezier import _subdivision_matrices
+from jaxbez.bezier._curves import _subdivision_matrices
 
 DEGREE, DIM, NUM_PARAMS, DEPTH = 5, 3, 64, 4
 

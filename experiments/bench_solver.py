@@ -11,7 +11,7 @@ iterations and the status counts.
 
 Baseline, in the same run on the first ``--slsqp`` scenarios: a plain
 per-scenario ``scipy.optimize.minimize(method="SLSQP")`` loop over the same
-scaled objective and constraints (``jaxbez.solver.scaled_problem``, separation by
+scaled objective and constraints (``jaxbez.solver.rows``, separation by
 the cold local distance), with jit-compiled JAX gradients and Jacobians, and the
 same certified check of its answers. Reported: its throughput, success rate, and
 the median relative objective difference on the scenarios both solve.
@@ -41,7 +41,7 @@ import numpy as np
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios, solver
 from jaxbez.reference import solve_scipy
-from jaxbez.solver import SolverConfig, Status
+from jaxbez.solver import SolverConfig, Status, pool
 
 
 def peak_rss_mib() -> float:
@@ -68,10 +68,10 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
         jax.block_until_ready(solver.solve(invalid_batch(scen[: config.tail_lanes]), config=tail))
     # The repair's cold check runs on lanes that stopped CONVERGED, which NaN instances
     # never do: compile it here too, on the chunk shape the pool uses.
-    chunk = min(solver._CHECK_CHUNK, lanes, size)
+    chunk = min(pool.CHECK_CHUNK, lanes, size)
     x0 = np.asarray(problem.initial_guess(scen[:chunk]))
     z = np.zeros((chunk, x0[0].size))
-    solver._check_lanes(z, x0, scen[:chunk], np.ones(chunk, bool), config)
+    pool.check_lanes(z, x0, scen[:chunk], np.ones(chunk, bool), config)
     compile_s = time.perf_counter() - start
     times = []
     for _ in range(1 if size >= 4096 else repeats):  # one run of the largest

@@ -53,7 +53,7 @@ def _problem(scenario, x0, depth, num_samples):
 
     def separation(z):
         ctrl = problem.control_points(free(z), scenario)
-        paper = distance._paper_search(ctrl[i], ctrl[j], depth)[0]
+        paper = distance.paper.paper_search(ctrl[i], ctrl[j], depth)[0]
         return 1.0 - paper / scenario.min_separation
 
     def rows(z):

@@ -7,8 +7,9 @@ segments ran against the iterations the instances used; and the mean inner itera
 by status. For ``screen=False``, the share of all iterations spent on the scenarios
 that ``analysis.clearance_bound`` proves infeasible.
 
-The timings wrap the solver's internal functions (``solver._compiled_segment``,
-``_compiled_check``, ``_finish``, ``_screen``); they are a diagnostic, not an API.
+The timings wrap the solver's kernels (``jaxbez.solver.kernel.compiled_segment``,
+``compiled_start``, ``compiled_check``, ``certification.finish``, ``driver.screen``);
+they are a diagnostic, not an API.
 
 Usage:
     python experiments/pool_usage.py [--batch 4096] [--lanes 256] [--seed 0] [VARIANT ...]
@@ -27,8 +28,8 @@ import jax
 import numpy as np
 
 import jaxbez
-from jaxbez import analysis, scenarios, solver
-from jaxbez.solver import SolverConfig, Status
+from jaxbez import analysis, scenarios
+from jaxbez.solver import SolverConfig, Status, certification, driver, kernel
 
 SECONDS = collections.defaultdict(float)
 LANE_ITERATIONS = [0]
@@ -46,21 +47,23 @@ def timed(name, fn):
 
 def instrument():
     """Wraps the solver's internals so that every call is timed and counted."""
-    segment_of, check_of = solver._compiled_segment, solver._compiled_check
+    segment_of, check_of = kernel.compiled_segment, kernel.compiled_check
+    start_of = kernel.compiled_start
 
     def segment_wrapped(key):
-        segment, init = segment_of(key)
+        segment = segment_of(key)
 
-        def counted(state, x0, scenario, fresh, spent):
-            LANE_ITERATIONS[0] += len(fresh) * key.segment_steps  # upper bound per call
-            return timed("segments", segment)(state, x0, scenario, fresh, spent)
+        def counted(state, x0, scenario):
+            LANE_ITERATIONS[0] += len(x0) * key.segment_steps  # upper bound per call
+            return timed("segments", segment)(state, x0, scenario)
 
-        return counted, init
+        return counted
 
-    solver._compiled_segment = segment_wrapped
-    solver._compiled_check = lambda key: timed("repair checks", check_of(key))
-    solver._finish = timed("final certified check", solver._finish)
-    solver._screen = timed("screen", solver._screen)
+    kernel.compiled_segment = segment_wrapped
+    kernel.compiled_start = lambda key: timed("lane starts", start_of(key))
+    kernel.compiled_check = lambda key: timed("repair checks", check_of(key))
+    certification.finish = timed("final certified check", certification.finish)
+    driver.screen = timed("screen", driver.screen)
 
 
 def main():

@@ -17,6 +17,7 @@ Usage:
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import jax
@@ -25,7 +26,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios
-from jaxbez.solver import SolverConfig, _instance_solver, scaled_problem
+from jaxbez.solver import SolverConfig, al, rows
 
 
 def median_us(fn, args, batch: int, repeats: int = 7) -> float:
@@ -43,26 +44,26 @@ def part(name: str, cfg: SolverConfig):
     """One part of an iteration, for one instance (vmapped by the caller)."""
 
     def run(state, x0, scenario):
-        prob = scaled_problem(x0, scenario, cfg)
-        size = prob.size
-        model = state.hess_f0 + jnp.outer(state.z, state.z) + jnp.eye(size)
+        scale = rows.scaling(x0, scenario, cfg)
+        z, trackers = state.z, state.trackers
+        model = state.hess_f0 + jnp.outer(z, z) + jnp.eye(z.size)
         if name == "trackers":
-            return prob.update_trackers(state.z, state.trackers)
+            return rows.update_trackers(z, scale, scenario, trackers, cfg)
         if name == "trackers, refinement only":
-            return prob.update_trackers(state.z, state.trackers, search=False)
+            return rows.update_trackers(z, scale, scenario, trackers, cfg, search=False)
         if name == "rows + Jacobian":
-            return prob.tracked_jacobian(state.z, state.trackers)
+            return rows.tracked_jacobian(z, scale, scenario, trackers, cfg)
         if name == "rows":
-            return prob.tracked_residuals(state.z, state.trackers)
+            return rows.tracked_rows(z, scale, scenario, trackers, cfg)
         if name == "Gauss-Newton matrix":
-            lin = prob.tracked_jacobian(state.z, state.trackers)
+            lin = rows.tracked_jacobian(z, scale, scenario, trackers, cfg)
             return lin.gram((lin.values > -0.5).astype(lin.values.dtype))
         if name == "Cholesky solve":
-            return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(model), True), state.z)
+            return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(model), True), z)
         if name == "eigendecomposition":
             return jnp.linalg.eigh(model)
         if name == "cost + gradient":
-            return jax.value_and_grad(prob.cost)(state.z)
+            return jax.value_and_grad(lambda z: rows.cost(z, scale, scenario, cfg))(z)
         raise ValueError(name)
 
     return run
@@ -75,7 +76,13 @@ def main():
     batch, cfg = args.batch, SolverConfig()
     scen = scenarios.generate(0, batch, "paper")
     x0 = problem.initial_guess(scen, "45deg")
-    init, step = _instance_solver(cfg)
+
+    def init(x, sc):
+        return al.init(x, sc, cfg)
+
+    def step(st, x, sc, search=True, config=cfg):
+        return al.step(st, x, sc, config, search)
+
     state = jax.jit(jax.vmap(init))(x0, scen)
     warm = jax.jit(
         jax.vmap(lambda s, x, sc: jax.lax.fori_loop(0, 20, lambda i, t: step(t, x, sc), s))
@@ -87,7 +94,7 @@ def main():
     refine_only = jax.vmap(lambda st, x, sc: step(st, x, sc, search=False))
     print(f"{'step, no grid search':32s} {median_us(refine_only, args_, batch):8.1f}")
     for trials in (0, 2):
-        _, fewer = _instance_solver(SolverConfig(max_backtracking=trials))
+        fewer = functools.partial(step, config=SolverConfig(max_backtracking=trials))
         label = f"step, max_backtracking={trials}"
         print(f"{label:32s} {median_us(jax.vmap(fewer), args_, batch):8.1f}")
     for name in ("trackers", "trackers, refinement only", "rows + Jacobian", "rows",

@@ -1,9 +1,10 @@
-"""Padded chunks: host loops that call one compiled function on fixed-size pieces."""
+"""Host loops over pieces of a batch: padded chunks, and taking entries of a pytree."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
+import jax
 import numpy as np
 
 
@@ -16,3 +17,8 @@ def padded_chunks(total: int, size: int) -> Iterator[tuple[int, np.ndarray]]:
     """
     for begin in range(0, total, size):
         yield begin, np.minimum(np.arange(begin, begin + size), total - 1)
+
+
+def take(tree, index):
+    """Every leaf of the pytree ``tree`` at ``index`` (its leading axis)."""
+    return jax.tree.map(lambda x: x[index], tree)

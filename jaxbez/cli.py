@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 import sys
+import time
 
 import jaxbez
 
@@ -58,7 +59,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     """The paper's experiment: solve, compare, analyse, write report and files."""
-    from jaxbez.experiment import PaperConfig, run_paper
+    from jaxbez.paper import PaperConfig, run_paper, write_outputs
     from jaxbez.reference import METHODS
 
     names = {m.lower(): m for m in METHODS}
@@ -78,7 +79,18 @@ def _paper(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"jaxbez paper: {error}", file=sys.stderr)
         return 2
-    run_paper(args.out, config)
+    result = run_paper(config)
+    if config.progress:
+        print(f"[jaxbez paper] writing {args.out}", flush=True)
+    begin = time.perf_counter()
+    write_outputs(args.out, result)
+    if config.progress:
+        print(
+            f"[jaxbez paper] done: {result.wall_s:.0f} s to compute, "
+            f"{time.perf_counter() - begin:.0f} s to write; "
+            f"report: {pathlib.Path(args.out) / 'report.md'}",
+            flush=True,
+        )
     return 0
 
 

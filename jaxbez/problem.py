@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier, distance
+from jaxbez._checks import as_count, check_free
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, fixed_control_points
 
@@ -83,17 +84,6 @@ class Constraints(NamedTuple):
 # ---------------------------------------------------------------- variables
 
 
-def _check_free(free, scenario: Scenario) -> Array:
-    free = jnp.asarray(free, dtype=jnp.float64)
-    expected = (scenario.num_vehicles, scenario.degree - 3, scenario.dim)
-    if free.shape[-3:] != expected:
-        raise ValueError(
-            f"free must have shape (..., m, n-3, d) = (..., {', '.join(map(str, expected))}) "
-            f"for this scenario; got {free.shape}."
-        )
-    return free
-
-
 def control_points(free: Array, scenario: Scenario) -> Array:
     """All control points from the free ones.
 
@@ -104,7 +94,7 @@ def control_points(free: Array, scenario: Scenario) -> Array:
     Returns:
         ``(..., m, n+1, d)`` control points ``P0 .. Pn`` in metres.
     """
-    free = _check_free(free, scenario)
+    free = check_free(free, scenario)
     fixed = fixed_control_points(scenario)
     fixed = jnp.broadcast_to(fixed, (*free.shape[:-2], *fixed.shape[-2:]))
     return jnp.concatenate([fixed[..., :2, :], free, fixed[..., 2:, :]], axis=-2)
@@ -262,11 +252,11 @@ def constraints(
     s_max2 = (scenario.max_accel**2)[..., None, None]
 
     if mode == "sampled":
-        s = jnp.linspace(0.0, 1.0, bezier._as_count(num_samples, "num_samples", 2))
+        s = jnp.linspace(0.0, 1.0, as_count(num_samples, "num_samples", 2))
         speed2 = jnp.sum(bezier.evaluate(velocity, s) ** 2, -1)  # (..., m, K)
         accel2 = jnp.sum(bezier.evaluate(accel, s) ** 2, -1)
     else:
-        depth = bezier._as_count(bound_depth, "bound_depth", 0, 8)
+        depth = as_count(bound_depth, "bound_depth", 0, 8)
 
         def pieces(coeffs):  # (..., m, N) -> (..., m, 2**depth * N)
             sub = bezier.subdivide(coeffs[..., None], depth)[..., 0]

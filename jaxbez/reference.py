@@ -1,7 +1,7 @@
 """The scipy reference solver: one scenario at a time, as the paper's fmincon did.
 
 :func:`solve_scipy` minimises the same scaled objective under the same constraints
-as :func:`jaxbez.solve` (:func:`jaxbez.solver.scaled_problem`: same mode, same
+as :func:`jaxbez.solve` (:mod:`jaxbez.solver.rows`: same mode, same
 margin, same initial guess; the separation is one row per vehicle pair, the cold
 :func:`jaxbez.distance.local_min_distance`), with jit-compiled JAX gradients and
 Jacobians, by ``scipy.optimize.minimize``:
@@ -32,9 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
-from jaxbez import bezier, problem, solver
+from jaxbez import bezier, problem
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import SolverConfig, Status
+from jaxbez.solver import SolverConfig, Status, certify
+from jaxbez.solver import rows as solver_rows
 
 __all__ = ["METHODS", "ReferenceResult", "last_point_rows", "solve_scipy", "solve_scipy_batch"]
 
@@ -107,20 +108,29 @@ def last_point_rows(rows, rows_and_jacobian):
     return cached
 
 
+# The same scaled problem as the JAX solver (jaxbez.solver.rows), with the cold
+# separation rows (no trackers).
+
+
 @functools.partial(jax.jit, static_argnums=3)
 def _cost_and_grad(z, x0, scenario, config):
-    return jax.value_and_grad(solver.scaled_problem(x0, scenario, config).cost)(z)
+    scale = solver_rows.scaling(x0, scenario, config)
+    return jax.value_and_grad(lambda z: solver_rows.cost(z, scale, scenario, config))(z)
 
 
 @functools.partial(jax.jit, static_argnums=3)
 def _rows(z, x0, scenario, config):
-    return solver.scaled_problem(x0, scenario, config).residuals(z)
+    return solver_rows.cold_rows(z, solver_rows.scaling(x0, scenario, config), scenario, config)
 
 
 @functools.partial(jax.jit, static_argnums=3)
 def _rows_and_jac(z, x0, scenario, config):
-    rows = solver.scaled_problem(x0, scenario, config).residuals
-    return rows(z), jax.jacfwd(rows)(z)
+    scale = solver_rows.scaling(x0, scenario, config)
+
+    def cold(z):
+        return solver_rows.cold_rows(z, scale, scenario, config)
+
+    return cold(z), jax.jacfwd(cold)(z)
 
 
 def solve_scipy(
@@ -187,7 +197,7 @@ def solve_scipy(
 
 def _finish(free, scenario, cfg, status, result, elapsed) -> ReferenceResult:
     batch = jax.tree.map(lambda x: jnp.asarray(x)[None], scenario)
-    max_violation, min_sep = solver.certify(free[None], batch, bound_depth=cfg.bound_depth,
+    max_violation, min_sep = certify(free[None], batch, bound_depth=cfg.bound_depth,
                                             tol=cfg.certify_tol)  # fmt: skip
     ctrl = np.asarray(problem.control_points(free, scenario))
     energy = float(jnp.sum(bezier.energy(ctrl, scenario.duration)))

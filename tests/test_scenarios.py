@@ -150,6 +150,22 @@ def test_save_load_round_trip(tmp_path):
         scenarios.load(tmp_path / "bad.npz")
 
 
+def test_to_arrays_renames_and_shares_fields_and_from_arrays_inverts_it():
+    s = scenarios.generate(3, 5, "paper")
+    names = {"start": "p0", "min_speed": "f_min", "centre": "c"}
+    arrays = scenarios.to_arrays(s, names, shared=("min_speed", "centre", "start"))
+    assert {"p0", "f_min", "c", "final", "degree"} <= set(arrays)
+    assert arrays["f_min"].shape == () and arrays["c"].shape == (3,)  # shared: written once
+    assert arrays["p0"].shape == (5, 3, 3)  # listed as shared, but the runs differ
+    back = scenarios.from_arrays(arrays, names)
+    for name in scenarios.FIELDS:
+        np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
+    assert back.degree == s.degree
+    with pytest.raises(ValueError, match=r"somewhere lacks scenario field\(s\) \['p0'\]"):
+        scenarios.from_arrays({k: v for k, v in arrays.items() if k != "p0"}, names,
+                              source="somewhere")  # fmt: skip
+
+
 def test_scenario_is_a_pytree_through_jit_and_vmap():
     s = scenarios.generate(0, 4, "paper")
     leaves, _ = jax.tree.flatten(s)

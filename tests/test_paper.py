@@ -1,4 +1,5 @@
-"""End to end: ``jaxbez paper`` on a handful of runs writes every file with its schema."""
+"""Tests of jaxbez.paper: ``jaxbez paper`` on a handful of runs writes every file with its
+schema; the run computes and writes nothing, ``write_outputs`` writes."""
 
 import csv
 import importlib.util
@@ -7,8 +8,8 @@ import numpy as np
 import pytest
 
 from jaxbez import cli, verify
-from jaxbez.experiment import PaperConfig
-from jaxbez.report import CSV_COLUMNS, FIGURES, NPZ_KEYS, load_paths
+from jaxbez.paper import PaperConfig, run_paper, write_outputs
+from jaxbez.paper.report import CSV_COLUMNS, FIGURES, NPZ_KEYS, load_paths
 from jaxbez.solver import Status
 
 
@@ -100,3 +101,22 @@ def test_paper_command_rejects_bad_arguments(tmp_path, capsys):
 def test_paper_config_validates(changes, message):
     with pytest.raises(ValueError, match=message):
         PaperConfig(**changes)
+
+
+def test_run_computes_and_writes_nothing_then_write_outputs_writes(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    config = PaperConfig(runs=3, seed=9, references=(), restart_starts=0, progress=False)
+    result = run_paper(config)
+    assert list(tmp_path.iterdir()) == []  # nothing written by the run
+    assert list(result.runs) == ["jax"] and result.runs["jax"].ctrl.shape == (3, 3, 6, 3)
+    assert result.wall_s > 0
+    files = write_outputs(tmp_path / "out", result)
+    assert files[-1] == tmp_path / "out" / "report.md"
+    assert {f.name for f in files} >= {"results.csv", "paths_jax.npz", *FIGURES}
+    assert all(f.exists() for f in files)
+    assert "s to write the files" in files[-1].read_text()
+    # The paths file gives the scenarios back, field for field.
+    scen, ctrl, _ = load_paths(tmp_path / "out" / "paths_jax.npz")
+    for name, value in result.scenarios.as_numpy().items():
+        np.testing.assert_array_equal(np.asarray(scen.as_numpy()[name]), value)
+    np.testing.assert_array_equal(ctrl, result.runs["jax"].ctrl)

@@ -1,5 +1,22 @@
 """The files of the paper's experiment: ``results.csv``, ``paths_<solver>.npz``,
-figures and ``report.md`` (see :mod:`jaxbez.experiment`).
+figures and ``report.md``, from a :class:`~jaxbez.paper.results.PaperResult`.
+
+:func:`write_outputs` writes them all into a folder and times the writing:
+
+* ``report.md``: success rates with 95 % Wilson intervals against the paper's
+  87.6 %, agreement matrices, objective differences, iteration and
+  function-evaluation distributions against the paper's 150-300, the failure
+  causes with counts, timings;
+* ``results.csv`` (and ``results.parquet`` when pyarrow is installed): one row per
+  scenario and solver (columns in :data:`CSV_COLUMNS`);
+* ``paths_<solver>.npz``: ``ctrl (B, m, n+1, d)`` (m), ``success (B,)`` (verified)
+  and the scenarios under the paper's names (:data:`NPZ_FIELDS`; the limits, the
+  radius and the centre once where every run shares them, e.g. ``f_min ()`` and
+  ``centre (d,)``); :func:`load_paths` reads one back;
+* figures (:data:`FIGURES`): ``iterations.png`` (the paper's Fig. 5),
+  ``paths_3d.png`` (Fig. 7), ``control_points.png`` (Fig. 8),
+  ``failure_causes.png``, ``success_rates.png``, ``clearance.png`` (success against
+  the clearance bound).
 
 Host-side I/O only: numpy, csv, matplotlib (imported inside
 :func:`write_figures`), pyarrow when installed.
@@ -7,268 +24,41 @@ Host-side I/O only: numpy, csv, matplotlib (imported inside
 
 from __future__ import annotations
 
-import csv
 import itertools
 import os
 import pathlib
 import platform
-from typing import TYPE_CHECKING
+import time
 
 import numpy as np
 
-from jaxbez import analysis, problem, verify
+from jaxbez import analysis
 from jaxbez.analysis import PAPER_FAILURE_RATE, PAPER_ITERATIONS, PAPER_RUNS
+from jaxbez.paper.figures import FIGURES, write_figures
+from jaxbez.paper.results import PaperResult
+from jaxbez.paper.tables import (
+    CSV_COLUMNS,
+    NPZ_FIELDS,
+    NPZ_KEYS,
+    clearance_column,
+    load_paths,
+    write_paths,
+    write_tables,
+)
 from jaxbez.solver import Status
-
-if TYPE_CHECKING:
-    from jaxbez.experiment import PaperResult
 
 __all__ = [
     "CSV_COLUMNS",
     "FIGURES",
+    "NPZ_FIELDS",
     "NPZ_KEYS",
     "load_paths",
     "write_figures",
+    "write_outputs",
     "write_paths",
     "write_report",
     "write_tables",
 ]
-
-CSV_COLUMNS = (
-    "scenario",
-    "solver",
-    "status",
-    "success",
-    "verified",
-    "cost",
-    "energy",
-    "length",
-    "iterations",
-    "outer_iterations",
-    "function_evaluations",
-    "time_s",
-    "min_separation",
-    "margin_speed_min",
-    "margin_speed_max",
-    "margin_accel",
-    "margin_airspace",
-    "margin_separation",
-    "worst_constraint",
-    "worst_margin",
-    "clearance_bound",
-    "kinematic_bound",
-    "cause",
-)
-"""Columns of ``results.csv``: ``success`` is the solver's own certified check,
-``verified`` the independent one (what counts); ``iterations`` are inner iterations
-for ``jax`` and scipy's ``nit`` otherwise; ``time_s`` is per scenario (for ``jax``
-the batch's wall time divided by ``B``, compilation included); margins are
-dimensionless (``>= 0`` holds); ``cause`` is empty for successes."""
-
-NPZ_KEYS = (
-    "ctrl",
-    "success",
-    "p0",
-    "v0",
-    "pf",
-    "vf",
-    "T",
-    "f_min",
-    "f_max",
-    "s_max",
-    "e_min",
-    "radius",
-    "centre",
-)
-
-FIGURES = (
-    "iterations.png",
-    "paths_3d.png",
-    "control_points.png",
-    "failure_causes.png",
-    "success_rates.png",
-    "clearance.png",
-)
-
-
-# ------------------------------------------------------------------ files
-
-
-def _rows(result: PaperResult):
-    names = verify.MARGINS
-    bound = _clearance(result)
-    for name, run in result.runs.items():
-        worst_index, worst = (np.asarray(x) for x in run.check.worst())
-        for k in range(result.config.runs):
-            yield dict(
-                scenario=k,
-                solver=name,
-                status=Status(int(run.status[k])).name.lower(),
-                success=bool(run.success[k]),
-                verified=bool(run.verified[k]),
-                cost=float(run.cost[k]),
-                energy=float(run.energy[k]),
-                length=float(run.length[k]),
-                iterations=int(run.iterations[k]),
-                outer_iterations=int(run.outer_iterations[k]),
-                function_evaluations=int(run.function_evaluations[k]),
-                time_s=float(run.time_s[k]),
-                min_separation=float(run.check.min_separation[k]),
-                **{f"margin_{m}": float(getattr(run.check, m)[k]) for m in names},
-                worst_constraint=names[int(worst_index[k])],
-                worst_margin=float(worst[k]),
-                clearance_bound=float(bound[k]),
-                kinematic_bound=float(result.kinematic[k]),
-                cause=str(result.causes[name][k]),
-            )
-
-
-def write_tables(out: pathlib.Path, result: PaperResult) -> list[pathlib.Path]:
-    rows = list(_rows(result))
-    path = out / "results.csv"
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    files = [path]
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        return files
-    table = pa.Table.from_pydict({c: [r[c] for r in rows] for c in CSV_COLUMNS})
-    pq.write_table(table, out / "results.parquet")
-    return [*files, out / "results.parquet"]
-
-
-def write_paths(out: pathlib.Path, result: PaperResult) -> list[pathlib.Path]:
-    s = {k: np.asarray(v) for k, v in result.scenarios.as_numpy().items()}
-    common = dict(
-        p0=s["start"],
-        v0=s["start_velocity"],
-        pf=s["final"],
-        vf=s["final_velocity"],
-        T=s["duration"],
-        f_min=float(s["min_speed"][0]),
-        f_max=float(s["max_speed"][0]),
-        s_max=float(s["max_accel"][0]),
-        e_min=float(s["min_separation"][0]),
-        radius=float(s["radius"][0]),
-        centre=s["centre"][0],
-    )
-    files = []
-    for name, run in result.runs.items():
-        path = out / f"paths_{name}.npz"
-        np.savez(path, ctrl=run.ctrl, success=run.verified, **common)
-        files.append(path)
-    return files
-
-
-def load_paths(path):
-    """Reads a ``paths_<solver>.npz`` back: ``(scenarios, ctrl, success)``.
-
-    Args:
-        path: the file written by :func:`write_paths`.
-
-    Returns:
-        The ``B`` scenarios rebuilt from the file alone, ``ctrl (B, m, n+1, d)`` (m)
-        and ``success (B,)`` (verified when written).
-    """
-    from jaxbez.scenarios import Scenario
-
-    with np.load(path) as data:
-        runs = data["T"].shape[0]
-
-        def each(key):
-            return np.broadcast_to(data[key], (runs, *data[key].shape))
-
-        scenarios = Scenario(
-            start=data["p0"], start_velocity=data["v0"], final=data["pf"],
-            final_velocity=data["vf"], duration=data["T"], min_speed=each("f_min"),
-            max_speed=each("f_max"), max_accel=each("s_max"), min_separation=each("e_min"),
-            centre=each("centre"), radius=each("radius"), degree=data["ctrl"].shape[-2] - 1,
-        )  # fmt: skip
-        return scenarios, data["ctrl"], data["success"]
-
-
-def _typical(result: PaperResult) -> int:
-    """A verified JAX run whose iteration count is closest to the median."""
-    run = result.runs["jax"]
-    solved = np.flatnonzero(run.verified)
-    if not len(solved):
-        return 0
-    its = run.iterations[solved]
-    return int(solved[np.argmin(np.abs(its - np.median(its)))])
-
-
-def write_figures(out: pathlib.Path, result: PaperResult) -> list[pathlib.Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from jaxbez import plotting
-
-    files = []
-
-    def save(fig, name):
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
-        files.append(out / name)
-
-    runs = result.runs
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    plotting.plot_iterations(
-        {n: (r.iterations, r.function_evaluations, r.verified) for n, r in runs.items()},
-        axes=axes,
-        paper_range=PAPER_ITERATIONS,
-    )
-    save(fig, "iterations.png")
-
-    k = _typical(result)
-    one = result.scenarios[k]
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    plotting.plot_paths_3d(
-        runs["jax"].ctrl[k], centre=np.asarray(one.centre), radius=float(one.radius), ax=ax
-    )
-    ax.set_title(f"run {k}: JAX solver's paths in the {float(one.radius) / 1000:g} km airspace")
-    save(fig, "paths_3d.png")
-
-    initial = np.asarray(problem.control_points(problem.initial_guess(one, "45deg"), one))
-    fig, ax = plt.subplots(figsize=(7, 6))
-    plotting.plot_control_points(initial, runs["jax"].ctrl[k], ax=ax)
-    ax.set_title(f"run {k}: initial (45-degree) and final control points")
-    save(fig, "control_points.png")
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    plotting.plot_causes(result.causes, analysis.CAUSES, ax=ax)
-    save(fig, "failure_causes.png")
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    rates = {n: (int(r.verified.sum()), len(r.verified)) for n, r in runs.items()}
-    converged = {
-        n: (int(np.sum(r.status == Status.CONVERGED)), len(r.status)) for n, r in runs.items()
-    }
-    plotting.plot_success_rates(
-        rates, converged, paper_rate=1 - PAPER_FAILURE_RATE, paper_runs=PAPER_RUNS, ax=ax
-    )
-    save(fig, "success_rates.png")
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    if result.clearance is not None:
-        plotting.plot_clearance(
-            result.clearance.bound,
-            {n: r.verified for n, r in runs.items()},
-            float(np.asarray(result.scenarios.min_separation)[0]),
-            ax=ax,
-        )
-    save(fig, "clearance.png")
-    return files
-
-
-# ----------------------------------------------------------------- report
 
 
 def _pct(k, n):
@@ -280,7 +70,7 @@ def _interval(k, n):
     return f"[{100 * low:.1f}, {100 * high:.1f}] %"
 
 
-def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
+def write_report(out: pathlib.Path, result: PaperResult, *, writing_s: float = 0.0) -> pathlib.Path:
     cfg, runs, total = result.config, result.runs, result.config.runs
     paper_rate = 1 - PAPER_FAILURE_RATE
     lines = [
@@ -289,7 +79,8 @@ def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
         f"`jaxbez paper --runs {cfg.runs} --seed {cfg.seed} --preset {cfg.preset} "
         f"--reference {','.join(m.lower() for m in cfg.references) or 'none'} "
         f"--starts {cfg.starts}`; {platform.machine()} with "
-        f"{os.cpu_count()} CPU cores; total {result.wall_s:.0f} s.",
+        f"{os.cpu_count()} CPU cores; {result.wall_s:.0f} s to compute, "
+        f"{writing_s:.0f} s to write the files.",
         "",
         "A run is a success when the independent certified verifier (`jaxbez.verify`) "
         "accepts its paths; 'converged' is the optimiser's own exit status (what the "
@@ -344,19 +135,12 @@ def write_report(out: pathlib.Path, result: PaperResult) -> pathlib.Path:
     return path
 
 
-def _clearance(result: PaperResult) -> np.ndarray:
-    """``(B,)`` the clearance bound (m); ``inf`` with one vehicle."""
-    if result.clearance is None:
-        return np.full(result.config.runs, np.inf)
-    return np.asarray(result.clearance.bound)
-
-
 def _reproduction_section(result: PaperResult) -> list[str]:
     """What reproduced and what did not, read off the measured figures."""
     runs, total = result.runs, result.config.runs
     paper_rate = 1 - PAPER_FAILURE_RATE
     e_min = np.asarray(result.scenarios.min_separation)
-    proven = analysis.proven_infeasible(_clearance(result), e_min, result.kinematic)
+    proven = analysis.proven_infeasible(clearance_column(result), e_min, result.kinematic)
     paper_failures = round(PAPER_FAILURE_RATE * PAPER_RUNS)
     lines = ["## What reproduced and what did not", ""]
     for name, run in runs.items():
@@ -514,3 +298,22 @@ def _causes_section(result: PaperResult) -> list[str]:
             cells = [_pct(int(r.verified[inside].sum()), n) for r in result.runs.values()]
             lines.append(f"| {lo:g}-{hi:g} | {n} | " + " | ".join(cells) + " |")
     return [*lines, ""]
+
+
+def write_outputs(out, result: PaperResult) -> list[pathlib.Path]:
+    """Writes every file of the experiment into ``out`` (created if missing).
+
+    Args:
+        out: the output folder.
+        result: what :func:`jaxbez.paper.run_paper` returned.
+
+    Returns:
+        The paths written: tables, paths, figures, then ``report.md`` (which states
+        the computing time and the writing time before it).
+    """
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    begin = time.perf_counter()
+    files = write_tables(out, result) + write_paths(out, result) + write_figures(out, result)
+    files.append(write_report(out, result, writing_s=time.perf_counter() - begin))
+    return files

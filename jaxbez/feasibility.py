@@ -1,0 +1,221 @@
+"""Proofs that a scenario is infeasible, from its data alone (no solve).
+
+* :func:`clearance_bound` -- an upper bound on the separation that any paths within
+  the acceleration bound can reach, from the end positions and velocities; below
+  ``E_min`` the scenario is infeasible by construction. The solver screens every
+  batch with it (:class:`jaxbez.SolverConfig`'s ``screen``);
+* :func:`kinematic_bound` -- a linear relaxation of each vehicle's speed and
+  acceleration budget; above 1 no path of that vehicle meets its bound;
+* :func:`proven_infeasible` -- either proof holds.
+
+The clearance grid is jit-compiled and runs in padded chunks of a fixed size (one
+compilation for every batch size); the kinematic bound is scipy's ``linprog`` on the
+host. :mod:`jaxbez.analysis` re-exports all three with the failure statistics.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier
+from jaxbez._chunks import padded_chunks
+from jaxbez.scenarios import Scenario, fixed_control_points
+
+__all__ = [
+    "KINEMATIC_SLACK",
+    "Clearance",
+    "clearance_bound",
+    "kinematic_bound",
+    "proven_infeasible",
+]
+
+
+class Clearance(NamedTuple):
+    """:func:`clearance_bound`'s result; every field has the batch shape ``(B,)``.
+
+    Attributes:
+        bound: an upper bound (m) on the smallest path-to-path distance that any
+            paths meeting the scenario's acceleration bound can have.
+        first, second: the vehicle pair that attains it.
+        first_end, second_end: which end of each path it comes from (0: start,
+            1: end).
+    """
+
+    bound: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    first_end: np.ndarray
+    second_end: np.ndarray
+
+
+_CLEARANCE_CHUNK = 1024  # scenarios per call of the clearance grid (bounds its memory)
+
+
+def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
+    """An upper bound on the separation any feasible paths can reach, from the ends.
+
+    Every path starts at ``p0`` with velocity ``v0`` and ends at ``pf`` with ``vf``,
+    and its acceleration is at most ``s_max`` for every ``tau``, so by Taylor's
+    theorem it stays within ``s_max t^2 / 2`` of its end tangent for a time ``t``
+    from either end: ``|P(t) - (p0 + v0 t)| <= s_max t^2 / 2`` and
+    ``|P(T - t) - (pf - vf t)| <= s_max t^2 / 2``. For two vehicles ``i, j`` and
+    any times ``t, t'`` from an end of each, the distance of those two path
+    points, hence the path-to-path distance, is at most::
+
+        |tangent_i(t) - tangent_j(t')| + s_max (t^2 + t'^2) / 2.
+
+    The minimum over a grid of ``(t, t')`` in ``[0, sqrt(2 E_min / s_max)]^2``
+    (longer times cannot give a bound below ``E_min``), over the four end
+    combinations and every pair, is a valid upper bound (a grid only makes it
+    looser). When it is below ``E_min`` **no** paths, Bézier or not, satisfy both
+    the acceleration and the separation constraints: the scenario is infeasible by
+    construction. This is what happens in the paper preset when the final heading
+    is close to the world x axis, along which the formation's +150 m / +300 m
+    offsets lie: the trailing vehicle's final point sits on the line the leader
+    flies in on.
+
+    Args:
+        scenarios: batch shape ``(B,)``, ``m >= 2``.
+        num_times: grid points per end time.
+
+    Returns:
+        :class:`Clearance`.
+    """
+    s = _numpy_fields(scenarios)
+    if s["start"].shape[1] < 2:
+        raise ValueError("clearance_bound needs at least two vehicles.")
+    if isinstance(num_times, bool) or not isinstance(num_times, int) or num_times < 2:
+        raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
+    fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
+                             "min_separation", "duration")]  # fmt: skip
+    # Larger batches in padded chunks of _CLEARANCE_CHUNK scenarios (one compilation):
+    # the grid's differences take about 0.3 MB per scenario at the default num_times,
+    # 3.4 GB at once for 16384 scenarios.
+    total = fields[0].shape[0]
+    if total <= _CLEARANCE_CHUNK:
+        bound, which = _clearance_grid(*fields, num_times=num_times)
+        return Clearance(np.asarray(bound), *np.asarray(which).T)
+    bounds, whiches = [], []
+    for begin, index in padded_chunks(total, _CLEARANCE_CHUNK):
+        bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)
+        bounds.append(np.asarray(bound)[: total - begin])
+        whiches.append(np.asarray(which)[: total - begin])
+    return Clearance(np.concatenate(bounds), *np.concatenate(whiches).T)
+
+
+@functools.partial(jax.jit, static_argnames="num_times")
+def _clearance_grid(start, final, start_velocity, final_velocity, max_accel, min_separation,
+                    duration, *, num_times):  # fmt: skip
+    """:func:`clearance_bound`'s minimum over the grid, every pair and end: ``(B,)``, ``(B, 4)``."""
+    anchors = jnp.stack([start, final], axis=2)  # (B, m, 2, d)
+    tangents = jnp.stack([start_velocity, -final_velocity], axis=2)
+    horizon = jnp.minimum(jnp.sqrt(2 * min_separation / max_accel), duration)
+    times = jnp.linspace(0.0, 1.0, num_times)[None, :] * horizon[:, None]  # (B, K)
+    growth = 0.5 * max_accel[:, None, None] * (times[:, :, None] ** 2 + times[:, None, :] ** 2)
+    m = anchors.shape[1]
+    combos = np.array([(i, j, a, b) for i, j, a, b in itertools.product(range(m), range(m),
+                       range(2), range(2)) if j > i])  # fmt: skip
+    values = []
+    for i, j, end_i, end_j in combos:  # a dozen or so: unrolled, one fused pass each
+        point_i = anchors[:, i, end_i, None] + tangents[:, i, end_i, None] * times[..., None]
+        point_j = anchors[:, j, end_j, None] + tangents[:, j, end_j, None] * times[..., None]
+        gap = jnp.linalg.norm(point_i[:, :, None] - point_j[:, None, :], axis=-1) + growth
+        values.append(gap.reshape(gap.shape[0], -1).min(axis=-1))
+    values = jnp.stack(values, axis=-1)  # (B, combos)
+    best = jnp.argmin(values, axis=-1)  # the first minimum, as in a loop over combos
+    return jnp.take_along_axis(values, best[:, None], axis=-1)[:, 0], jnp.asarray(combos)[best]
+
+
+def kinematic_bound(scenarios: Scenario, *, num_samples: int = 33) -> np.ndarray:
+    """A lower bound on the peak acceleration (in units of ``s_max``) of any path.
+
+    For each vehicle alone, a linear programme over its free control points
+    minimises ``t`` subject to ``u . a(s_k) <= t s_max``, ``u . v(s_k) <= f_max``
+    at ``num_samples`` parameters ``s_k`` and for every direction ``u`` of the
+    ``3^d - 1`` axis and diagonal directions (normalised), and ``u . (P_i - c) <=
+    R`` for the free points. Each row is implied by the true constraint
+    (``u . x <= |x|``), so the programme is a relaxation: its optimum ``t*`` is at
+    most the least peak ``|a| / s_max`` of any path that keeps the speed and
+    airspace bounds. ``t* > 1`` proves the vehicle cannot meet its acceleration
+    bound: the scenario is kinematically infeasible. The minimum speed is left
+    out (it is not convex).
+
+    Args:
+        scenarios: batch shape ``(B,)``.
+        num_samples: parameters ``s_k`` (ends included).
+
+    Returns:
+        ``(B,)`` the largest ``t*`` over the vehicles (``inf`` where the speed and
+        airspace rows alone are infeasible).
+    """
+    from scipy.optimize import linprog
+
+    s = _numpy_fields(scenarios)
+    degree = int(scenarios.degree)
+    fixed = np.asarray(fixed_control_points(scenarios))  # (B, m, 4, d)
+    num, m, _, d = fixed.shape
+    samples = np.linspace(0.0, 1.0, num_samples)
+    basis = np.eye(degree + 1)[:, :, None]  # one unit curve per control point
+    w1 = np.asarray(bezier.evaluate(bezier.derivative(basis, 1), samples))[..., 0].T  # (K, n+1)
+    w2 = np.asarray(bezier.evaluate(bezier.derivative(basis, 2), samples))[..., 0].T
+    fixed_cols, free_cols = [0, 1, degree - 1, degree], list(range(2, degree - 1))
+    directions = np.array([u for u in itertools.product((-1.0, 0.0, 1.0), repeat=d) if any(u)])
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)  # (U, d)
+    n_free = len(free_cols)
+    eye_free = np.eye(n_free)
+    result = np.zeros(num)
+    for b, k in itertools.product(range(num), range(m)):
+        duration = s["duration"][b]
+        rows, rhs = [], []
+        blocks = ((w2, duration**2, s["max_accel"][b], True),
+                  (w1, duration, s["max_speed"][b], False))  # fmt: skip
+        for weights, scale, bound, epigraph in blocks:
+            known = weights[:, fixed_cols] @ fixed[b, k] / scale  # (K, d)
+            # u . (W_free P_free / scale + known) <= bound (t).
+            coeff = np.einsum("kf,ud->kufd", weights[:, free_cols] / scale, directions)
+            coeff = coeff.reshape(-1, n_free * d)
+            last = -bound * np.ones((len(coeff), 1)) if epigraph else np.zeros((len(coeff), 1))
+            rows.append(np.hstack([coeff, last]))
+            offset = np.einsum("kd,ud->ku", known, directions).reshape(-1)
+            rhs.append((0.0 if epigraph else bound) - offset)
+        coeff = np.einsum("fg,ud->fugd", eye_free, directions).reshape(-1, n_free * d)
+        rows.append(np.hstack([coeff, np.zeros((len(coeff), 1))]))
+        centre_proj = np.tile(directions @ s["centre"][b], n_free)
+        rhs.append(s["radius"][b] + centre_proj)
+        cost = np.zeros(n_free * d + 1)
+        cost[-1] = 1.0
+        bounds = [(None, None)] * (n_free * d) + [(0.0, None)]
+        lp = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=bounds,
+                     method="highs")  # fmt: skip
+        result[b] = max(result[b], lp.fun if lp.status == 0 else np.inf)
+    return result
+
+
+# Relative slack on the LP optimum before ``kinematic_bound > 1`` counts as a proof
+# (HiGHS's default feasibility tolerance is 1e-7).
+KINEMATIC_SLACK = 1e-6
+
+
+def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
+    """``(B,)`` bool: a proof of infeasibility holds (clearance or kinematics).
+
+    Args:
+        clearance: ``(B,)`` :func:`clearance_bound` (m).
+        min_separation: ``(B,)`` or scalar ``E_min`` (m).
+        kinematic: ``(B,)`` :func:`kinematic_bound`.
+    """
+    clearance, kinematic = np.asarray(clearance, float), np.asarray(kinematic, float)
+    return (clearance < np.asarray(min_separation, float)) | (kinematic > 1.0 + KINEMATIC_SLACK)
+
+
+def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:
+    if not isinstance(scenarios, Scenario) or len(scenarios.batch_shape) != 1:
+        raise ValueError("scenarios must be a Scenario with batch shape (B,).")
+    return {k: np.asarray(v, np.float64) for k, v in scenarios.as_numpy().items()
+            if k != "degree"}  # fmt: skip

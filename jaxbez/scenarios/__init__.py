@@ -1,0 +1,50 @@
+"""Scenarios: boundary conditions, limits and airspace of multi-UAV path problems.
+
+A :class:`Scenario` holds a batch of problems (batch shape ``(...)``, usually ``(B,)``)
+of ``m`` vehicles in ``d`` dimensions, in SI units (``shared/DESIGN.md``):
+
+=====================  ================  ==========================================
+field                  shape             meaning
+=====================  ================  ==========================================
+``start``              ``(..., m, d)``   start positions ``p0`` (m)
+``start_velocity``     ``(..., m, d)``   start velocities ``v0`` (m/s)
+``final``              ``(..., m, d)``   final positions ``pf`` (m)
+``final_velocity``     ``(..., m, d)``   final velocities ``vf`` (m/s)
+``duration``           ``(...)``         common flight time ``T`` (s)
+``min_speed``          ``(...)``         ``f_min`` (m/s)
+``max_speed``          ``(...)``         ``f_max`` (m/s)
+``max_accel``          ``(...)``         ``s_max`` (m/s^2)
+``min_separation``     ``(...)``         ``E_min`` (m)
+``centre``             ``(..., d)``      airspace sphere centre (m)
+``radius``             ``(...)``         airspace sphere radius (m)
+``degree``             static int        Bézier degree ``n`` (>= 4)
+=====================  ================  ==========================================
+
+Building a ``Scenario`` validates it on the host (``ValueError`` naming the field and
+the scenario index). JAX transformations rebuild scenarios without validation, so a
+``Scenario`` can be passed through ``jit`` and ``vmap`` like any pytree.
+
+:func:`generate` draws random scenarios from a preset (``PRESETS``), deterministically
+for a seed on every machine; :func:`save` and :func:`load` keep batches in ``.npz``
+files (:func:`to_arrays` and :func:`from_arrays` are the one field-to-key map).
+
+The package's private modules: ``_scenario`` (the pytree and its validation),
+``_presets`` and ``_files``; the names below are the API.
+"""
+
+from jaxbez.scenarios._files import FIELDS, from_arrays, load, save, to_arrays
+from jaxbez.scenarios._presets import PRESETS, generate
+from jaxbez.scenarios._scenario import Scenario, fixed_control_points, validate
+
+__all__ = [
+    "FIELDS",
+    "PRESETS",
+    "Scenario",
+    "fixed_control_points",
+    "from_arrays",
+    "generate",
+    "load",
+    "save",
+    "to_arrays",
+    "validate",
+]

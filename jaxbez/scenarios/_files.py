@@ -1,0 +1,78 @@
+"""Scenario batches in files: the field-to-key map, ``.npz`` save and load."""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Collection, Mapping
+
+import numpy as np
+
+from jaxbez.scenarios._scenario import _DATA_FIELDS, Scenario
+
+FIELDS = _DATA_FIELDS
+"""The data fields of a :class:`Scenario`, in pytree order (``degree`` is static)."""
+
+
+def to_arrays(
+    scenario: Scenario, names: Mapping[str, str] | None = None, *, shared: Collection[str] = ()
+) -> dict[str, np.ndarray]:
+    """The fields of a batch as numpy arrays, for files: the one field-to-key map.
+
+    Args:
+        scenario: any batch shape.
+        names: file key of each field (default: the field names).
+        shared: fields to write once, without their batch axes, where every
+            scenario of the batch has the same value (:func:`from_arrays` broadcasts
+            them back); written whole where they differ.
+
+    Returns:
+        ``{key: array}`` for every field, plus ``"degree"``.
+    """
+    names = {} if names is None else names
+    out = {}
+    batch = len(scenario.batch_shape)
+    for field in FIELDS:
+        value = np.asarray(getattr(scenario, field))
+        each = value.reshape(-1, *value.shape[batch:])
+        if field in shared and batch and len(each) and np.all(each == each[0]):
+            value = each[0]
+        out[names.get(field, field)] = value
+    out["degree"] = np.asarray(scenario.degree)
+    return out
+
+
+def from_arrays(
+    arrays: Mapping[str, np.ndarray], names: Mapping[str, str] | None = None, *,
+    degree: int | None = None, source: str = "the arrays",
+) -> Scenario:  # fmt: skip
+    """The inverse of :func:`to_arrays` (validated; shared fields broadcast back).
+
+    Args:
+        arrays: a mapping with one key per field (an ``np.load`` result works).
+        names: file key of each field (default: the field names).
+        degree: the curve degree, where ``arrays`` has no ``"degree"`` key.
+        source: what to call ``arrays`` in error messages (e.g. a file name).
+    """
+    names = {} if names is None else names
+    keys = {field: names.get(field, field) for field in FIELDS}
+    missing = sorted(key for key in keys.values() if key not in arrays)
+    if degree is None:
+        if "degree" not in arrays:
+            missing.append("degree")
+        else:
+            degree = int(arrays["degree"])
+    if missing:
+        raise ValueError(f"{source} lacks scenario field(s) {missing}.")
+    return Scenario(**{field: np.asarray(arrays[key]) for field, key in keys.items()},
+                    degree=degree)  # fmt: skip
+
+
+def save(path, scenario: Scenario) -> None:
+    """Writes a scenario batch to ``.npz`` (SI units, one array per field)."""
+    np.savez(pathlib.Path(path), **to_arrays(scenario))
+
+
+def load(path) -> Scenario:
+    """Reads a scenario batch written by :func:`save` (validated)."""
+    with np.load(pathlib.Path(path)) as data:
+        return from_arrays(data, source=str(path))

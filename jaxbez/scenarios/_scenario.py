@@ -1,0 +1,225 @@
+"""The :class:`Scenario` pytree: fields, validation, the fixed control points."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez._types import Array
+
+_VEHICLE_FIELDS = ("start", "start_velocity", "final", "final_velocity")
+
+
+_SCALAR_FIELDS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
+
+
+_DATA_FIELDS = (*_VEHICLE_FIELDS, "duration", "min_speed", "max_speed", "max_accel",
+                "min_separation", "centre", "radius")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scenario:
+    """A batch of multi-UAV path problems (see the module docstring for fields)."""
+
+    start: Array
+    start_velocity: Array
+    final: Array
+    final_velocity: Array
+    duration: Array
+    min_speed: Array
+    max_speed: Array
+    max_accel: Array
+    min_separation: Array
+    centre: Array
+    radius: Array
+    degree: int = 5
+
+    def __post_init__(self):
+        fields = _normalise(self)
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
+        validate(self)
+
+    # -- shape helpers -----------------------------------------------------------
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """The batch shape ``(...)``."""
+        return tuple(self.duration.shape)
+
+    @property
+    def num_vehicles(self) -> int:
+        """``m``."""
+        return int(self.start.shape[-2])
+
+    @property
+    def dim(self) -> int:
+        """``d``."""
+        return int(self.start.shape[-1])
+
+    def __len__(self) -> int:
+        if not self.batch_shape:
+            raise TypeError("an unbatched Scenario has no length")
+        return self.batch_shape[0]
+
+    def __getitem__(self, index) -> Scenario:
+        """Indexes the batch axes (numpy indexing); the result is validated again."""
+        return Scenario(
+            **{name: getattr(self, name)[index] for name in _DATA_FIELDS}, degree=self.degree
+        )
+
+    def replace(self, **changes) -> Scenario:
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def as_numpy(self) -> dict[str, np.ndarray]:
+        """Fields as numpy arrays (plus ``degree``), e.g. for saving."""
+        out = {name: np.asarray(getattr(self, name)) for name in _DATA_FIELDS}
+        out["degree"] = np.asarray(self.degree)
+        return out
+
+
+def _flatten(scenario: Scenario):
+    return tuple(getattr(scenario, name) for name in _DATA_FIELDS), scenario.degree
+
+
+def _unflatten(degree, children) -> Scenario:
+    # Built without __init__: transformations pass tracers or placeholders here.
+    scenario = object.__new__(Scenario)
+    for name, value in zip(_DATA_FIELDS, children, strict=True):
+        object.__setattr__(scenario, name, value)
+    object.__setattr__(scenario, "degree", degree)
+    return scenario
+
+
+jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
+
+
+def _normalise(s: Scenario) -> dict[str, Array]:
+    """float64 arrays, scalar fields broadcast to the batch shape; shape checks."""
+    if isinstance(s.degree, bool) or not isinstance(s.degree, int | np.integer):
+        raise ValueError(f"degree must be an int; got {s.degree!r}.")
+    if int(s.degree) < 4:
+        raise ValueError(
+            f"degree must be >= 4 so that at least one control point (P2) is free; got {s.degree}."
+        )
+    object.__setattr__(s, "degree", int(s.degree))
+    out = {}
+    for name in _DATA_FIELDS:
+        value = getattr(s, name)
+        if isinstance(value, jax.core.Tracer):
+            raise ValueError(f"build Scenario outside jit: field {name} is a tracer.")
+        array = np.asarray(value, dtype=np.float64) if not isinstance(value, jax.Array) else value
+        if jnp.iscomplexobj(array):
+            raise ValueError(f"{name} must be real.")
+        out[name] = jnp.asarray(array, dtype=jnp.float64)
+    start = out["start"]
+    if start.ndim < 2:
+        raise ValueError(f"start must have shape (..., m, d); got {start.shape}.")
+    batch, (m, d) = start.shape[:-2], start.shape[-2:]
+    if d not in (2, 3):
+        raise ValueError(f"start must have d = 2 or 3 coordinates (axis -1); got {d}.")
+    if m < 1:
+        raise ValueError("start must describe at least one vehicle (axis -2).")
+    for name in _VEHICLE_FIELDS:
+        if out[name].shape != (*batch, m, d):
+            raise ValueError(
+                f"{name} must have shape {(*batch, m, d)} like start; got {out[name].shape}."
+            )
+    for name in _SCALAR_FIELDS:
+        try:
+            out[name] = jnp.broadcast_to(out[name], batch)
+        except ValueError as err:
+            raise ValueError(
+                f"{name} must broadcast to the batch shape {batch}; got {out[name].shape}."
+            ) from err
+    try:
+        out["centre"] = jnp.broadcast_to(out["centre"], (*batch, d))
+    except ValueError as err:
+        raise ValueError(
+            f"centre must broadcast to {(*batch, d)}; got {out['centre'].shape}."
+        ) from err
+    return out
+
+
+def _where(mask: np.ndarray, batch: tuple[int, ...]) -> str:
+    """'scenario (i, j)' for the first True entry of a batch-shaped (or longer) mask."""
+    flat = int(np.flatnonzero(mask.reshape(-1))[0])
+    index = np.unravel_index(flat, mask.shape)
+    scenario = index[: len(batch)]
+    rest = index[len(batch) :]
+    label = f"scenario {scenario[0] if len(scenario) == 1 else tuple(int(i) for i in scenario)}"
+    if len(batch) == 0:
+        label = "the scenario"
+    if rest:
+        label += f", vehicle {int(rest[0])}"
+    return label
+
+
+def validate(s: Scenario) -> None:
+    """Checks every physical condition of a scenario on the host.
+
+    Raises:
+        ValueError: naming the field and the first offending scenario (and vehicle):
+            non-finite values; non-positive duration, limits or radius;
+            ``min_speed >= max_speed``; boundary speeds outside
+            ``[min_speed, max_speed]``; fixed control points outside the airspace.
+    """
+    batch = tuple(s.duration.shape)
+    values = {name: np.asarray(getattr(s, name)) for name in _DATA_FIELDS}
+    for name, value in values.items():
+        bad = ~np.isfinite(value)
+        if bad.any():
+            raise ValueError(f"{name} is not finite in {_where(bad, batch)}.")
+    for name in _SCALAR_FIELDS:
+        bad = values[name] <= 0
+        if bad.any():
+            raise ValueError(
+                f"{name} must be > 0; {_where(bad, batch)} has {values[name][bad][0]}."
+            )
+    bad = values["min_speed"] >= values["max_speed"]
+    if bad.any():
+        raise ValueError(
+            f"min_speed must be < max_speed; {_where(bad, batch)} has "
+            f"{values['min_speed'][bad][0]} >= {values['max_speed'][bad][0]} m/s."
+        )
+    lo, hi = values["min_speed"][..., None], values["max_speed"][..., None]
+    for name in ("start_velocity", "final_velocity"):
+        speed = np.linalg.norm(values[name], axis=-1)
+        bad = (speed < lo * (1 - 1e-12)) | (speed > hi * (1 + 1e-12))
+        if bad.any():
+            raise ValueError(
+                f"{name} speed must lie in [min_speed, max_speed]; {_where(bad, batch)} "
+                f"flies at {speed[bad][0]:.6g} m/s."
+            )
+    fixed = np.asarray(fixed_control_points(s))  # (..., m, 4, d)
+    distance = np.linalg.norm(fixed - values["centre"][..., None, None, :], axis=-1)
+    outside = distance > values["radius"][..., None, None] * (1 + 1e-12)
+    if outside.any():
+        where = _where(outside.any(-1), batch)
+        first = np.unravel_index(int(np.flatnonzero(outside.reshape(-1))[0]), outside.shape)
+        k = int(first[-1])
+        label = ("P0", "P1", f"P{s.degree - 1}", f"P{s.degree}")[k]
+        raise ValueError(
+            f"fixed control point {label} lies outside the airspace (radius "
+            f"{values['radius'][first[:-2]]:.6g} m) in {where}: start/final positions and "
+            f"velocities put it {distance[first]:.6g} m from the centre."
+        )
+
+
+def fixed_control_points(s: Scenario) -> Array:
+    """The four fixed control points ``P0, P1, P(n-1), Pn`` of every path.
+
+    ``P1 = p0 + (T/n) v0`` and ``P(n-1) = pf - (T/n) vf`` make the hodograph at the
+    ends equal the given velocities exactly.
+
+    Returns:
+        ``(..., m, 4, d)`` control points in metres.
+    """
+    step = (s.duration / s.degree)[..., None, None]
+    return jnp.stack(
+        [s.start, s.start + step * s.start_velocity, s.final - step * s.final_velocity, s.final],
+        axis=-2,
+    )

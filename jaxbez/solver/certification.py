@@ -1,0 +1,112 @@
+"""The certified check of returned points, and the costs reported with them.
+
+``success`` in a :class:`~jaxbez.solver.solution.Solution` is this check, never the
+optimiser's own view: speed and acceleration through Bernstein coefficients on
+``2**bound_depth`` pieces, the airspace on the control points, and a branch-and-bound
+lower bound of every vehicle pair's path distance
+(:func:`jaxbez.distance.branch_and_bound.search`). The independent verifier,
+:mod:`jaxbez.verify`, shares none of this code.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier, distance, problem
+from jaxbez._checks import check_free
+from jaxbez._chunks import padded_chunks, take
+from jaxbez._types import Array
+from jaxbez.distance import branch_and_bound
+from jaxbez.scenarios import Scenario
+from jaxbez.solver.config import SolverConfig
+
+__all__ = ["certify", "certify_one", "finish"]
+
+
+def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple[Array, Array]:
+    """``(max_violation, min_separation)`` of one scenario's free points ``(m, n-3, d)``."""
+    blocks = problem.constraints(
+        free, scenario, "certified", bound_depth=bound_depth, include_separation=False
+    )
+    worst = jnp.max(jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel,
+                                     blocks.airspace]))  # fmt: skip
+    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
+    if len(pair_i):
+        ctrl = problem.control_points(free, scenario)
+        search = functools.partial(
+            branch_and_bound.search, capacity=64, batch=8, max_iterations=200, initial_depth=2
+        )
+        found = jax.vmap(search, in_axes=(0, 0, None))(ctrl[pair_i], ctrl[pair_j], tol)
+        min_separation = jnp.min(found.lower)
+        worst = jnp.maximum(worst, 1.0 - min_separation / scenario.min_separation)
+    else:
+        min_separation = jnp.array(jnp.inf)
+    max_violation = jnp.maximum(worst, 0.0)
+    return jnp.where(jnp.isfinite(max_violation), max_violation, jnp.inf), min_separation
+
+
+@functools.partial(jax.jit, static_argnames=("bound_depth",))
+def _certify_batch(free, scenarios, tol, bound_depth):
+    return jax.vmap(lambda x, s: certify_one(x, s, bound_depth, tol))(free, scenarios)
+
+
+def certify(
+    free: Array, scenarios: Scenario, *, bound_depth: int = 2, tol: float = 1e-3
+) -> tuple[Array, Array]:
+    """The solver's certified check of free points, for a batch ``(B,)``.
+
+    Speed and acceleration through Bernstein coefficients on ``2**bound_depth``
+    pieces, the airspace on the control points, and every vehicle pair's
+    branch-and-bound distance lower bound (tolerance ``tol`` metres).
+
+    Args:
+        free: ``(B, m, n-3, d)`` free control points (m).
+        scenarios: batch shape ``(B,)``.
+        bound_depth: subdivision depth of the Bernstein bounds.
+        tol: distance tolerance (m).
+
+    Returns:
+        ``(max_violation, min_separation)``, each ``(B,)``: the largest residual
+        ``max(0, g)`` (dimensionless; 0 passes) and the certified smallest distance
+        (m).
+    """
+    free = check_free(free, scenarios)
+    return _certify_batch(free, scenarios, jnp.asarray(tol, jnp.float64), bound_depth)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_finish(config: SolverConfig):
+    """jit(vmap(certified check + costs)) of final points."""
+
+    def finish_chunk(free, scenario, invalid):
+        max_violation, min_sep = jax.vmap(
+            lambda x, s: certify_one(x, s, config.bound_depth, config.certify_tol)
+        )(free, scenario)
+        max_violation = jnp.where(invalid, jnp.inf, max_violation)
+        ctrl = problem.control_points(free, scenario)
+        energy = jnp.sum(bezier.energy(ctrl, scenario.duration[:, None]), axis=-1)
+        length = jnp.sum(bezier.arc_length(ctrl), axis=-1)
+        return ctrl, energy, length, max_violation, min_sep
+
+    return jax.jit(finish_chunk)
+
+
+def finish(free: np.ndarray, scenario: Scenario, invalid: np.ndarray, config: SolverConfig):
+    """The certified check and costs of all instances, in padded chunks of ``batch_size``.
+
+    Returns:
+        numpy ``(ctrl, energy, length, max_violation, min_separation)``, leading
+        axis ``S`` (the instances).
+    """
+    total = free.shape[0]
+    size = min(config.batch_size, total)
+    compiled = _compiled_finish(config.compiled())
+    parts = []
+    for begin, index in padded_chunks(total, size):
+        out = compiled(free[index], take(scenario, index), invalid[index])
+        parts.append([np.asarray(x)[: total - begin] for x in out])
+    return [np.concatenate(column) for column in zip(*parts, strict=True)]

@@ -1,0 +1,178 @@
+"""The solver's options: :class:`SolverConfig`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+__all__ = ["SolverConfig"]
+
+
+def _host(default):
+    """A field that only the host side reads (the pool, the screen, the starts)."""
+    return dataclasses.field(default=default, metadata={"host": True})
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SolverConfig:
+    """Budgets, tolerances and modelling options of :func:`solve` (keyword-only).
+
+    The defaults solve the ``paper`` preset; ``docs/solver.md`` explains each
+    constant.
+
+    Attributes:
+        mode: constraints enforced during the solve: ``"certified"`` (default;
+            speed and acceleration through Bernstein coefficients, which bound them
+            for every ``tau``) or ``"sampled"`` (the paper's). Success is always
+            checked certified.
+        objective: ``"energy"`` (default) or ``"length"``.
+        inner: inner minimiser, ``"gauss-newton"`` (default) or ``"lbfgs"``.
+        linesearch: the Gauss-Newton step's Armijo backtracking: ``"parallel"``
+            (default; every trial step at once, in closed form,
+            :func:`jaxbez.linesearch.scale_by_parallel_backtracking`) or
+            ``"sequential"`` (``optax.scale_by_backtracking_linesearch``); both
+            choose the same step (up to round-off in the trial values).
+        num_starts: initial guesses per scenario: the 45-degree guess, then the line
+            guess, then random perturbations of the line.
+        random_spread: standard deviation of the random starts' offsets (m).
+        seed: seed of the random starts.
+        max_steps: inner iterations in all (the flat loop's budget).
+        max_outer: multiplier updates at most.
+        inner_steps: inner iterations at most between two multiplier updates.
+        max_backtracking: line-search steps per inner iteration.
+        segment_steps: iterations between two host visits of the lane pool (finished
+            lanes take new instances then; see ``batch_size``).
+        lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
+        feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
+            ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
+        stationarity_tol: KKT tolerance on the inf-norm of the Lagrangian's gradient
+            in the scaled variables.
+        constraint_margin: the solver enforces ``g <= -constraint_margin`` so that
+            the returned point is strictly feasible (dimensionless).
+        penalty_growth: factor on the penalty when the infeasibility measure does
+            not fall by ``decrease_ratio``.
+        decrease_ratio: required fall of the infeasibility/complementarity measure.
+        penalty_max: cap on the penalty.
+        multiplier_max: multipliers are clipped to ``[0, multiplier_max]``.
+        bound_depth: subdivision depth of the certified Bernstein bounds.
+        num_samples: samples per path in ``"sampled"`` mode.
+        separation_samples: grid samples per path of the in-loop tracker search
+            (the start uses twice as many).
+        separation_starts: the start's grid is cut into ``separation_starts**2``
+            blocks, each refined once.
+        separation_trackers: closest-point candidates tracked per vehicle pair
+            from one evaluation to the next (warm starts).
+        separation_refine: Newton steps per tracker and iteration.
+        separation_search_every: the trackers' grid search (a new basin may take a
+            slot) runs every this many iterations of a segment, from its first; in
+            the others the trackers are only refined. The search is the largest part
+            of an iteration (``docs/solver.md``).
+        certify_tol: absolute tolerance (m) of the branch-and-bound distance in the
+            final check (the bound stays certified; a looser one only costs margin).
+        batch_size: lanes of the compiled solve: at most this many instances
+            (scenario x start) run at once; a lane that finishes takes the next
+            pending instance every ``segment_steps`` iterations. Bounds memory; one
+            compilation per lane count.
+        tail_lanes: once no instance is pending and at most this many are running
+            (the pool's tail: the slowest instances, on a mostly idle pool), they
+            continue on a pool of this many lanes, which costs less per iteration
+            (one more compilation, for this lane count). 0, or not fewer than the
+            pool's lanes: never.
+        length_scale: metres per internal unit of the free variables.
+        repair: an instance that stops ``CONVERGED`` while a cold dense distance
+            search finds a violated separation (its trackers followed the wrong
+            local minima of the distance) starts over once, on its lane, from its
+            current point with fresh trackers and zero multipliers, within what is
+            left of its budgets (``docs/solver.md`` has the measured effect).
+        screen: before solving, prove scenarios infeasible where
+            :func:`jaxbez.analysis.clearance_bound` (the end positions, velocities
+            and the acceleration bound leave two vehicles closer than ``E_min``
+            whatever the paths) shows it; those get :attr:`Status.INFEASIBLE` and
+            are not attempted (their returned point is the initial guess, checked
+            like any other).
+        progress: show a progress bar over finished instances.
+    """
+
+    mode: str = "certified"
+    objective: str = "energy"
+    inner: str = "gauss-newton"
+    linesearch: str = "parallel"
+    num_starts: int = _host(1)
+    random_spread: float = _host(1000.0)
+    seed: int = _host(0)
+    max_steps: int = 300
+    max_outer: int = 40
+    inner_steps: int = 20
+    max_backtracking: int = 10
+    segment_steps: int = 25
+    lbfgs_memory: int = 10
+    feasibility_tol: float = 1e-6
+    stationarity_tol: float = 1e-4
+    constraint_margin: float = 1e-4
+    penalty_growth: float = 10.0
+    decrease_ratio: float = 0.5
+    penalty_max: float = 1e8
+    multiplier_max: float = 1e8
+    bound_depth: int = 2
+    num_samples: int = 32
+    separation_samples: int = 16
+    separation_starts: int = 4
+    separation_trackers: int = 3
+    separation_refine: int = 2
+    separation_search_every: int = 4
+    certify_tol: float = 1e-3
+    batch_size: int = _host(256)
+    tail_lanes: int = _host(64)
+    length_scale: float = 1000.0
+    repair: bool = _host(True)
+    screen: bool = _host(True)
+    progress: bool = _host(False)
+
+    def __post_init__(self):
+        choices = dict(
+            mode=("certified", "sampled"),
+            objective=("energy", "length"),
+            inner=("gauss-newton", "lbfgs"),
+            linesearch=("parallel", "sequential"),
+        )
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}; got {getattr(self, name)!r}.")
+        counts = dict(
+            num_starts=1, max_steps=1, max_outer=1, inner_steps=1, max_backtracking=0,
+            segment_steps=1,
+            lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
+            separation_starts=1, separation_trackers=1, separation_refine=0,
+            separation_search_every=1, batch_size=1, tail_lanes=0,
+        )  # fmt: skip
+        for name, least in counts.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
+        if self.separation_starts > 2 * self.separation_samples:
+            raise ValueError("separation_starts must be <= 2 * separation_samples.")
+        if self.separation_trackers > self.separation_starts**2:
+            raise ValueError("separation_trackers must be <= separation_starts**2.")
+        positive = ("feasibility_tol", "stationarity_tol", "penalty_max", "multiplier_max",
+                    "certify_tol", "length_scale", "random_spread")  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0; got {value!r}.")
+        if not self.penalty_growth > 1 or not 0 < self.decrease_ratio < 1:
+            raise ValueError("penalty_growth must be > 1 and decrease_ratio in (0, 1).")
+        if not (math.isfinite(self.constraint_margin) and 0 <= self.constraint_margin < 1):
+            raise ValueError(f"constraint_margin must be in [0, 1); got {self.constraint_margin}.")
+
+    def compiled(self) -> SolverConfig:
+        """This config with every host-side field at its default.
+
+        The compiled kernels (the AL iteration, the repair's check, the final check)
+        read only the other fields, so two configs that differ in host-side fields
+        only (``num_starts``, ``seed``, ``batch_size``, ``repair``, ...; marked
+        ``host`` in the dataclass fields' metadata) share every compilation: this
+        is the key of the compilation caches, and the config the kernels are built
+        from.
+        """
+        defaults = {f.name: f.default for f in dataclasses.fields(self) if f.metadata.get("host")}
+        return dataclasses.replace(self, **defaults)

@@ -1,0 +1,174 @@
+"""``jaxbez.solve``: screen, start, run the pool, certify, pick the best start.
+
+The top of the solver package: it validates the input, proves what it can
+infeasible (:func:`jaxbez.feasibility.clearance_bound`), builds the initial guesses,
+runs every instance (scenario x start) on the lane pool
+(:func:`jaxbez.solver.pool.run_pool`), certifies every returned point
+(:func:`jaxbez.solver.certification.finish`) and assembles the
+:class:`~jaxbez.solver.solution.Solution`.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import feasibility, problem
+from jaxbez._chunks import take
+from jaxbez._types import Array
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import certification, kernel, rows
+from jaxbez.solver.config import SolverConfig
+from jaxbez.solver.pool import run_pool
+from jaxbez.solver.solution import Solution, Status
+
+__all__ = ["solve"]
+
+# Grid of the clearance-bound screen (clearance_bound's default is 97; 33 proves
+# 99.7 % as many paper scenarios infeasible at a ninth of the cost).
+SCREEN_TIMES = 33
+
+
+def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
+    """``(B,)`` bool: proven infeasible by the clearance bound (``config.screen``)."""
+    if not config.screen or scenarios.num_vehicles < 2:
+        return np.zeros(scenarios.batch_shape, bool)
+    bound = feasibility.clearance_bound(scenarios, num_times=SCREEN_TIMES).bound
+    return bound < np.asarray(scenarios.min_separation)  # NaN data: False, then invalid
+
+
+def _run_screened(x0: np.ndarray, scenario: Scenario, screened: np.ndarray, config, progress):
+    """:func:`run_pool` on the instances not ``screened``; the others are not attempted.
+
+    A screened instance keeps its initial guess (``z = 0``), gets
+    :attr:`Status.INFEASIBLE`, no iterations and an infinite stationarity.
+    """
+    run = np.flatnonzero(~screened)
+    state = kernel.initial_state(config.compiled(), x0[:1], take(scenario, np.arange(1)))
+    state = jax.tree.map(lambda x: np.zeros((len(x0), *x.shape[1:]), x.dtype), state)
+    state = state._replace(
+        status=np.full(len(x0), int(Status.INFEASIBLE), state.status.dtype),
+        stationarity=np.full(len(x0), np.inf),
+    )
+    starts = np.array(x0)
+    if progress is not None:
+        progress.update(int(screened.sum()))
+    if len(run):
+        # The lane count depends on the batch, not on how many were screened: one
+        # compilation per batch size, whatever the data.
+        lanes = min(config.batch_size, len(x0))
+        solved, starts[run] = run_pool(x0[run], take(scenario, run), config, progress, lanes)
+        for full, part in zip(jax.tree.leaves(state), jax.tree.leaves(solved), strict=True):
+            full[run] = part
+    return state, starts
+
+
+def initial_guesses(scenarios: Scenario, config: SolverConfig) -> Array:
+    """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets."""
+    guesses = [problem.initial_guess(scenarios, "45deg")]
+    if config.num_starts >= 2:
+        guesses.append(problem.initial_guess(scenarios, "line"))
+    key = jax.random.key(config.seed)
+    for k in range(2, config.num_starts):
+        guesses.append(
+            problem.initial_guess(
+                scenarios, "random", key=jax.random.fold_in(key, k), spread=config.random_spread
+            )
+        )
+    return jnp.stack(guesses, axis=1)
+
+
+def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:
+    """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
+
+    Args:
+        scenarios: a :class:`~jaxbez.scenarios.Scenario` with batch shape ``(B,)``.
+        config: a :class:`SolverConfig`; the defaults solve the ``paper`` preset.
+
+    Returns:
+        A :class:`Solution` with leading axis ``B``. No exception is raised because
+        some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
+        instances run on ``min(batch_size, B * num_starts)`` lanes of one compiled,
+        vmapped loop (continuous batching: finished lanes take pending instances
+        between segments of ``segment_steps`` iterations); one compilation per lane
+        count and config.
+
+    Raises:
+        TypeError: ``scenarios`` is not a Scenario.
+        ValueError: its batch shape is not ``(B,)``.
+
+    Examples:
+        >>> import jaxbez
+        >>> solution = jaxbez.solve(jaxbez.scenarios.generate(0, 4, "paper"))
+        >>> solution.ctrl.shape
+        (4, 3, 6, 3)
+    """
+    cfg = SolverConfig() if config is None else config
+    if not isinstance(cfg, SolverConfig):
+        raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
+    if not isinstance(scenarios, Scenario):
+        raise TypeError(f"scenarios must be a jaxbez Scenario; got {type(scenarios).__name__}.")
+    if len(scenarios.batch_shape) != 1:
+        raise ValueError(
+            f"scenarios must have batch shape (B,); got {scenarios.batch_shape}. "
+            "Index or reshape the batch first."
+        )
+    total, starts = scenarios.batch_shape[0], cfg.num_starts
+    host = jax.tree.map(np.asarray, scenarios)
+    guesses = np.asarray(initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)
+    x0 = guesses.reshape(total * starts, *guesses.shape[2:])
+    instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
+    progress = None
+    if cfg.progress:
+        from tqdm.auto import tqdm
+
+        progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
+    screened = np.repeat(screen(scenarios, cfg), starts)
+    try:
+        state, x0 = _run_screened(x0, instances, screened, cfg, progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    invalid = state.status == int(Status.INVALID_INPUT)
+    x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
+    free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
+    ctrl, energy, length, max_violation, min_sep = certification.finish(
+        free, instances, invalid, cfg
+    )
+    cost = energy if cfg.objective == "energy" else length
+    # The best start: the cheapest that passed the check, else the least violating.
+    success = (max_violation <= 0.0).reshape(total, starts)
+    by_cost = np.where(success, cost.reshape(total, starts), np.inf)
+    best = np.where(
+        success.any(axis=1),
+        np.argmin(by_cost, axis=1),
+        np.argmin(max_violation.reshape(total, starts), axis=1),
+    )
+    index = np.arange(total) * starts + best
+
+    def pick(x):
+        return jnp.asarray(x[index])
+
+    # Multipliers in Constraints.flat's block order (the solver keeps its rows
+    # vehicle-major); the separation rows follow as they are.
+    kinematic = rows.kinematic_order(scenarios.num_vehicles, scenarios.degree, cfg)
+    row_order = np.concatenate([kinematic, np.arange(len(kinematic), state.multipliers.shape[1])])
+
+    return Solution(
+        ctrl=pick(ctrl),
+        free=pick(free),
+        cost=pick(cost),
+        energy=pick(energy),
+        length=pick(length),
+        max_violation=pick(max_violation),
+        min_separation=pick(min_sep),
+        stationarity=pick(state.stationarity),
+        status=pick(state.status),
+        success=pick(max_violation <= 0.0),
+        outer_iterations=pick(state.outer),
+        inner_iterations=pick(state.steps),
+        function_evaluations=pick(state.evaluations),
+        multipliers=pick(state.multipliers[:, row_order]),
+        start_index=jnp.asarray(best),
+    )

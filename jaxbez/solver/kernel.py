@@ -1,0 +1,125 @@
+"""The compiled kernels the pool calls: start lanes, run a segment, check lanes.
+
+A *lane* holds one instance (scenario x start) of the pool; the kernels take every
+lane's :class:`~jaxbez.solver.al.State`, start point ``x0 (L, m, n-3, d)`` and
+scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (and
+``jax.jit`` compiles once per lane count):
+
+* :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
+* :func:`compiled_segment` runs up to ``segment_steps`` iterations of every running
+  lane (one ``while_loop`` of ``vmap(al.step)``); finished lanes do nothing;
+* :func:`compiled_check`, the repair's test: does the cold dense separation
+  (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
+
+What to do with the results (refill, repair, the tail) is the host's:
+:mod:`jaxbez.solver.pool`.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from jaxbez._chunks import take
+from jaxbez.solver import al, rows
+from jaxbez.solver.config import SolverConfig
+from jaxbez.solver.solution import RUNNING
+
+__all__ = ["RESTART_CHUNK", "compiled_check", "compiled_segment", "compiled_start", "initial_state"]
+
+# Lanes started per pass of the start loop: only the fresh lanes (a few dozen of 256
+# in a pool's steady state) are started, in chunks of this size.
+RESTART_CHUNK = 32
+
+
+def _strict(state):
+    """No weak types: every call sees the same signature (one compilation)."""
+    return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
+
+
+@functools.lru_cache(maxsize=16)
+def compiled_start(config: SolverConfig):
+    """jit: ``(state, x0, scenario, fresh) -> state`` with the ``fresh`` lanes started.
+
+    Only the fresh lanes are started (initial trackers and the cost's Hessian cost
+    about an iteration), gathered in chunks of :data:`RESTART_CHUNK`.
+    """
+
+    def start(state, x0, scenario, fresh):
+        lanes = fresh.shape[0]
+        chunk = min(RESTART_CHUNK, lanes)
+        index = jnp.nonzero(fresh, size=lanes + chunk, fill_value=lanes)[0]
+
+        def body(carry):
+            k, state = carry
+            lane = jax.lax.dynamic_slice(index, (k * chunk,), (chunk,))  # `lanes`: none
+            safe = jnp.minimum(lane, lanes - 1)
+            new = _strict(
+                jax.vmap(lambda x, s: al.init(x, s, config))(x0[safe], take(scenario, safe))
+            )
+            state = jax.tree.map(lambda s, n: s.at[lane].set(n, mode="drop"), state, new)
+            return k + 1, state
+
+        count = jnp.sum(fresh)
+        _, state = jax.lax.while_loop(
+            lambda carry: carry[0] * chunk < count, body, (jnp.array(0), state)
+        )
+        return state
+
+    return jax.jit(start)
+
+
+@functools.lru_cache(maxsize=16)
+def compiled_segment(config: SolverConfig):
+    """jit: ``(state, x0, scenario) -> state`` after up to ``segment_steps`` iterations.
+
+    The loop runs outside the ``vmap``: its counter is one scalar for all lanes, so
+    the trackers' search every ``separation_search_every`` iterations is a real
+    branch. Every instance starts at a segment's start, so its own iterations meet
+    the same schedule whatever lane or batch it runs in.
+    """
+
+    def advance(state, x0, scenario, search):
+        new = _strict(al.step(state, x0, scenario, config, search))
+        running = state.status == RUNNING
+        return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
+
+    def segment(state, x0, scenario):
+        lanes = jax.vmap(advance, in_axes=(0, 0, 0, None))
+
+        def body(carry):
+            k, st = carry
+            return k + 1, lanes(st, x0, scenario, k % config.separation_search_every == 0)
+
+        _, state = jax.lax.while_loop(
+            lambda carry: (carry[0] < config.segment_steps) & jnp.any(carry[1].status == RUNNING),
+            body,
+            (jnp.array(0), state),
+        )
+        return state
+
+    return jax.jit(segment)
+
+
+@functools.lru_cache(maxsize=16)
+def compiled_check(config: SolverConfig):
+    """jit(vmap): ``(z, x0, scenario) -> (L,)`` bool, a cold row above ``feasibility_tol``.
+
+    The rows are :func:`jaxbez.solver.rows.cold_rows` (the kinematic rows and one
+    separation row per pair from a fresh local distance search, what the scipy
+    reference uses).
+    """
+
+    def violated(z, x0, scenario):
+        scale = rows.scaling(x0, scenario, config)
+        return jnp.max(rows.cold_rows(z, scale, scenario, config)) > config.feasibility_tol
+
+    return jax.jit(jax.vmap(violated))
+
+
+def initial_state(config: SolverConfig, x0, scenario):
+    """A zero state of the pool's shape (``x0 (L, ...)``, ``scenario (L,)``)."""
+    shapes = jax.eval_shape(jax.vmap(lambda x, s: al.init(x, s, config)), x0, scenario)
+    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)

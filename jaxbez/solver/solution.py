@@ -1,0 +1,70 @@
+"""What :func:`jaxbez.solve` returns: the per-scenario :class:`Solution` and :class:`Status`."""
+
+from __future__ import annotations
+
+import enum
+from typing import NamedTuple
+
+from jaxbez._types import Array
+
+__all__ = ["RUNNING", "Solution", "Status"]
+
+
+class Status(enum.IntEnum):
+    """Why the optimiser stopped (per scenario and start)."""
+
+    CONVERGED = 0  # KKT conditions met within the tolerances
+    MAX_ITERATIONS = 1  # step or outer-iteration budget spent
+    STALLED = 2  # penalty at its cap and infeasibility no longer falling
+    NON_FINITE = 3  # a NaN/inf appeared; the last finite iterate is returned
+    INVALID_INPUT = 4  # non-finite scenario data or initial guess: not attempted
+    INFEASIBLE = 5  # proven infeasible before the solve (clearance bound): not attempted
+
+
+RUNNING = -1
+"""The status code of an instance that has not stopped (never in a :class:`Solution`)."""
+
+
+class Solution(NamedTuple):
+    """Per-scenario result of :func:`jaxbez.solve`; every field has leading axis ``B``.
+
+    Attributes:
+        ctrl: ``(B, m, n+1, d)`` control points of the returned paths (m).
+        free: ``(B, m, n-3, d)`` their free control points (m).
+        cost: ``(B,)`` the objective that was minimised (``energy`` or ``length``).
+        energy: ``(B,)`` total ``sum_k integral |P_k'(tau)|^2 dtau`` (m^2/s).
+        length: ``(B,)`` total arc length (m).
+        max_violation: ``(B,)`` largest certified constraint residual ``max(0, g)``
+            (dimensionless, no margin; 0 means every constraint holds for every
+            ``tau``).
+        min_separation: ``(B,)`` certified lower bound of the smallest path-to-path
+            distance (m; ``inf`` for one vehicle).
+        stationarity: ``(B,)`` inf-norm of the Lagrangian's gradient (scaled
+            variables) at the last multiplier estimate.
+        status: ``(B,)`` :class:`Status` codes.
+        success: ``(B,)`` bool, the certified re-check passed.
+        outer_iterations: ``(B,)`` multiplier updates.
+        inner_iterations: ``(B,)`` inner (Gauss-Newton or L-BFGS) iterations.
+        function_evaluations: ``(B,)`` evaluations of the constraints (with or
+            without derivatives), line-search trials included.
+        multipliers: ``(B, G)`` constraint multipliers, rows in the order of
+            :meth:`jaxbez.problem.Constraints.flat` (the separation block holds the
+            in-loop distance's rows).
+        start_index: ``(B,)`` the winning start (0: 45-degree, 1: line, 2+: random).
+    """
+
+    ctrl: Array
+    free: Array
+    cost: Array
+    energy: Array
+    length: Array
+    max_violation: Array
+    min_separation: Array
+    stationarity: Array
+    status: Array
+    success: Array
+    outer_iterations: Array
+    inner_iterations: Array
+    function_evaluations: Array
+    multipliers: Array
+    start_index: Array

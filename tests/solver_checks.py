@@ -1,0 +1,49 @@
+"""Shared checks of solver results (imported by the solver tests)."""
+
+from math import comb
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxbez import bezier, distance
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import Solution
+
+# Success rate of the default config on the paper preset, measured by
+# experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
+BENCHMARK_SUCCESS = 0.795
+
+
+def closed_form_minimum_energy(ctrl):
+    """argmin of integral |P'|^2 over P2..P(n-2) with the other points fixed (linear algebra)."""
+    n = ctrl.shape[0] - 1
+    diff = np.zeros((n, n + 1))
+    diff[np.arange(n), np.arange(n)], diff[np.arange(n), np.arange(1, n + 1)] = -n, n
+    gram = np.array(
+        [[comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
+          for j in range(n)] for i in range(n)]
+    )  # fmt: skip
+    hessian = diff.T @ gram @ diff
+    free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
+    return np.linalg.solve(hessian[np.ix_(free, free)], -hessian[np.ix_(free, fixed)] @ ctrl[fixed])
+
+
+def dense_check(solution: Solution, scen: Scenario, samples=2001):
+    """An independent check of the successes: dense samples and certified distances."""
+    s = jnp.linspace(0.0, 1.0, samples)
+    for k in np.flatnonzero(np.asarray(solution.success)):
+        ctrl, one = solution.ctrl[k], scen[k]
+        speed = jnp.linalg.norm(
+            bezier.evaluate(bezier.derivative(ctrl, 1, one.duration), s), axis=-1
+        )
+        accel = jnp.linalg.norm(
+            bezier.evaluate(bezier.derivative(ctrl, 2, one.duration), s), axis=-1
+        )
+        assert float(speed.min()) >= float(one.min_speed) * (1 - 1e-9)
+        assert float(speed.max()) <= float(one.max_speed) * (1 + 1e-9)
+        assert float(accel.max()) <= float(one.max_accel) * (1 + 1e-9)
+        assert float(jnp.max(jnp.linalg.norm(ctrl - one.centre, axis=-1))) <= float(one.radius)
+        if one.num_vehicles >= 2:
+            i, j = distance.pair_indices(one.num_vehicles)
+            lower = distance.min_distance(ctrl[i], ctrl[j], tol=1e-6).lower
+            assert float(lower.min()) >= float(one.min_separation) * (1 - 1e-9)

@@ -1,0 +1,72 @@
+"""Tests of jaxbez.solve (jaxbez.solver.driver): known optima, multi-start, bad input."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from cases import crossing_pair, single_vehicle
+from solver_checks import closed_form_minimum_energy, dense_check
+
+from jaxbez import distance, problem, scenarios
+from jaxbez.solver import SolverConfig, Status, rows, solve
+
+
+def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
+    scen = single_vehicle()
+    ctrl0 = np.asarray(problem.control_points(problem.initial_guess(scen), scen))[0, 0]
+    expected = closed_form_minimum_energy(ctrl0)
+    # The closed-form optimum must be strictly feasible for the test to mean anything.
+    assert float(problem.constraints(expected[None, None], scen).flat().max()) < -0.05
+    config = SolverConfig(stationarity_tol=1e-6)  # tight: the bound below is in metres
+    solution = solve(scen, config=config)
+    assert bool(solution.success[0])
+    assert int(solution.status[0]) == Status.CONVERGED
+    # KKT stop: |grad| <= stationarity_tol in the scaled variables, so the distance to
+    # the optimum is at most tol / (smallest Hessian eigenvalue), times the scale.
+    x0 = problem.initial_guess(scen)[0]
+    scale = rows.scaling(x0, scen[0], config)
+    hessian = jax.hessian(lambda z: rows.cost(z, scale, scen[0], config))(jnp.zeros(x0.size))
+    curvature = np.linalg.eigvalsh(hessian)[0]
+    bound = config.length_scale * config.stationarity_tol / curvature * np.sqrt(expected.size)
+    assert float(np.linalg.norm(np.asarray(solution.free[0, 0]) - expected)) <= bound
+    assert bound < 0.5  # metres: the test is not vacuous
+    np.testing.assert_allclose(
+        solution.energy[0], problem.objective(expected[None, None], scen)[0], rtol=1e-9
+    )
+    assert float(solution.min_separation[0]) == np.inf
+    dense_check(solution, scen)
+
+
+def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
+    scen = crossing_pair()
+    solution = solve(scen)
+    assert bool(solution.success[0])
+    assert int(solution.status[0]) == Status.CONVERGED
+    ctrl = np.asarray(solution.ctrl[0])
+    # Separation is the active constraint: E_min apart (plus the solver's margin), not more.
+    certified = distance.min_distance(ctrl[0], ctrl[1], tol=1e-6)
+    assert 60.0 <= float(certified.lower) <= 60.0 * (1 + 2e-3)
+    # The two paths are mirror images under (y, z) -> (-y, -z), as the problem is.
+    np.testing.assert_allclose(ctrl[1] * np.array([1.0, -1.0, -1.0]), ctrl[0], atol=0.5)
+    dense_check(solution, scen)
+
+
+def test_multi_start_is_never_worse_and_reports_the_winner():
+    scen = scenarios.generate(3, 1, "paper")
+    one = solve(scen)
+    three = solve(scen, config=SolverConfig(num_starts=3))
+    assert int(three.start_index[0]) in (0, 1, 2)
+    if bool(one.success[0]):
+        assert bool(three.success[0])
+        assert float(three.cost[0]) <= float(one.cost[0]) * (1 + 1e-9)
+    # The winner's result is the one its start gives alone (start 0 is the default guess).
+    if int(three.start_index[0]) == 0:
+        np.testing.assert_allclose(three.ctrl, one.ctrl, atol=1e-6)
+
+
+def test_bad_input_raises():
+    with pytest.raises(TypeError, match="Scenario"):
+        solve(np.zeros(3))
+    with pytest.raises(ValueError, match="batch shape"):
+        square = jax.tree.map(lambda x: x.reshape(2, 2, *x.shape[1:]), scenarios.generate(0, 4))
+        solve(square)
