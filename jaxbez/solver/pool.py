@@ -22,7 +22,6 @@ per iteration.
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxbez._chunks import padded_chunks, take
@@ -61,14 +60,26 @@ def check_lanes(z, lane_x0, lane_scenario, selected: np.ndarray, config: SolverC
     return out
 
 
-def _carry_counts(state, lanes: np.ndarray, counts: np.ndarray):
-    """The repaired ``lanes`` continue from ``counts (k, 3)`` (outer, steps, evaluations)."""
-    if not len(lanes):
-        return state
+@jax.jit
+def _add_counts(state, offsets):
+    """``state`` with ``offsets (L, 3)`` added to (outer, steps, evaluations)."""
     return state._replace(**{
-        name: getattr(state, name).at[lanes].add(jnp.asarray(counts[:, k], state.steps.dtype))
+        name: getattr(state, name) + offsets[:, k].astype(getattr(state, name).dtype)
         for k, name in enumerate(_COUNTS)
     })  # fmt: skip
+
+
+def _carry_counts(state, lanes: np.ndarray, counts: np.ndarray):
+    """The repaired ``lanes`` continue from ``counts (k, 3)`` (outer, steps, evaluations).
+
+    One compiled addition over all lanes (zeros elsewhere): a per-lane update would
+    compile again for every number of repaired lanes.
+    """
+    if not len(lanes):
+        return state
+    offsets = np.zeros((state.steps.shape[0], len(_COUNTS)), np.int64)
+    offsets[lanes] = counts
+    return _add_counts(state, offsets)
 
 
 def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress, lanes: int):
