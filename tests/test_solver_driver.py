@@ -70,3 +70,35 @@ def test_bad_input_raises():
     with pytest.raises(ValueError, match="batch shape"):
         square = jax.tree.map(lambda x: x.reshape(2, 2, *x.shape[1:]), scenarios.generate(0, 4))
         solve(square)
+
+
+def test_multipliers_are_in_the_true_costs_units_and_the_trackers_give_their_rows():
+    config = SolverConfig(stationarity_tol=1e-6)
+    scen = crossing_pair()
+    solution = solve(scen, config=config)
+    assert int(solution.status[0]) == Status.CONVERGED
+    one, free = scen[0], solution.free[0]
+    assert solution.trackers.shape == (1, 1, config.separation_trackers, 2)
+    order = rows.kinematic_order(one.num_vehicles, one.degree, config)
+    scale = rows.scaling(free, one, config)  # z = 0 at the solution
+
+    def flat_rows(x):  # (G,) in the Solution's row order, in terms of metres
+        tracked = rows.tracked_rows(scale.variables(x), scale, one, solution.trackers[0], config)
+        return jnp.concatenate([tracked[order], tracked[len(order) :]])
+
+    grad_f = jax.grad(lambda x: problem.objective(x, one))(free)  # m^2/s per m
+    jac = jax.jacfwd(flat_rows)(free)  # (G, m, n-3, d), per m
+    lam = solution.multipliers[0]
+    residual = grad_f + jnp.tensordot(lam, jac, axes=1)
+    # The KKT test passed in the scaled variables (kilometres, cost / cost at start),
+    # so in metres the Lagrangian's gradient is at most tol * cost0 / 1000.
+    cost0 = float(problem.objective(problem.initial_guess(one, "45deg"), one))
+    assert float(jnp.max(jnp.abs(residual))) <= 1.01 * config.stationarity_tol * cost0 / 1000
+    assert float(jnp.max(jnp.abs(grad_f))) > 1e3 * float(jnp.max(jnp.abs(residual)))
+    # The separation rows (the last K) hold the active multiplier, at distance E_min
+    # (less the margin); the kinematic multipliers of inactive rows are zero.
+    values = flat_rows(free)
+    active = lam > 0
+    assert bool(active[len(order) :].any())
+    np.testing.assert_allclose(values[active], 0.0, atol=1e-6)
+    assert float(jnp.max(values[~active])) < 0.0

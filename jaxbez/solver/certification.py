@@ -23,6 +23,7 @@ from jaxbez._types import Array
 from jaxbez.distance import branch_and_bound
 from jaxbez.scenarios import Scenario
 from jaxbez.solver.config import SolverConfig
+from jaxbez.solver.scaling import scaling
 
 __all__ = ["certify", "certify_one", "finish"]
 
@@ -82,7 +83,7 @@ def certify(
 def _compiled_finish(config: SolverConfig):
     """jit(vmap(certified check + costs)) of final points."""
 
-    def finish_chunk(free, scenario, invalid):
+    def finish_chunk(free, starts, scenario, invalid):
         max_violation, min_sep = jax.vmap(
             lambda x, s: certify_one(x, s, config.bound_depth, config.certify_tol)
         )(free, scenario)
@@ -90,23 +91,35 @@ def _compiled_finish(config: SolverConfig):
         ctrl = problem.control_points(free, scenario)
         energy = jnp.sum(bezier.energy(ctrl, scenario.duration[:, None]), axis=-1)
         length = jnp.sum(bezier.arc_length(ctrl), axis=-1)
-        return ctrl, energy, length, max_violation, min_sep
+        unit = jax.vmap(lambda x, s: scaling(x, s, config).cost)(starts, scenario)
+        return ctrl, energy, length, max_violation, min_sep, unit
 
     return jax.jit(finish_chunk)
 
 
-def finish(free: np.ndarray, scenario: Scenario, invalid: np.ndarray, config: SolverConfig):
+def finish(
+    free: np.ndarray, starts: np.ndarray, scenario: Scenario, invalid: np.ndarray,
+    config: SolverConfig,
+):  # fmt: skip
     """The certified check and costs of all instances, in padded chunks of ``batch_size``.
 
+    Args:
+        free: ``(S, m, n-3, d)`` the returned free points (m).
+        starts: ``(S, m, n-3, d)`` where each instance's last pass started (m).
+        scenario: ``(S,)`` one scenario per instance.
+        invalid: ``(S,)`` bool, instances with invalid input (never a success).
+        config: the solver options.
+
     Returns:
-        numpy ``(ctrl, energy, length, max_violation, min_separation)``, leading
-        axis ``S`` (the instances).
+        numpy ``(ctrl, energy, length, max_violation, min_separation, cost_unit)``,
+        leading axis ``S``: ``cost_unit`` is the scaled cost's unit (the objective at
+        the start, :class:`~jaxbez.solver.scaling.Scaling`), for the multipliers.
     """
     total = free.shape[0]
     size = min(config.batch_size, total)
     compiled = _compiled_finish(config.compiled())
     parts = []
     for begin, index in padded_chunks(total, size):
-        out = compiled(free[index], take(scenario, index), invalid[index])
+        out = compiled(free[index], starts[index], take(scenario, index), invalid[index])
         parts.append([np.asarray(x)[: total - begin] for x in out])
     return [np.concatenate(column) for column in zip(*parts, strict=True)]

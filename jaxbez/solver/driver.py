@@ -133,9 +133,8 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     invalid = state.status == int(Status.INVALID_INPUT)
     x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
     free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
-    ctrl, energy, length, max_violation, min_sep = certification.finish(
-        free, instances, invalid, cfg
-    )
+    checked = certification.finish(free, x0, instances, invalid, cfg)
+    ctrl, energy, length, max_violation, min_sep, cost_unit = checked
     cost = energy if cfg.objective == "energy" else length
     # The best start: the cheapest that passed the check, else the least violating.
     success = (max_violation <= 0.0).reshape(total, starts)
@@ -151,9 +150,10 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
         return jnp.asarray(x[index])
 
     # Multipliers in Constraints.flat's block order (the solver keeps its rows
-    # vehicle-major); the separation rows follow as they are.
+    # vehicle-major; the separation rows follow as they are), in the true cost's units.
     kinematic = rows.kinematic_order(scenarios.num_vehicles, scenarios.degree, cfg)
     row_order = np.concatenate([kinematic, np.arange(len(kinematic), state.multipliers.shape[1])])
+    multipliers = state.multipliers[:, row_order] * cost_unit[:, None]
 
     return Solution(
         ctrl=pick(ctrl),
@@ -169,6 +169,7 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
         outer_iterations=pick(state.outer),
         inner_iterations=pick(state.steps),
         function_evaluations=pick(state.evaluations),
-        multipliers=pick(state.multipliers[:, row_order]),
+        multipliers=pick(multipliers),
+        trackers=pick(state.trackers),
         start_index=jnp.asarray(best),
     )

@@ -47,9 +47,20 @@ class Solution(NamedTuple):
         inner_iterations: ``(B,)`` inner (Gauss-Newton or L-BFGS) iterations.
         function_evaluations: ``(B,)`` evaluations of the constraints (with or
             without derivatives), line-search trials included.
-        multipliers: ``(B, G)`` constraint multipliers, rows in the order of
-            :meth:`jaxbez.problem.Constraints.flat` (the separation block holds the
-            in-loop distance's rows).
+        multipliers: ``(B, G)`` the constraint multipliers at the returned point, in
+            units of the objective (m^2/s for the energy, m for the length) per unit of
+            the dimensionless row ``g``: at a KKT point ``grad f + sum_r
+            multipliers[r] grad g_r = 0`` in metres (the scaled cost's multipliers
+            times its unit, the objective at the start). Row order: the kinematic
+            rows in :meth:`jaxbez.problem.Constraints.flat`'s block order
+            (``speed_min``, ``speed_max``, ``accel``, each ``m Q`` rows
+            vehicle-major; ``airspace``, ``m (n-3)``), then ``P K`` separation rows,
+            row ``p K + k`` the distance of pair ``p`` (:func:`jaxbez.distance.pair_indices`
+            order) at its tracker ``k`` (see ``trackers``): ``1 - |a(s) - b(t)| /
+            E_min``. All zeros where the scenario was not attempted.
+        trackers: ``(B, P, K, 2)`` the final trackers of every vehicle pair: the
+            curve parameters ``(s, t)`` of ``K`` tracked local minima of the pair's
+            path distance, those of the separation rows of ``multipliers``.
         start_index: ``(B,)`` the winning start (0: 45-degree, 1: line, 2+: random).
     """
 
@@ -67,4 +78,5 @@ class Solution(NamedTuple):
     inner_iterations: Array
     function_evaluations: Array
     multipliers: Array
+    trackers: Array
     start_index: Array
