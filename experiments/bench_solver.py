@@ -4,7 +4,7 @@ On the ``paper`` preset (``scenarios.generate(seed, B, "paper")``), for each bat
 size B solved by one ``jaxbez.solve`` call with ``batch_size=B`` (B lanes), and for
 the ``--pooled`` runs (more scenarios than lanes: continuous batching): the compile
 time (a first call on NaN scenarios of the same shapes, which compiles everything
-and stops at once, and one on ``tail_lanes`` lanes for the pool's tail), scenarios
+and stops at once, and the repair's check), scenarios
 per second after compilation (median of ``--repeats`` runs; one run for B >= 4096),
 the process's peak RSS so far, the certified success rate, median inner/outer
 iterations and the status counts.
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import json
 import platform
 import resource
@@ -62,10 +61,6 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
     # function and then stops at once (all INVALID_INPUT).
     start = time.perf_counter()
     jax.block_until_ready(solver.solve(invalid_batch(scen), config=config))
-    if 0 < config.tail_lanes < min(lanes, size):
-        # The pool's tail runs on tail_lanes lanes: compile that lane count too.
-        tail = dataclasses.replace(config, batch_size=config.tail_lanes)
-        jax.block_until_ready(solver.solve(invalid_batch(scen[: config.tail_lanes]), config=tail))
     # The repair's cold check runs on lanes that stopped CONVERGED, which NaN instances
     # never do: compile it here too, on the chunk shape the pool uses.
     chunk = min(pool.CHECK_CHUNK, lanes, size)
@@ -87,7 +82,7 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
     status = collections.Counter(Status(int(s)).name for s in solution["status"])
     success = solution["success"]
     row = dict(
-        batch=size, lanes=min(lanes, size), compile_s=compile_s, solve_s=median, runs=len(times),
+        batch=size, lanes=config.lanes, compile_s=compile_s, solve_s=median, runs=len(times),
         scenarios_per_s=size / median, solved_per_s=success.sum() / median,
         success_rate=float(success.mean()), peak_rss_mib=peak_rss_mib(),
         median_inner=float(np.median(solution["inner"])),

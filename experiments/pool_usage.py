@@ -53,9 +53,10 @@ def instrument():
     def segment_wrapped(key):
         segment = segment_of(key)
 
-        def counted(state, x0, scenario):
-            LANE_ITERATIONS[0] += len(x0) * key.segment_steps  # upper bound per call
-            return timed("segments", segment)(state, x0, scenario)
+        def counted(state, x0, scenario, groups):
+            # An upper bound per call: the groups it ran, each for a whole segment.
+            LANE_ITERATIONS[0] += int(groups) * key.group_size * key.segment_steps
+            return timed("segments", segment)(state, x0, scenario, groups)
 
         return counted
 

@@ -54,7 +54,7 @@ class Clearance(NamedTuple):
     second_end: np.ndarray
 
 
-_CLEARANCE_CHUNK = 1024  # scenarios per call of the clearance grid (bounds its memory)
+_CLEARANCE_CHUNK = 256  # scenarios per call of the clearance grid
 
 
 def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
@@ -94,13 +94,11 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
     fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
                              "min_separation", "duration")]  # fmt: skip
-    # Larger batches in padded chunks of _CLEARANCE_CHUNK scenarios (one compilation):
-    # the grid's differences take about 0.3 MB per scenario at the default num_times,
-    # 3.4 GB at once for 16384 scenarios.
+    # Padded chunks of _CLEARANCE_CHUNK scenarios: one compilation for every batch size,
+    # a scenario's bound does not depend on its batch (XLA rounds a vmap of another
+    # width differently), and memory stays bounded (the grid's differences take about
+    # 0.3 MB per scenario at the default num_times: 3.4 GB at once for 16384).
     total = fields[0].shape[0]
-    if total <= _CLEARANCE_CHUNK:
-        bound, which = _clearance_grid(*fields, num_times=num_times)
-        return Clearance(np.asarray(bound), *np.asarray(which).T)
     bounds, whiches = [], []
     for begin, index in padded_chunks(total, _CLEARANCE_CHUNK):
         bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)

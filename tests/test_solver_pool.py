@@ -1,5 +1,6 @@
-"""Tests of jaxbez.solver.pool through jaxbez.solve: lanes, refill, the tail, repair,
-statuses, and the paper preset's success rate (no false success)."""
+"""Tests of jaxbez.solver.pool through jaxbez.solve: lanes, refill, packing, repair,
+statuses, results independent of the batch, and the paper preset's success rate (no
+false success)."""
 
 import jax
 import numpy as np
@@ -14,32 +15,50 @@ from jaxbez.solver import SolverConfig, Status, certify, solve
 
 def test_batched_solve_equals_solving_each_alone(monkeypatch):
     scen = scenarios.generate(3, 3, "paper")
-    # Two lanes for three instances: the third waits for a free lane, and the last
-    # one running moves to a pool of one lane (the tail).
-    lane_counts = []
+    # Two groups of one lane for three instances: the third waits for a free lane, and
+    # once only one runs, one group is computed (the other is skipped).
+    config = SolverConfig(batch_size=2, group_size=1)
+    groups = []
     compiled = kernel_module.compiled_segment
 
     def spy(key):
         segment = compiled(key)
 
-        def counted(state, *args):
-            lane_counts.append(state.z.shape[0])
-            return segment(state, *args)
+        def counted(state, x0, scenario, active):
+            assert state.z.shape[0] == 2  # the pool's lanes, whatever the batch
+            groups.append(int(active))
+            return segment(state, x0, scenario, active)
 
         return counted
 
     monkeypatch.setattr(kernel_module, "compiled_segment", spy)
-    batched = solve(scen, config=SolverConfig(batch_size=2, tail_lanes=1))
+    batched = solve(scen, config=config)
     monkeypatch.undo()
-    assert lane_counts[0] == 2 and lane_counts[-1] == 1, lane_counts
+    assert groups[0] == 2 and groups[-1] == 1, groups
     for k in range(3):
-        alone = solve(scen[k : k + 1])
-        for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
-            np.testing.assert_allclose(
-                getattr(alone, field)[0], getattr(batched, field)[k], atol=1e-6
-            )
+        alone = solve(scen[k : k + 1], config=config)
+        for field in ("ctrl", "status", "success", "inner_iterations", "multipliers", "trackers"):
+            np.testing.assert_array_equal(getattr(alone, field)[0], getattr(batched, field)[k])
     assert batched.ctrl.shape == (3, 3, 6, 3)
     assert batched.multipliers.shape[0] == 3
+
+
+def test_results_do_not_depend_on_the_batch_or_its_order():
+    # An instance's result depends on its scenario, start and config only: 256 paper
+    # scenarios in one batch, in 8 batches of 32, and in a shuffled order.
+    scen = scenarios.generate(5, 256, "paper")
+    whole = solve(scen)
+    parts = [solve(scen[k : k + 32]) for k in range(0, 256, 32)]
+    order = np.random.default_rng(0).permutation(256)
+    shuffled = solve(scen[order])
+    for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
+        reference = np.asarray(getattr(whole, field))
+        np.testing.assert_array_equal(
+            np.concatenate([np.asarray(getattr(p, field)) for p in parts]), reference
+        )
+        np.testing.assert_array_equal(np.asarray(getattr(shuffled, field))[np.argsort(order)],
+                                      reference)  # fmt: skip
+    assert 0.7 <= float(np.mean(whole.success)) <= 0.9  # a real sample of the preset
 
 
 def test_infeasible_and_non_finite_scenarios_get_their_status():

@@ -101,7 +101,10 @@ def finish(
     free: np.ndarray, starts: np.ndarray, scenario: Scenario, invalid: np.ndarray,
     config: SolverConfig,
 ):  # fmt: skip
-    """The certified check and costs of all instances, in padded chunks of ``batch_size``.
+    """The certified check and costs of all instances, in padded chunks of ``group_size``.
+
+    One compiled width for every batch (a chunk's slowest pair sets its loop length,
+    so small chunks are cheap), and an instance's check does not depend on its batch.
 
     Args:
         free: ``(S, m, n-3, d)`` the returned free points (m).
@@ -116,7 +119,7 @@ def finish(
         the start, :class:`~jaxbez.solver.scaling.Scaling`), for the multipliers.
     """
     total = free.shape[0]
-    size = min(config.batch_size, total)
+    size = config.group_size
     compiled = _compiled_finish(config.compiled())
     parts = []
     for begin, index in padded_chunks(total, size):

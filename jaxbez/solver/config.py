@@ -64,20 +64,23 @@ class SolverConfig:
             from one evaluation to the next (warm starts).
         separation_refine: Newton steps per tracker and iteration.
         separation_search_every: the trackers' grid search (a new basin may take a
-            slot) runs every this many iterations of a segment, from its first; in
-            the others the trackers are only refined. The search is the largest part
-            of an iteration (``docs/solver.md``).
+            slot) runs at the iterations ``j`` of an instance's pass with ``(j mod
+            segment_steps) mod separation_search_every == 0`` (every 4th and the first
+            of each segment, by default); in the others the trackers are only
+            refined. The search is the largest part of an iteration
+            (``docs/solver.md``).
         certify_tol: absolute tolerance (m) of the branch-and-bound distance in the
             final check (the bound stays certified; a looser one only costs margin).
-        batch_size: lanes of the compiled solve: at most this many instances
-            (scenario x start) run at once; a lane that finishes takes the next
-            pending instance every ``segment_steps`` iterations. Bounds memory; one
-            compilation per lane count.
-        tail_lanes: once no instance is pending and at most this many are running
-            (the pool's tail: the slowest instances, on a mostly idle pool), they
-            continue on a pool of this many lanes, which costs less per iteration
-            (one more compilation, for this lane count). 0, or not fewer than the
-            pool's lanes: never.
+        batch_size: lanes of the pool (rounded up to a multiple of ``group_size``):
+            at most this many instances (scenario x start) run at once; a lane that
+            finishes takes the next pending instance every ``segment_steps``
+            iterations. Bounds memory; one compilation for every batch of scenarios.
+        group_size: lanes computed together (the width of the compiled ``vmap``).
+            The running lanes are packed into the first groups and idle groups are
+            skipped, so the pool's tail costs what its groups cost. Every instance
+            is computed by the same group code, so its result does not depend on
+            the batch, the lanes or ``batch_size``; it may depend on
+            ``group_size`` (round-off).
         length_scale: metres per internal unit of the free variables.
         repair: an instance that stops ``CONVERGED`` while a cold dense distance
             search finds a violated separation (its trackers followed the wrong
@@ -122,7 +125,7 @@ class SolverConfig:
     separation_search_every: int = 4
     certify_tol: float = 1e-3
     batch_size: int = _host(256)
-    tail_lanes: int = _host(64)
+    group_size: int = 64
     length_scale: float = 1000.0
     repair: bool = _host(True)
     screen: bool = _host(True)
@@ -143,7 +146,7 @@ class SolverConfig:
             segment_steps=1,
             lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
             separation_starts=1, separation_trackers=1, separation_refine=0,
-            separation_search_every=1, batch_size=1, tail_lanes=0,
+            separation_search_every=1, batch_size=1, group_size=1,
         )  # fmt: skip
         for name, least in counts.items():
             value = getattr(self, name)
@@ -163,6 +166,11 @@ class SolverConfig:
             raise ValueError("penalty_growth must be > 1 and decrease_ratio in (0, 1).")
         if not (math.isfinite(self.constraint_margin) and 0 <= self.constraint_margin < 1):
             raise ValueError(f"constraint_margin must be in [0, 1); got {self.constraint_margin}.")
+
+    @property
+    def lanes(self) -> int:
+        """The pool's lane count: ``batch_size`` rounded up to a multiple of ``group_size``."""
+        return -(-self.batch_size // self.group_size) * self.group_size
 
     def compiled(self) -> SolverConfig:
         """This config with every host-side field at its default.

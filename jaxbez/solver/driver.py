@@ -10,14 +10,16 @@ runs every instance (scenario x start) on the lane pool
 
 from __future__ import annotations
 
+import functools
+import zlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import feasibility, problem
-from jaxbez._chunks import take
-from jaxbez._types import Array
-from jaxbez.scenarios import Scenario
+from jaxbez._chunks import padded_chunks, take
+from jaxbez.scenarios import FIELDS, Scenario
 from jaxbez.solver import certification, kernel, rows
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.pool import run_pool
@@ -55,28 +57,60 @@ def _run_screened(x0: np.ndarray, scenario: Scenario, screened: np.ndarray, conf
     if progress is not None:
         progress.update(int(screened.sum()))
     if len(run):
-        # The lane count depends on the batch, not on how many were screened: one
-        # compilation per batch size, whatever the data.
-        lanes = min(config.batch_size, len(x0))
-        solved, starts[run] = run_pool(x0[run], take(scenario, run), config, progress, lanes)
+        solved, starts[run] = run_pool(x0[run], take(scenario, run), config, progress)
         for full, part in zip(jax.tree.leaves(state), jax.tree.leaves(solved), strict=True):
             full[run] = part
     return state, starts
 
 
-def initial_guesses(scenarios: Scenario, config: SolverConfig) -> Array:
-    """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets."""
-    guesses = [problem.initial_guess(scenarios, "45deg")]
-    if config.num_starts >= 2:
-        guesses.append(problem.initial_guess(scenarios, "line"))
-    key = jax.random.key(config.seed)
-    for k in range(2, config.num_starts):
-        guesses.append(
-            problem.initial_guess(
-                scenarios, "random", key=jax.random.fold_in(key, k), spread=config.random_spread
+def scenario_keys(scenarios: Scenario) -> np.ndarray:
+    """``(B,)`` uint32: one key of the random starts per scenario, from its data.
+
+    ``crc32`` of the scenario's float64 bytes (the same on every machine), so that a
+    scenario's random starts depend on the scenario and the seed only, not on the
+    batch it comes in: :func:`initial_guesses` folds it into ``jax.random.key(seed)``.
+    """
+    fields = [np.asarray(getattr(scenarios, name), np.float64) for name in FIELDS]
+    data = np.concatenate([f.reshape(f.shape[0], -1) for f in fields], axis=1)
+    return np.array([zlib.crc32(np.ascontiguousarray(row).tobytes()) for row in data], np.uint32)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_guesses(num_starts: int, seed: int, spread: float):
+    """jit(vmap): one scenario and its key -> ``(K, m, n-3, d)`` initial guesses."""
+
+    def one(scenario, key_data):
+        guesses = [problem.initial_guess(scenario, "45deg")]
+        if num_starts >= 2:
+            guesses.append(problem.initial_guess(scenario, "line"))
+        key = jax.random.fold_in(jax.random.key(seed), key_data)
+        for k in range(2, num_starts):
+            guesses.append(
+                problem.initial_guess(
+                    scenario, "random", key=jax.random.fold_in(key, k), spread=spread
+                )
             )
-        )
-    return jnp.stack(guesses, axis=1)
+        return jnp.stack(guesses)
+
+    return jax.jit(jax.vmap(one))
+
+
+def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
+    """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets.
+
+    Computed per scenario in padded chunks of ``group_size`` (one compiled width), so
+    that a scenario's guesses do not depend on its batch; the random starts' keys come
+    from the scenario's data and ``seed`` (:func:`scenario_keys`).
+    """
+    total = scenarios.batch_shape[0]
+    compiled = _compiled_guesses(config.num_starts, config.seed, config.random_spread)
+    host = jax.tree.map(np.asarray, scenarios)
+    keys = scenario_keys(host)
+    parts = []
+    for begin, index in padded_chunks(total, config.group_size):
+        guesses = compiled(take(host, index), keys[index])
+        parts.append(np.asarray(guesses)[: total - begin])
+    return np.concatenate(parts)
 
 
 def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:
@@ -89,8 +123,8 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     Returns:
         A :class:`Solution` with leading axis ``B``. No exception is raised because
         some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
-        instances run on ``min(batch_size, B * num_starts)`` lanes of one compiled,
-        vmapped loop (continuous batching: finished lanes take pending instances
+        instances run on ``batch_size`` lanes of one compiled, vmapped loop, in
+        groups of ``group_size`` (continuous batching: finished lanes take pending instances
         between segments of ``segment_steps`` iterations); one compilation per lane
         count and config.
 

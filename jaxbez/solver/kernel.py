@@ -7,7 +7,8 @@ scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (an
 
 * :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
 * :func:`compiled_segment` runs up to ``segment_steps`` iterations of every running
-  lane (one ``while_loop`` of ``vmap(al.step)``); finished lanes do nothing;
+  lane, group by group of ``group_size`` lanes (a ``while_loop`` of ``vmap(al.step)``
+  per group); finished lanes do nothing, idle groups are skipped;
 * :func:`compiled_check`, the repair's test: does the cold dense separation
   (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
 
@@ -73,20 +74,30 @@ def compiled_start(config: SolverConfig):
 
 @functools.lru_cache(maxsize=16)
 def compiled_segment(config: SolverConfig):
-    """jit: ``(state, x0, scenario) -> state`` after up to ``segment_steps`` iterations.
+    """jit: ``(state, x0, scenario, groups) -> state`` after up to ``segment_steps`` iterations.
 
-    The loop runs outside the ``vmap``: its counter is one scalar for all lanes, so
-    the trackers' search every ``separation_search_every`` iterations is a real
-    branch. Every instance starts at a segment's start, so its own iterations meet
-    the same schedule whatever lane or batch it runs in.
+    The lanes form groups of ``config.group_size``; the first ``groups`` groups run,
+    one after the other, each for up to ``segment_steps`` iterations of
+    ``vmap(al.step)`` over its own lanes (and less once none of them is running);
+    the others are idle and cost nothing. Every instance is therefore computed by the
+    same compiled group, whatever lane, group or batch it runs in: its arithmetic,
+    and so its result, does not depend on the batch (XLA's code for a ``vmap`` depends
+    on its width, not on the position of a lane in it).
+
+    The iteration counter ``k`` is one scalar per group, so the trackers' search
+    (where ``k mod separation_search_every == 0``) is a real branch. Every pass of an
+    instance starts at a segment's start, so ``k`` is the pass's own iteration count
+    modulo ``segment_steps``: the schedule counts the instance's own iterations,
+    whatever lane, group or batch it runs in.
     """
+    width = config.group_size
 
     def advance(state, x0, scenario, search):
         new = _strict(al.step(state, x0, scenario, config, search))
         running = state.status == RUNNING
         return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
 
-    def segment(state, x0, scenario):
+    def run_group(state, x0, scenario):
         lanes = jax.vmap(advance, in_axes=(0, 0, 0, None))
 
         def body(carry):
@@ -99,6 +110,20 @@ def compiled_segment(config: SolverConfig):
             (jnp.array(0), state),
         )
         return state
+
+    def segment(state, x0, scenario, groups):
+        def one_group(g, state):
+            def part(tree):
+                return jax.tree.map(
+                    lambda x: jax.lax.dynamic_slice_in_dim(x, g * width, width), tree
+                )
+
+            new = run_group(part(state), part(x0), part(scenario))
+            return jax.tree.map(
+                lambda x, y: jax.lax.dynamic_update_slice_in_dim(x, y, g * width, 0), state, new
+            )
+
+        return jax.lax.fori_loop(0, groups, one_group, state)
 
     return jax.jit(segment)
 

@@ -1,25 +1,26 @@
-"""The lane pool: the solver's only host loop (continuous batching, repair, tail).
+"""The lane pool: the solver's only host loop (continuous batching, repair, packing).
 
-``S`` instances run on ``L`` lanes of the compiled kernels
-(:mod:`jaxbez.solver.kernel`). The lanes run in segments of ``segment_steps``
-iterations; between segments (on the host, not per iteration) every finished lane
-hands its result back and takes the next pending instance, so that a batch does not
-wait for its slowest instance before new work starts.
+``S`` instances run on the ``config.lanes`` lanes of the compiled kernels
+(:mod:`jaxbez.solver.kernel`), in groups of ``group_size`` lanes. The lanes run in
+segments of ``segment_steps`` iterations; between segments (on the host, not per
+iteration) every finished lane hands its result back, the lanes still running are
+packed into the first groups, and new instances fill the lanes after them: a batch
+does not wait for its slowest instance before new work starts, and the pool's tail
+runs on as few groups as it needs (the others are skipped). Moving a lane changes
+nothing in its arithmetic (the group code does not depend on the lane's position).
 
 Repair (``config.repair``): a lane that stops ``CONVERGED`` although the cold dense
 separation (:func:`jaxbez.solver.kernel.compiled_check`) says a constraint is
-violated (its trackers missed a basin of the distance) starts over once, in place,
-from its current point: fresh trackers, zero multipliers. Its counts carry over and
-the budgets (``max_steps``, ``max_outer``) are shared by both passes, so a repair
-never makes the loop longer than ``max_steps``. The counts are carried here, on the
-host: the kernels do not know about repairs.
-
-The tail (``config.tail_lanes``): once nothing is pending and at most
-``tail_lanes`` lanes run, they move to a pool of that many lanes, which costs less
-per iteration.
+violated (its trackers missed a basin of the distance) starts over once, from its
+current point: fresh trackers, zero multipliers. Its counts carry over and the
+budgets (``max_steps``, ``max_outer``) are shared by both passes, so a repair never
+makes the loop longer than ``max_steps``. The counts are carried here, on the host:
+the kernels do not know about repairs.
 """
 
 from __future__ import annotations
+
+import functools
 
 import jax
 import numpy as np
@@ -82,38 +83,61 @@ def _carry_counts(state, lanes: np.ndarray, counts: np.ndarray):
     return _add_counts(state, offsets)
 
 
-def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress, lanes: int):
-    """Solves ``S`` instances on ``lanes`` lanes (some idle if ``S < lanes``).
+def _arrange(lane: np.ndarray, full: np.ndarray, *, keep, new, idle) -> np.ndarray:
+    """A lane field after packing: the kept lanes, the new instances, idle filler."""
+    return np.concatenate([lane[keep], full[new], lane[:idle]])
+
+
+def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress):
+    """Solves ``S`` instances on the pool's lanes (``config.lanes``).
 
     Args:
         x0: ``(S, m, n-3, d)`` start points (m).
         scenario: ``(S,)`` host (numpy) scenarios, one per instance.
         config: the solver options.
         progress: a tqdm bar to advance by finished instances, or ``None``.
-        lanes: the pool's lane count (one compilation per lane count).
 
     Returns:
         ``(states, starts)``: the final :class:`~jaxbez.solver.al.State` of every
         instance (numpy leaves, leading axis ``S``) and ``(S, m, n-3, d)`` the point
         its last pass started from (``x0``, or the repair's start).
     """
-    total = x0.shape[0]
+    total, lanes, width = x0.shape[0], config.lanes, config.group_size
     key = config.compiled()
     start, segment = kernel.compiled_start(key), kernel.compiled_segment(key)
     starts = np.array(x0)
     repaired = np.zeros(total, bool)
-    item = np.where(np.arange(lanes) < total, np.arange(lanes), -1)  # instance per lane; -1: idle
-    pending = min(lanes, total)
-    lane_x0, lane_scenario = starts[item], take(scenario, item)  # idle lanes: a copy
-    fresh = item >= 0
-    carried, counts = np.zeros(0, int), np.zeros((0, 3), np.int64)
-    state = kernel.initial_state(key, lane_x0, lane_scenario)
+    item = np.full(lanes, -1)  # the instance on each lane; -1: idle
+    lane_x0, lane_scenario = starts[np.zeros(lanes, int)], take(scenario, np.zeros(lanes, int))
+    state = kernel.initial_state(key, lane_x0, lane_scenario)  # idle: not RUNNING
     leaves, treedef = jax.tree.flatten(state)
     final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
+    pending, again = 0, np.zeros(lanes, bool)
     while True:
-        state = start(state, lane_x0, lane_scenario, fresh)
-        state = _carry_counts(state, carried, counts)
-        state = segment(state, lane_x0, lane_scenario)
+        # Pack: the running lanes first, then the repaired ones, then new instances.
+        running = np.flatnonzero((item >= 0) & ~again)
+        repairs = np.flatnonzero(again)
+        others = np.setdiff1d(np.arange(lanes), np.concatenate([running, repairs]))
+        order = np.concatenate([running, repairs, others])
+        used = len(running) + len(repairs)
+        new = np.arange(pending, min(total, pending + lanes - used))
+        pending += len(new)
+        counts = np.stack([np.asarray(getattr(state, name))[repairs] for name in _COUNTS], -1)
+        state = take(state, order)
+        item = np.concatenate([item[order[:used]], new, np.full(lanes - used - len(new), -1)])
+        occupied = used + len(new)
+        fresh = np.zeros(lanes, bool)
+        fresh[len(running) : occupied] = True
+        lane_x0 = lane_x0[order]
+        lane_x0[fresh] = starts[item[fresh]]
+        arrange = functools.partial(_arrange, keep=order[:used], new=new, idle=lanes - occupied)
+        lane_scenario = jax.tree.map(arrange, lane_scenario, scenario)
+        if not occupied:
+            break
+        if fresh.any():
+            state = start(state, lane_x0, lane_scenario, fresh)
+        state = _carry_counts(state, np.arange(len(running), used), counts)
+        state = segment(state, lane_x0, lane_scenario, -(-occupied // width))
         status = np.asarray(state.status)
         done = (status != RUNNING) & (item >= 0)
         again = np.zeros(lanes, bool)
@@ -133,42 +157,5 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress,
                 out[item[done]] = np.asarray(leaf)[done]
             if progress is not None:
                 progress.update(int(done.sum()))
-        free_lanes = np.flatnonzero(done)
-        new = free_lanes[: max(0, min(len(free_lanes), total - pending))]
-        item[free_lanes] = -1
-        item[new] = np.arange(pending, pending + len(new))
-        pending += len(new)
-        if np.all(item < 0):
-            break
-        if (
-            pending >= total
-            and 0 < config.tail_lanes < lanes
-            and np.sum(item >= 0) <= config.tail_lanes
-        ):
-            # The tail: the running lanes (and idle ones to fill up) move to a pool of
-            # tail_lanes lanes. Idle lanes are not running (finished, or never used).
-            keep = np.concatenate([np.flatnonzero(item >= 0), np.flatnonzero(item < 0)])
-            keep = keep[: config.tail_lanes]
-            taken = np.zeros(lanes, bool)
-            taken[new] = True  # lanes that just took the last pending instances
-            state = take(state, keep)
-            lane_x0, lane_scenario = lane_x0[keep], take(lane_scenario, keep)
-            item, again, new = item[keep], again[keep], np.flatnonzero(taken[keep])
-            lanes = config.tail_lanes
-        fresh = np.zeros(lanes, bool)
-        fresh[new] = True
-        fresh |= again
-        carried = np.flatnonzero(again)
-        counts = np.stack([np.asarray(getattr(state, name))[again] for name in _COUNTS], -1)
-        if fresh.any():
-            lane_x0 = np.array(lane_x0)
-            lane_x0[fresh] = starts[item[fresh]]
-            if len(new):
-
-                def refill(lane, full, new=new, item=item):
-                    lane = np.array(lane)
-                    lane[new] = full[item[new]]
-                    return lane
-
-                lane_scenario = jax.tree.map(refill, lane_scenario, scenario)
+        item[done] = -1
     return jax.tree.unflatten(treedef, final), starts
