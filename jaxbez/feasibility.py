@@ -25,7 +25,7 @@ import numpy as np
 
 from jaxbez import bezier
 from jaxbez._chunks import padded_chunks
-from jaxbez.scenarios import Scenario, fixed_control_points
+from jaxbez.scenarios import Scenario, check_batch, fixed_control_points
 
 __all__ = [
     "KINEMATIC_SLACK",
@@ -54,7 +54,7 @@ class Clearance(NamedTuple):
     second_end: np.ndarray
 
 
-_CLEARANCE_CHUNK = 256  # scenarios per call of the clearance grid
+_CLEARANCE_CHUNK = 256  # scenarios per call of the clearance grid at 33 x 33 times
 
 
 def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
@@ -94,13 +94,15 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
     fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
                              "min_separation", "duration")]  # fmt: skip
-    # Padded chunks of _CLEARANCE_CHUNK scenarios: one compilation for every batch size,
+    # Padded chunks of a size set by num_times alone (_CLEARANCE_CHUNK scenarios on the
+    # screen's 33 x 33 grid, fewer on finer ones): one compilation for every batch size,
     # a scenario's bound does not depend on its batch (XLA rounds a vmap of another
     # width differently), and memory stays bounded (the grid's differences take about
     # 0.3 MB per scenario at the default num_times: 3.4 GB at once for 16384).
     total = fields[0].shape[0]
+    chunk = max(1, min(_CLEARANCE_CHUNK, _CLEARANCE_CHUNK * 33**2 // num_times**2))
     bounds, whiches = [], []
-    for begin, index in padded_chunks(total, _CLEARANCE_CHUNK):
+    for begin, index in padded_chunks(total, chunk):
         bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)
         bounds.append(np.asarray(bound)[: total - begin])
         whiches.append(np.asarray(which)[: total - begin])
@@ -213,7 +215,6 @@ def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
 
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:
-    if not isinstance(scenarios, Scenario) or len(scenarios.batch_shape) != 1:
-        raise ValueError("scenarios must be a Scenario with batch shape (B,).")
+    check_batch(scenarios)
     return {k: np.asarray(v, np.float64) for k, v in scenarios.as_numpy().items()
             if k != "degree"}  # fmt: skip

@@ -34,7 +34,7 @@ import numpy as np
 
 from jaxbez import bezier, distance
 from jaxbez._types import Array
-from jaxbez.scenarios import Scenario
+from jaxbez.scenarios import Scenario, check_batch
 
 __all__ = ["MARGINS", "Verification", "verify"]
 
@@ -98,10 +98,7 @@ def verify(
         TypeError: ``scenarios`` is not a Scenario.
         ValueError: shapes that do not match the scenarios.
     """
-    if not isinstance(scenarios, Scenario):
-        raise TypeError(f"scenarios must be a jaxbez Scenario; got {type(scenarios).__name__}.")
-    if len(scenarios.batch_shape) != 1:
-        raise ValueError(f"scenarios must have batch shape (B,); got {scenarios.batch_shape}.")
+    check_batch(scenarios)
     ctrl = jnp.asarray(ctrl, jnp.float64)
     expected = (*scenarios.batch_shape, scenarios.num_vehicles, scenarios.degree + 1,
                 scenarios.dim)  # fmt: skip

@@ -244,3 +244,12 @@ def test_unbatched_scenario_and_broadcast_scalars():
     assert s.num_vehicles == 2
     with pytest.raises(ValueError, match="not finite in the scenario"):
         s.replace(duration=np.inf)
+
+
+def test_check_batch_names_the_argument_and_the_shape():
+    batch = scenarios.generate(0, 4, "paper")
+    assert scenarios.check_batch(batch) is batch
+    with pytest.raises(TypeError, match="config must be a jaxbez Scenario; got dict"):
+        scenarios.check_batch({}, "config")
+    with pytest.raises(ValueError, match=r"batch shape \(B,\); got \(\)"):
+        scenarios.check_batch(batch[0])

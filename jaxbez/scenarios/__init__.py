@@ -34,12 +34,13 @@ The package's private modules: ``_scenario`` (the pytree and its validation),
 
 from jaxbez.scenarios._files import FIELDS, from_arrays, load, save, to_arrays
 from jaxbez.scenarios._presets import PRESETS, generate
-from jaxbez.scenarios._scenario import Scenario, fixed_control_points, validate
+from jaxbez.scenarios._scenario import Scenario, check_batch, fixed_control_points, validate
 
 __all__ = [
     "FIELDS",
     "PRESETS",
     "Scenario",
+    "check_batch",
     "fixed_control_points",
     "from_arrays",
     "generate",

@@ -209,6 +209,23 @@ def validate(s: Scenario) -> None:
         )
 
 
+def check_batch(scenarios, name: str = "scenarios") -> Scenario:
+    """Checks that ``scenarios`` is a :class:`Scenario` with batch shape ``(B,)``.
+
+    Raises:
+        TypeError: it is not a Scenario.
+        ValueError: its batch shape is not ``(B,)``.
+    """
+    if not isinstance(scenarios, Scenario):
+        raise TypeError(f"{name} must be a jaxbez Scenario; got {type(scenarios).__name__}.")
+    if len(scenarios.batch_shape) != 1:
+        raise ValueError(
+            f"{name} must have batch shape (B,); got {scenarios.batch_shape}. "
+            "Index or reshape the batch first."
+        )
+    return scenarios
+
+
 def fixed_control_points(s: Scenario) -> Array:
     """The four fixed control points ``P0, P1, P(n-1), Pn`` of every path.
 

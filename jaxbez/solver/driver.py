@@ -19,7 +19,7 @@ import numpy as np
 
 from jaxbez import feasibility, problem
 from jaxbez._chunks import padded_chunks, take
-from jaxbez.scenarios import FIELDS, Scenario
+from jaxbez.scenarios import FIELDS, Scenario, check_batch
 from jaxbez.solver import certification, kernel, rows
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.pool import run_pool
@@ -123,10 +123,11 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     Returns:
         A :class:`Solution` with leading axis ``B``. No exception is raised because
         some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
-        instances run on ``batch_size`` lanes of one compiled, vmapped loop, in
-        groups of ``group_size`` (continuous batching: finished lanes take pending instances
-        between segments of ``segment_steps`` iterations); one compilation per lane
-        count and config.
+        instances run on the ``batch_size`` lanes of one compiled, vmapped loop, in
+        groups of ``group_size`` (continuous batching: finished lanes take pending
+        instances between segments of ``segment_steps`` iterations); one compilation
+        per config, for every batch size. An instance's result depends on its
+        scenario, its start and the config only, not on the batch.
 
     Raises:
         TypeError: ``scenarios`` is not a Scenario.
@@ -141,13 +142,7 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     cfg = SolverConfig() if config is None else config
     if not isinstance(cfg, SolverConfig):
         raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
-    if not isinstance(scenarios, Scenario):
-        raise TypeError(f"scenarios must be a jaxbez Scenario; got {type(scenarios).__name__}.")
-    if len(scenarios.batch_shape) != 1:
-        raise ValueError(
-            f"scenarios must have batch shape (B,); got {scenarios.batch_shape}. "
-            "Index or reshape the batch first."
-        )
+    check_batch(scenarios)
     total, starts = scenarios.batch_shape[0], cfg.num_starts
     host = jax.tree.map(np.asarray, scenarios)
     guesses = np.asarray(initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)

@@ -3,7 +3,7 @@
 A *lane* holds one instance (scenario x start) of the pool; the kernels take every
 lane's :class:`~jaxbez.solver.al.State`, start point ``x0 (L, m, n-3, d)`` and
 scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (and
-``jax.jit`` compiles once per lane count):
+``jax.jit`` compiles once per lane count, which the config fixes):
 
 * :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
 * :func:`compiled_segment` runs up to ``segment_steps`` iterations of every running
@@ -12,7 +12,7 @@ scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (an
 * :func:`compiled_check`, the repair's test: does the cold dense separation
   (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
 
-What to do with the results (refill, repair, the tail) is the host's:
+What to do with the results (packing, refill, repair) is the host's:
 :mod:`jaxbez.solver.pool`.
 """
 

@@ -73,11 +73,10 @@ def _add_counts(state, offsets):
 def _carry_counts(state, lanes: np.ndarray, counts: np.ndarray):
     """The repaired ``lanes`` continue from ``counts (k, 3)`` (outer, steps, evaluations).
 
-    One compiled addition over all lanes (zeros elsewhere): a per-lane update would
-    compile again for every number of repaired lanes.
+    One compiled addition over all lanes (zeros elsewhere), in every segment: a
+    per-lane update would compile again for every number of repaired lanes, and a
+    first repair would compile it in the middle of a solve.
     """
-    if not len(lanes):
-        return state
     offsets = np.zeros((state.steps.shape[0], len(_COUNTS)), np.int64)
     offsets[lanes] = counts
     return _add_counts(state, offsets)
