@@ -1,8 +1,10 @@
-"""Host loops over pieces of a batch: padded chunks, and taking entries of a pytree."""
+"""Host loops over pieces of a batch: padded chunks, on threads, and taking entries of a pytree."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import numpy as np
@@ -22,3 +24,37 @@ def padded_chunks(total: int, size: int) -> Iterator[tuple[int, np.ndarray]]:
 def take(tree, index):
     """Every leaf of the pytree ``tree`` at ``index`` (its leading axis)."""
     return jax.tree.map(lambda x: x[index], tree)
+
+
+def cpu_threads() -> int:
+    """The CPUs this process may use (threads for independent compiled calls)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def map_padded(fn: Callable, total: int, size: int, *trees):
+    """``fn`` on every padded chunk of ``size`` rows of ``trees``, on ``cpu_threads()`` threads.
+
+    ``fn`` (a jitted function: one compilation for the chunk shape) gets each tree at
+    the chunk's rows (:func:`padded_chunks`) and returns a pytree of arrays with
+    leading axis ``size``. XLA runs one call on about one core, so independent chunks
+    run at once on threads; the results are the same as in a loop.
+
+    Returns:
+        The pytree of numpy arrays with leading axis ``total``: every chunk's real rows,
+        in order.
+    """
+
+    def run(chunk):
+        begin, index = chunk
+        out = fn(*(take(tree, index) for tree in trees))
+        return jax.tree.map(lambda x: np.asarray(x)[: total - begin], out)
+
+    if total < 1:
+        raise ValueError("map_padded needs at least one row.")
+    chunks = list(padded_chunks(total, size))
+    with ThreadPoolExecutor(max_workers=min(cpu_threads(), len(chunks))) as executor:
+        parts = list(executor.map(run, chunks))
+    return jax.tree.map(lambda *xs: np.concatenate(xs), *parts)

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier
-from jaxbez._chunks import padded_chunks
+from jaxbez._chunks import map_padded
 from jaxbez.scenarios import Scenario, check_batch, fixed_control_points
 
 __all__ = [
@@ -101,12 +101,9 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
     # 0.3 MB per scenario at the default num_times: 3.4 GB at once for 16384).
     total = fields[0].shape[0]
     chunk = max(1, min(_CLEARANCE_CHUNK, _CLEARANCE_CHUNK * 33**2 // num_times**2))
-    bounds, whiches = [], []
-    for begin, index in padded_chunks(total, chunk):
-        bound, which = _clearance_grid(*(f[index] for f in fields), num_times=num_times)
-        bounds.append(np.asarray(bound)[: total - begin])
-        whiches.append(np.asarray(which)[: total - begin])
-    return Clearance(np.concatenate(bounds), *np.concatenate(whiches).T)
+    grid = functools.partial(_clearance_grid, num_times=num_times)
+    bound, which = map_padded(grid, total, chunk, *fields)
+    return Clearance(bound, *which.T)
 
 
 @functools.partial(jax.jit, static_argnames="num_times")

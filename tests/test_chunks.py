@@ -13,3 +13,26 @@ def test_padded_chunks_repeat_the_last_position():
     # Every position is covered once by the kept part of its chunk.
     kept = np.concatenate([index[: 7 - begin] for begin, index in padded_chunks(7, 3)])
     np.testing.assert_array_equal(kept, np.arange(7))
+
+
+def test_map_padded_equals_a_loop_over_chunks_on_threads():
+    import jax
+    import jax.numpy as jnp
+
+    from jaxbez._chunks import map_padded
+
+    calls = []
+
+    @jax.jit
+    def fn(x, tree):
+        return {"sum": x + tree["y"], "rows": jnp.stack([x, 2 * x], -1)}
+
+    def counted(x, tree):
+        calls.append(x.shape)
+        return fn(x, tree)
+
+    x, y = np.arange(10.0), np.arange(10.0) ** 2
+    out = map_padded(counted, 10, 4, x, {"y": y})
+    assert calls == [(4,)] * 3  # three chunks of one shape: one compilation
+    np.testing.assert_array_equal(out["sum"], x + y)
+    np.testing.assert_array_equal(out["rows"], np.stack([x, 2 * x], -1))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from solver_checks import BENCHMARK_SUCCESS, dense_check
 
-import jaxbez.solver.kernel as kernel_module
+import jaxbez.solver.pool as pool_module
 from jaxbez import analysis, scenarios
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, Status, certify, solve
@@ -19,19 +19,14 @@ def test_batched_solve_equals_solving_each_alone(monkeypatch):
     # once only one runs, one group is computed (the other is skipped).
     config = SolverConfig(batch_size=2, group_size=1)
     groups = []
-    compiled = kernel_module.compiled_segment
+    run_groups = pool_module.run_groups
 
-    def spy(key):
-        segment = compiled(key)
+    def spy(segment, state, lane_x0, lane_scenario, active, width, executor):
+        assert state.z.shape[0] == 2 and width == 1  # the pool's lanes, whatever the batch
+        groups.append(active)
+        return run_groups(segment, state, lane_x0, lane_scenario, active, width, executor)
 
-        def counted(state, x0, scenario, active):
-            assert state.z.shape[0] == 2  # the pool's lanes, whatever the batch
-            groups.append(int(active))
-            return segment(state, x0, scenario, active)
-
-        return counted
-
-    monkeypatch.setattr(kernel_module, "compiled_segment", spy)
+    monkeypatch.setattr(pool_module, "run_groups", spy)
     batched = solve(scen, config=config)
     monkeypatch.undo()
     assert groups[0] == 2 and groups[-1] == 1, groups

@@ -295,8 +295,10 @@ def min_distance(
     Returns:
         A :class:`DistanceResult` of the broadcast batch shape, with
         ``lower <= true minimum <= upper = |a(s) - b(t)|`` and, when
-        ``converged``, ``upper - lower <= tol``. Not differentiable (use
-        :func:`separation` for that).
+        ``converged``, ``upper - lower <= tol``. Under ``jax.grad`` (and ``jvp``),
+        ``lower`` and ``upper`` have the envelope gradient: that of ``|a(s) - b(t)|``
+        at the closest points found, with ``(s, t)`` held fixed (exact where the
+        closest pair is unique; the search is not differentiated).
 
     Raises:
         ValueError: bad shapes, mismatched dimensions, non-positive ``tol``, or
@@ -342,7 +344,24 @@ def min_distance(
             iterations=first.iterations + second.iterations,
         )
         flat = jax.tree.map(lambda full, part: full.at[again].set(part), flat, merged)
+    flat = _with_envelope_gradient(flat, a, b)
     return jax.tree.map(lambda x: x.reshape(shape), flat)
+
+
+def _with_envelope_gradient(result: DistanceResult, a: Array, b: Array) -> DistanceResult:
+    """``lower`` and ``upper`` with the gradient of ``|a(s) - b(t)|`` at the pair found.
+
+    The search itself is not differentiated (``stop_gradient``); by the envelope
+    theorem the derivative of the minimum distance with respect to the control points
+    is that of the distance between the closest points with ``(s, t)`` held fixed,
+    exact where the closest pair is unique. The values are unchanged (``x + (d - d)``).
+    """
+    s, t = jax.lax.stop_gradient(result.s), jax.lax.stop_gradient(result.t)
+    point_a = jnp.einsum("ki,kid->kd", bezier.bernstein(a.shape[-2] - 1, s), a)
+    point_b = jnp.einsum("ki,kid->kd", bezier.bernstein(b.shape[-2] - 1, t), b)
+    distance = safe_norm(point_a - point_b)
+    moving = distance - jax.lax.stop_gradient(distance)
+    return result._replace(lower=result.lower + moving, upper=result.upper + moving)
 
 
 def pairwise_min_distance(ctrl: ControlPoints, **kwargs) -> DistanceResult:

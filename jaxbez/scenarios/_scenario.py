@@ -71,8 +71,32 @@ class Scenario:
         )
 
     def replace(self, **changes) -> Scenario:
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed: validated, or traced under a transformation.
+
+        Where a new value (or the scenario itself) is an abstract tracer, inside
+        ``jax.grad``, ``jit`` or ``vmap``, the copy is built without validation (values
+        are unknown there): each new value is broadcast to the field's shape, so that
+        ``scenario.replace(min_separation=e)`` can be differentiated in ``e``.
+        """
+        traced = [name for name, value in changes.items() if isinstance(value, jax.core.Tracer)]
+        if not traced and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(self)):
+            return dataclasses.replace(self, **changes)
+        unknown = sorted(set(changes) - set(_DATA_FIELDS))
+        if unknown:
+            raise ValueError(f"a traced replace changes data fields only; got {unknown}.")
+        leaves = []
+        for name in _DATA_FIELDS:
+            old = getattr(self, name)
+            if name not in changes:
+                leaves.append(old)
+                continue
+            try:
+                leaves.append(jnp.broadcast_to(jnp.asarray(changes[name], jnp.float64), old.shape))
+            except ValueError as err:
+                raise ValueError(
+                    f"{name} must broadcast to {old.shape}; got {jnp.shape(changes[name])}."
+                ) from err
+        return _unflatten(self.degree, leaves)
 
     def as_numpy(self) -> dict[str, np.ndarray]:
         """Fields as numpy arrays (plus ``degree``), e.g. for saving."""

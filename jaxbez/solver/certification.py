@@ -18,7 +18,7 @@ import numpy as np
 
 from jaxbez import bezier, distance, problem
 from jaxbez._checks import check_free
-from jaxbez._chunks import padded_chunks, take
+from jaxbez._chunks import map_padded
 from jaxbez._types import Array
 from jaxbez.distance import branch_and_bound
 from jaxbez.scenarios import Scenario
@@ -118,11 +118,6 @@ def finish(
         leading axis ``S``: ``cost_unit`` is the scaled cost's unit (the objective at
         the start, :class:`~jaxbez.solver.scaling.Scaling`), for the multipliers.
     """
-    total = free.shape[0]
-    size = config.group_size
     compiled = _compiled_finish(config.compiled())
-    parts = []
-    for begin, index in padded_chunks(total, size):
-        out = compiled(free[index], starts[index], take(scenario, index), invalid[index])
-        parts.append([np.asarray(x)[: total - begin] for x in out])
-    return [np.concatenate(column) for column in zip(*parts, strict=True)]
+    out = map_padded(compiled, free.shape[0], config.group_size, free, starts, scenario, invalid)
+    return list(out)

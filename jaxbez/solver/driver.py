@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import feasibility, problem
-from jaxbez._chunks import padded_chunks, take
+from jaxbez._chunks import map_padded, take
 from jaxbez.scenarios import FIELDS, Scenario, check_batch
 from jaxbez.solver import certification, kernel, rows
 from jaxbez.solver.config import SolverConfig
@@ -102,15 +102,11 @@ def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
     that a scenario's guesses do not depend on its batch; the random starts' keys come
     from the scenario's data and ``seed`` (:func:`scenario_keys`).
     """
-    total = scenarios.batch_shape[0]
     compiled = _compiled_guesses(config.num_starts, config.seed, config.random_spread)
     host = jax.tree.map(np.asarray, scenarios)
-    keys = scenario_keys(host)
-    parts = []
-    for begin, index in padded_chunks(total, config.group_size):
-        guesses = compiled(take(host, index), keys[index])
-        parts.append(np.asarray(guesses)[: total - begin])
-    return np.concatenate(parts)
+    return map_padded(
+        compiled, scenarios.batch_shape[0], config.group_size, host, scenario_keys(host)
+    )
 
 
 def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:

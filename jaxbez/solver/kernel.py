@@ -6,9 +6,9 @@ scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (an
 ``jax.jit`` compiles once per lane count, which the config fixes):
 
 * :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
-* :func:`compiled_segment` runs up to ``segment_steps`` iterations of every running
-  lane, group by group of ``group_size`` lanes (a ``while_loop`` of ``vmap(al.step)``
-  per group); finished lanes do nothing, idle groups are skipped;
+* :func:`compiled_segment` runs up to ``segment_steps`` iterations of the running
+  lanes of one group of ``group_size`` lanes (a ``while_loop`` of ``vmap(al.step)``);
+  finished lanes do nothing;
 * :func:`compiled_check`, the repair's test: does the cold dense separation
   (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
 
@@ -74,15 +74,15 @@ def compiled_start(config: SolverConfig):
 
 @functools.lru_cache(maxsize=16)
 def compiled_segment(config: SolverConfig):
-    """jit: ``(state, x0, scenario, groups) -> state`` after up to ``segment_steps`` iterations.
+    """jit: ``(state, x0, scenario) -> state``: one group after up to ``segment_steps`` steps.
 
-    The lanes form groups of ``config.group_size``; the first ``groups`` groups run,
-    one after the other, each for up to ``segment_steps`` iterations of
-    ``vmap(al.step)`` over its own lanes (and less once none of them is running);
-    the others are idle and cost nothing. Every instance is therefore computed by the
-    same compiled group, whatever lane, group or batch it runs in: its arithmetic,
-    and so its result, does not depend on the batch (XLA's code for a ``vmap`` depends
-    on its width, not on the position of a lane in it).
+    A group is ``config.group_size`` lanes; the pool runs every occupied group through
+    this one compiled function (several at once, on threads). Each call is a
+    ``while_loop`` of ``vmap(al.step)`` over the group's lanes, which ends after
+    ``segment_steps`` iterations or once none of them is running. Every instance is
+    therefore computed by the same compiled code, whatever lane, group or batch it
+    runs in: its arithmetic, and so its result, does not depend on the batch (XLA's
+    code for a ``vmap`` depends on its width, not on the position of a lane in it).
 
     The iteration counter ``k`` is one scalar per group, so the trackers' search
     (where ``k mod separation_search_every == 0``) is a real branch. Every pass of an
@@ -90,7 +90,6 @@ def compiled_segment(config: SolverConfig):
     modulo ``segment_steps``: the schedule counts the instance's own iterations,
     whatever lane, group or batch it runs in.
     """
-    width = config.group_size
 
     def advance(state, x0, scenario, search):
         new = _strict(al.step(state, x0, scenario, config, search))
@@ -111,21 +110,7 @@ def compiled_segment(config: SolverConfig):
         )
         return state
 
-    def segment(state, x0, scenario, groups):
-        def one_group(g, state):
-            def part(tree):
-                return jax.tree.map(
-                    lambda x: jax.lax.dynamic_slice_in_dim(x, g * width, width), tree
-                )
-
-            new = run_group(part(state), part(x0), part(scenario))
-            return jax.tree.map(
-                lambda x, y: jax.lax.dynamic_update_slice_in_dim(x, y, g * width, 0), state, new
-            )
-
-        return jax.lax.fori_loop(0, groups, one_group, state)
-
-    return jax.jit(segment)
+    return jax.jit(run_group)
 
 
 @functools.lru_cache(maxsize=16)

@@ -21,17 +21,19 @@ the kernels do not know about repairs.
 from __future__ import annotations
 
 import functools
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from jaxbez._chunks import padded_chunks, take
+from jaxbez._chunks import cpu_threads, padded_chunks, take
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import kernel
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.solution import RUNNING, Status
 
-__all__ = ["CHECK_CHUNK", "check_lanes", "run_pool"]
+__all__ = ["CHECK_CHUNK", "check_lanes", "run_groups", "run_pool"]
 
 # Lanes per call of the repair's cold check (it runs on the few lanes that just
 # converged, gathered and padded to this size: one compilation).
@@ -87,6 +89,24 @@ def _arrange(lane: np.ndarray, full: np.ndarray, *, keep, new, idle) -> np.ndarr
     return np.concatenate([lane[keep], full[new], lane[:idle]])
 
 
+def run_groups(segment, state, lane_x0, lane_scenario, groups: int, width: int, executor):
+    """One segment of the first ``groups`` groups, on the executor's threads.
+
+    Each group is one call of the compiled group ``segment`` (``width`` lanes); the
+    calls run at once on up to one thread per CPU (XLA runs one call on about one
+    core), and the groups after them are left as they are.
+    """
+
+    def run(g):
+        part = slice(g * width, (g + 1) * width)
+        inputs = (jax.tree.map(lambda x: x[part], tree) for tree in (state, lane_x0, lane_scenario))
+        return jax.block_until_ready(segment(*inputs))
+
+    done = list(executor.map(run, range(groups)))
+    rest = jax.tree.map(lambda x: x[groups * width :], state)
+    return jax.tree.map(lambda *parts: jnp.concatenate(parts), *done, rest)
+
+
 def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress):
     """Solves ``S`` instances on the pool's lanes (``config.lanes``).
 
@@ -112,49 +132,59 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress)
     leaves, treedef = jax.tree.flatten(state)
     final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
     pending, again = 0, np.zeros(lanes, bool)
-    while True:
-        # Pack: the running lanes first, then the repaired ones, then new instances.
-        running = np.flatnonzero((item >= 0) & ~again)
-        repairs = np.flatnonzero(again)
-        others = np.setdiff1d(np.arange(lanes), np.concatenate([running, repairs]))
-        order = np.concatenate([running, repairs, others])
-        used = len(running) + len(repairs)
-        new = np.arange(pending, min(total, pending + lanes - used))
-        pending += len(new)
-        counts = np.stack([np.asarray(getattr(state, name))[repairs] for name in _COUNTS], -1)
-        state = take(state, order)
-        item = np.concatenate([item[order[:used]], new, np.full(lanes - used - len(new), -1)])
-        occupied = used + len(new)
-        fresh = np.zeros(lanes, bool)
-        fresh[len(running) : occupied] = True
-        lane_x0 = lane_x0[order]
-        lane_x0[fresh] = starts[item[fresh]]
-        arrange = functools.partial(_arrange, keep=order[:used], new=new, idle=lanes - occupied)
-        lane_scenario = jax.tree.map(arrange, lane_scenario, scenario)
-        if not occupied:
-            break
-        if fresh.any():
-            state = start(state, lane_x0, lane_scenario, fresh)
-        state = _carry_counts(state, np.arange(len(running), used), counts)
-        state = segment(state, lane_x0, lane_scenario, -(-occupied // width))
-        status = np.asarray(state.status)
-        done = (status != RUNNING) & (item >= 0)
-        again = np.zeros(lanes, bool)
-        if config.repair:
-            candidate = done & (status == int(Status.CONVERGED))
-            candidate &= ~repaired[np.maximum(item, 0)]
-            if candidate.any():
-                again = candidate & check_lanes(state.z, lane_x0, lane_scenario, candidate, config)
-        if again.any():
-            k = item[again]
-            repaired[k] = True
-            z = np.asarray(state.z)[again].reshape(starts[k].shape)
-            starts[k] = lane_x0[again] + config.length_scale * z
-            done &= ~again
-        if done.any():
-            for out, leaf in zip(final, jax.tree.leaves(state), strict=True):
-                out[item[done]] = np.asarray(leaf)[done]
-            if progress is not None:
-                progress.update(int(done.sum()))
-        item[done] = -1
+    executor = ThreadPoolExecutor(max_workers=cpu_threads(), thread_name_prefix="jaxbez-group")
+    with executor:
+        while True:
+            # Pack: the running lanes first, then the repaired ones, then new instances.
+            running = np.flatnonzero((item >= 0) & ~again)
+            repairs = np.flatnonzero(again)
+            others = np.setdiff1d(np.arange(lanes), np.concatenate([running, repairs]))
+            order = np.concatenate([running, repairs, others])
+            used = len(running) + len(repairs)
+            new = np.arange(pending, min(total, pending + lanes - used))
+            pending += len(new)
+            counts = np.stack([np.asarray(getattr(state, n))[repairs] for n in _COUNTS], -1)
+            state = take(state, order)
+            item = np.concatenate([item[order[:used]], new, np.full(lanes - used - len(new), -1)])
+            occupied = used + len(new)
+            fresh = np.zeros(lanes, bool)
+            fresh[len(running) : occupied] = True
+            lane_x0 = lane_x0[order]
+            lane_x0[fresh] = starts[item[fresh]]
+            arrange = functools.partial(_arrange, keep=order[:used], new=new, idle=lanes - occupied)
+            lane_scenario = jax.tree.map(arrange, lane_scenario, scenario)
+            if not occupied:
+                break
+            if fresh.any():
+                state = start(state, lane_x0, lane_scenario, fresh)
+            state = _carry_counts(state, np.arange(len(running), used), counts)
+            groups = -(-occupied // width)
+            state = run_groups(segment, state, lane_x0, lane_scenario, groups, width, executor)
+            status = np.asarray(state.status)
+            done = (status != RUNNING) & (item >= 0)
+            again = _repairs(state, status, done, item, repaired, lane_x0, lane_scenario, config)
+            if again.any():
+                k = item[again]
+                repaired[k] = True
+                z = np.asarray(state.z)[again].reshape(starts[k].shape)
+                starts[k] = lane_x0[again] + config.length_scale * z
+                done &= ~again
+            if done.any():
+                for out, leaf in zip(final, jax.tree.leaves(state), strict=True):
+                    out[item[done]] = np.asarray(leaf)[done]
+                if progress is not None:
+                    progress.update(int(done.sum()))
+            item[done] = -1
     return jax.tree.unflatten(treedef, final), starts
+
+
+def _repairs(state, status, done, item, repaired, lane_x0, lane_scenario, config) -> np.ndarray:
+    """``(L,)`` bool: lanes that stopped ``CONVERGED`` for the first time although the
+    cold check sees a violated row (``config.repair``); they start a second pass."""
+    again = np.zeros(len(status), bool)
+    if not config.repair:
+        return again
+    candidate = done & (status == int(Status.CONVERGED)) & ~repaired[np.maximum(item, 0)]
+    if candidate.any():
+        again = candidate & check_lanes(state.z, lane_x0, lane_scenario, candidate, config)
+    return again
