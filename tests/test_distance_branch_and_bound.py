@@ -178,3 +178,40 @@ def test_search_of_one_pair_is_min_distance_without_the_retry(rng):
     full = distance.min_distance(a, b, tol=TOL, retry=False, **budget)
     for field in one._fields:
         np.testing.assert_array_equal(np.asarray(getattr(one, field)), getattr(full, field))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gradient_of_the_bounds_is_the_envelope_gradient(seed):
+    # Random cubic/quintic pair, well apart so the closest pair is unique: the
+    # gradient of lower and upper with respect to both curves' control points equals
+    # central differences of the certified minimum itself (searched again each time).
+    rng = np.random.default_rng(seed)
+    a = jnp.asarray(rng.normal(size=(4, 3)))
+    b = jnp.asarray(rng.normal(size=(6, 3)) + np.array([4.0, 0.0, 0.0]))
+    tol = 1e-12
+
+    def bound(a, b, side):
+        return getattr(distance.min_distance(a, b, tol=tol), side)
+
+    step = 1e-5
+    for side in ("lower", "upper"):
+        grad_a, grad_b = jax.grad(bound, argnums=(0, 1))(a, b, side)
+        for grad, which in ((grad_a, 0), (grad_b, 1)):
+            fd = np.zeros(grad.shape)
+            for index in np.ndindex(grad.shape):
+                args = [a, b]
+                plus, minus = list(args), list(args)
+                plus[which] = args[which].at[index].add(step)
+                minus[which] = args[which].at[index].add(-step)
+                fd[index] = (bound(*plus, "upper") - bound(*minus, "upper")) / (2 * step)
+            np.testing.assert_allclose(grad, fd, atol=1e-6)
+            assert np.abs(grad).max() > 1e-2  # a real gradient, not a silent zero
+
+
+def test_bounds_keep_their_values_and_non_finite_input_stays_marked():
+    a = jnp.array([[0.0, 0.0], [1.0, 0.0]])
+    b = jnp.array([[0.0, 1.0], [1.0, 2.0]])
+    found = distance.min_distance(a, b)
+    assert float(found.upper) == 1.0 and float(found.lower) <= 1.0
+    broken = distance.min_distance(a.at[0, 0].set(jnp.nan), b)
+    assert not bool(jnp.isfinite(broken.upper) & broken.converged)

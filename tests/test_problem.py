@@ -267,3 +267,23 @@ def test_pruned_separation_option_is_certified(paper):
     assert np.all(lower <= certified + 1e-6)
     # Depth 5 charges far less deviation than depth 3 on these paths.
     assert np.median(np.asarray(full.separation - pruned.separation)) > 0.2
+
+
+def test_traced_replace_differentiates_and_vmaps_scenario_fields(paper):
+    scen = paper[:2]
+    free = problem.initial_guess(scen, "line")
+    separation = jnp.asarray(scen.min_separation)
+
+    def rows(e):
+        return problem.constraints(free, scen.replace(min_separation=e)).separation.sum()
+
+    # Rows are 1 - sep / E: d/dE of their sum is sum(sep) / E**2 = sum(1 - row) / E.
+    ratio = 1.0 - problem.constraints(free, scen).separation
+    expected = ratio.sum(axis=-1) / separation
+    np.testing.assert_allclose(jax.grad(rows)(separation), expected, rtol=1e-12)
+    durations = jnp.array([300.0, 400.0, 500.0])
+    mapped = jax.vmap(lambda t: problem.objective(free, scen.replace(duration=t)))(durations)
+    looped = [problem.objective(free, scen.replace(duration=jnp.full(2, t))) for t in durations]
+    np.testing.assert_allclose(mapped, np.stack(looped), rtol=1e-14)
+    with pytest.raises(ValueError, match="duration must broadcast"):
+        jax.grad(lambda t: problem.objective(free, scen.replace(duration=t)).sum())(jnp.ones(3))

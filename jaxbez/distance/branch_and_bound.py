@@ -356,11 +356,15 @@ def _with_envelope_gradient(result: DistanceResult, a: Array, b: Array) -> Dista
     is that of the distance between the closest points with ``(s, t)`` held fixed,
     exact where the closest pair is unique. The values are unchanged (``x + (d - d)``).
     """
-    s, t = jax.lax.stop_gradient(result.s), jax.lax.stop_gradient(result.t)
+    # Non-finite control points give non-finite parameters: evaluate anywhere
+    # valid and leave those values alone (they are already marked by the search).
+    s, t = (
+        jnp.clip(jnp.nan_to_num(jax.lax.stop_gradient(u)), 0.0, 1.0) for u in (result.s, result.t)
+    )
     point_a = jnp.einsum("ki,kid->kd", bezier.bernstein(a.shape[-2] - 1, s), a)
     point_b = jnp.einsum("ki,kid->kd", bezier.bernstein(b.shape[-2] - 1, t), b)
     distance = safe_norm(point_a - point_b)
-    moving = distance - jax.lax.stop_gradient(distance)
+    moving = jnp.where(jnp.isfinite(distance), distance - jax.lax.stop_gradient(distance), 0.0)
     return result._replace(lower=result.lower + moving, upper=result.upper + moving)
 
 
