@@ -11,19 +11,36 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from jaxbez import bezier, distance, problem, scenarios, solver, verify  # noqa: E402
-from jaxbez.solver import Solution, SolverConfig, Status, solve  # noqa: E402
+from jaxbez.solver import (  # noqa: E402
+    Derivative,
+    Solution,
+    SolverConfig,
+    Status,
+    derivative_status,
+    optimal_cost,
+    optimal_ctrl,
+    optimal_free,
+    sensitivity,
+    solve,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Derivative",
     "Solution",
     "SolverConfig",
     "Status",
     "__version__",
     "bezier",
+    "derivative_status",
     "distance",
+    "optimal_cost",
+    "optimal_ctrl",
+    "optimal_free",
     "problem",
     "scenarios",
+    "sensitivity",
     "solve",
     "solver",
     "verify",

@@ -173,6 +173,42 @@ def refine_trackers(a, b, trackers, refine_steps):
     return refine_pairs(a, b, trackers, refine_steps)[0]
 
 
+def follow_trackers(a, b, trackers, regular=1e-9):
+    """Trackers ``(K, 2)`` that move with the curves to first order (differentiable).
+
+    One Newton step on the stationarity conditions of ``|a(s) - b(t)|^2 / 2`` from
+    ``trackers`` held fixed: at a stationary point the value is ``trackers`` itself,
+    and its derivative with respect to the control points is the implicit
+    function's, ``-H^-1 d(grad)/d(ctrl)``, so that a distance evaluated at the result
+    has the second derivative of the local minimum (the solver's adjoint needs it).
+    A parameter at an end of ``[0, 1]`` stays there. Returns the trackers and
+    ``(K,)`` bool: the Newton matrix was regular (its determinant above ``regular``
+    times its scale; otherwise the trackers are held fixed: nearly parallel paths,
+    whose closest points are not isolated).
+    """
+
+    def half_distance2(st):
+        diff = bezier.evaluate(a, st[:1])[0] - bezier.evaluate(b, st[1:])[0]
+        return 0.5 * jnp.sum(diff**2)
+
+    def one(st0):
+        grad, hess = jax.grad(half_distance2)(st0), jax.hessian(half_distance2)(st0)
+        interior = (st0 > 0.0) & (st0 < 1.0)
+        grad = jnp.where(interior, grad, 0.0)
+        hess = jnp.where(interior[:, None] & interior[None, :], hess, jnp.eye(2))
+        det = hess[0, 0] * hess[1, 1] - hess[0, 1] * hess[1, 0]
+        scale = jnp.abs(hess[0, 0] * hess[1, 1]) + hess[0, 1] ** 2 + TINY
+        ok = det > regular * scale
+        det = jnp.where(ok, det, 1.0)
+        step = jnp.stack([
+            hess[1, 1] * grad[0] - hess[0, 1] * grad[1],
+            hess[0, 0] * grad[1] - hess[1, 0] * grad[0],
+        ]) / det  # fmt: skip
+        return st0 - jnp.where(ok, step, 0.0), ok
+
+    return jax.vmap(one)(jax.lax.stop_gradient(trackers))
+
+
 def initial_trackers(a, b, num_samples, num_starts, num_trackers, same=1e-3):
     """``(num_trackers, 2)`` refined local minima from the block grid, best first.
 

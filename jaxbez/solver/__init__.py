@@ -35,9 +35,29 @@ The package's layers, from the bottom (``docs/architecture.md``):
   :mod:`~jaxbez.solver.driver` (:func:`solve`).
 """
 
+from jaxbez.solver.adjoint import (
+    Derivative,
+    derivative_status,
+    optimal_cost,
+    optimal_ctrl,
+    optimal_free,
+    sensitivity,
+)
 from jaxbez.solver.certification import certify
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.driver import solve
 from jaxbez.solver.solution import Solution, Status
 
-__all__ = ["Solution", "SolverConfig", "Status", "certify", "solve"]
+__all__ = [
+    "Derivative",
+    "Solution",
+    "SolverConfig",
+    "Status",
+    "certify",
+    "derivative_status",
+    "optimal_cost",
+    "optimal_ctrl",
+    "optimal_free",
+    "sensitivity",
+    "solve",
+]

@@ -109,12 +109,42 @@ def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
     )
 
 
-def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solution:
+def _refuse_tracers(scenarios: Scenario, x0) -> None:
+    """``solve`` is host-driven: a clear error under ``jit``, ``grad`` or ``vmap``."""
+    leaves = [*jax.tree.leaves(scenarios), *([] if x0 is None else [x0])]
+    if any(isinstance(leaf, jax.core.Tracer) for leaf in leaves):
+        raise TypeError(
+            "jaxbez.solve runs a host-driven loop and cannot be traced by jax.jit, jax.grad "
+            "or jax.vmap. Solve with concrete scenarios, then differentiate the optimum with "
+            "jaxbez.optimal_cost, jaxbez.optimal_free, jaxbez.optimal_ctrl or "
+            "jaxbez.sensitivity (docs/differentiation.md)."
+        )
+
+
+def _warm_start(x0, guesses: np.ndarray) -> np.ndarray:
+    """The guesses with ``x0 (B, m, n-3, d)`` as every scenario's first start."""
+    expected = guesses.shape[:1] + guesses.shape[2:]
+    if np.iscomplexobj(x0) or np.shape(x0) != expected:
+        kind = "complex values of shape" if np.iscomplexobj(x0) else "shape"
+        raise ValueError(
+            f"x0 must be real with shape (B, m, n-3, d) = {expected}; got {kind} {np.shape(x0)}."
+        )
+    guesses = guesses.copy()
+    guesses[:, 0] = np.asarray(x0, dtype=np.float64)
+    return guesses
+
+
+def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -> Solution:
     """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
 
     Args:
         scenarios: a :class:`~jaxbez.scenarios.Scenario` with batch shape ``(B,)``.
         config: a :class:`SolverConfig`; the defaults solve the ``paper`` preset.
+        x0: optional warm start, ``(B, m, n-3, d)`` free control points (m): each
+            scenario's first start (instead of the 45-degree guess; the others
+            follow as usual). A start with non-finite values is
+            ``INVALID_INPUT``. For a finite-difference check, a continuation or a
+            polish of another solver's answer.
 
     Returns:
         A :class:`Solution` with leading axis ``B``. No exception is raised because
@@ -126,8 +156,10 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
         scenario, its start and the config only, not on the batch.
 
     Raises:
-        TypeError: ``scenarios`` is not a Scenario.
-        ValueError: its batch shape is not ``(B,)``.
+        TypeError: ``scenarios`` is not a Scenario, or ``solve`` is traced
+            (``jit``, ``grad``, ``vmap``: use :func:`jaxbez.optimal_cost` and its
+            siblings to differentiate the optimum).
+        ValueError: its batch shape is not ``(B,)``, or ``x0``'s shape is wrong.
 
     Examples:
         >>> import jaxbez
@@ -138,10 +170,13 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
     cfg = SolverConfig() if config is None else config
     if not isinstance(cfg, SolverConfig):
         raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
+    _refuse_tracers(scenarios, x0)
     check_batch(scenarios)
     total, starts = scenarios.batch_shape[0], cfg.num_starts
     host = jax.tree.map(np.asarray, scenarios)
     guesses = np.asarray(initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)
+    if x0 is not None:
+        guesses = _warm_start(x0, guesses)
     x0 = guesses.reshape(total * starts, *guesses.shape[2:])
     instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
     progress = None
@@ -176,8 +211,8 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None) -> Solutio
 
     # Multipliers in Constraints.flat's block order (the solver keeps its rows
     # vehicle-major; the separation rows follow as they are), in the true cost's units.
-    kinematic = rows.kinematic_order(scenarios.num_vehicles, scenarios.degree, cfg)
-    row_order = np.concatenate([kinematic, np.arange(len(kinematic), state.multipliers.shape[1])])
+    num_rows = state.multipliers.shape[1]
+    row_order = rows.solution_order(scenarios.num_vehicles, scenarios.degree, cfg, num_rows)
     multipliers = state.multipliers[:, row_order] * cost_unit[:, None]
 
     return Solution(

@@ -57,6 +57,7 @@ __all__ = [
     "kinematic_sizes",
     "scaling",
     "separating_normal",
+    "solution_order",
     "tracked_jacobian",
     "tracked_rows",
     "tracked_rows_along",
@@ -192,6 +193,16 @@ def update_trackers(
 
 
 # ------------------------------------------------------------ all rows
+
+
+def solution_order(num_vehicles: int, n: int, config: SolverConfig, num_rows: int) -> np.ndarray:
+    """``order[k]``: the tracked row of :attr:`Solution.multipliers`' row ``k``.
+
+    The solution lists the kinematic rows in block order
+    (:func:`kinematic_order`) and the ``num_rows - m R`` separation rows as they are.
+    """
+    kinematic = kinematic_order(num_vehicles, n, config)
+    return np.concatenate([kinematic, np.arange(len(kinematic), num_rows)])
 
 
 def tracked_rows(z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig):
