@@ -157,8 +157,12 @@ def paper(out: str) -> None:
         print(f"| {name} | {q[0]:.4g} | {q[1]:.4g} | {q[2]:.4g} | {np.mean(v > 0):.2f} |")
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.4))
     for ax, (name, v) in zip(axes, values.items(), strict=True):
-        ax.hist(v[np.isfinite(v)], bins=40, color="tab:blue")
-        ax.set_xlabel(name.split(" (")[0])
+        v = v[np.isfinite(v)]
+        scale = max(np.quantile(np.abs(v[v != 0]), 0.1), 1e-12) if np.any(v != 0) else 1.0
+        edges = np.sinh(np.linspace(*np.arcsinh(np.array([v.min(), v.max()]) / scale), 41))
+        ax.hist(v, bins=edges * scale, color="tab:blue")  # bins even in asinh(value / scale)
+        ax.set_xscale("symlog", linthresh=scale)
+        ax.set_xlabel(name)
     axes[0].set_ylabel("paper runs")
     fig.suptitle("Sensitivities of the optimal energy over the 252 paper runs (code OK)")
     fig.tight_layout()
