@@ -14,16 +14,22 @@ from jaxbez.solver import Solution
 BENCHMARK_SUCCESS = 0.795
 
 
-def closed_form_minimum_energy(ctrl):
-    """argmin of integral |P'|^2 over P2..P(n-2) with the other points fixed (linear algebra)."""
-    n = ctrl.shape[0] - 1
+def energy_hessian(n: int) -> np.ndarray:
+    """``(n+1, n+1)`` ``Q`` with ``integral_0^1 |P'(s)|^2 ds = sum_ij Q_ij P_i . P_j``
+    (the hodograph's Bernstein Gram matrix; independent of jaxbez)."""
     diff = np.zeros((n, n + 1))
     diff[np.arange(n), np.arange(n)], diff[np.arange(n), np.arange(1, n + 1)] = -n, n
     gram = np.array(
         [[comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
           for j in range(n)] for i in range(n)]
     )  # fmt: skip
-    hessian = diff.T @ gram @ diff
+    return diff.T @ gram @ diff
+
+
+def closed_form_minimum_energy(ctrl):
+    """argmin of integral |P'|^2 over P2..P(n-2) with the other points fixed (linear algebra)."""
+    n = ctrl.shape[0] - 1
+    hessian = energy_hessian(n)
     free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
     return np.linalg.solve(hessian[np.ix_(free, free)], -hessian[np.ix_(free, fixed)] @ ctrl[fixed])
 

@@ -3,13 +3,13 @@ a closed-form optimum, finite differences of warm-started re-solves, jit/vmap
 consistency, forward against reverse mode, the NaN policy and its codes."""
 
 import dataclasses
-from math import comb
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from cases import single_vehicle
+from solver_checks import energy_hessian
 
 import jaxbez
 from jaxbez import problem, scenarios
@@ -45,13 +45,7 @@ def closed_form_cost(scen):
     """min over P2..P(n-2) of sum integral |dP/dt|^2 dt for unconstrained vehicles, in jnp
     (independent of jaxbez: Bernstein Gram matrix and a linear solve)."""
     n = scen.degree
-    diff = np.zeros((n, n + 1))
-    diff[np.arange(n), np.arange(n)], diff[np.arange(n), np.arange(1, n + 1)] = -n, n
-    gram = np.array(
-        [[comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
-          for j in range(n)] for i in range(n)]
-    )  # fmt: skip
-    hess = diff.T @ gram @ diff
+    hess = energy_hessian(n)
     free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
     step = (scen.duration / n)[:, None, None]
     ends = jnp.stack([scen.start, scen.start + step * scen.start_velocity,
