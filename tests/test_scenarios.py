@@ -253,3 +253,97 @@ def test_check_batch_names_the_argument_and_the_shape():
         scenarios.check_batch({}, "config")
     with pytest.raises(ValueError, match=r"batch shape \(B,\); got \(\)"):
         scenarios.check_batch(batch[0])
+
+
+def _headings(velocity):
+    return np.mod(np.rad2deg(np.arctan2(velocity[..., 1], velocity[..., 0])), 360.0)
+
+
+def test_heading_overrides_fix_the_headings_and_keep_the_other_draws():
+    base = scenarios.generate(5, 400, "paper")
+    fixed = scenarios.generate(5, 400, "paper", final_heading=30.0, start_heading=200.0)
+    np.testing.assert_allclose(_headings(np.asarray(fixed.final_velocity)), 30.0, atol=1e-9)
+    np.testing.assert_allclose(_headings(np.asarray(fixed.start_velocity)), 200.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(fixed.final_velocity, axis=-1), 20.0, rtol=1e-14)
+    # Common random numbers: positions are the same draws as without the override.
+    np.testing.assert_array_equal(fixed.start, base.start)
+    np.testing.assert_array_equal(fixed.final, base.final)
+    # A spread draws uniformly in [heading - spread/2, heading + spread/2].
+    spread = scenarios.generate(5, 3000, "paper", final_heading=90.0, final_heading_spread=20.0)
+    h = _headings(np.asarray(spread.final_velocity)[:, 0])
+    assert 80.0 <= h.min() and h.max() <= 100.0
+    assert _ks_uniform(h, 80.0, 100.0) > 1e-3
+    v0 = np.asarray(
+        scenarios.generate(
+            5, 1000, "swarm", start_heading=10.0, start_heading_spread=6.0
+        ).start_velocity
+    )
+    h0 = _headings(v0)
+    assert 7.0 <= h0.min() and h0.max() <= 13.0 and h0.std() > 1.0  # each vehicle its own
+    abreast = scenarios.generate(5, 10, "abreast", final_heading=0.0)
+    offset = np.asarray(abreast.final[:, 1] - abreast.final[:, 0])
+    np.testing.assert_allclose(offset, [[0.0, 150.0, 0.0]] * 10, atol=1e-9)  # left of +x
+
+
+def test_array_overrides_give_one_value_per_scenario():
+    accel = np.linspace(0.4, 1.2, 6)
+    heading = np.array([0.0, 45.0, 90.0, 135.0, 180.0, 270.0])
+    spacing = np.array([100.0, 150.0, 200.0, 250.0, 300.0, 350.0])
+    s = scenarios.generate(2, 6, "paper", max_accel=accel, final_heading=heading,
+                           formation_spacing=spacing)  # fmt: skip
+    np.testing.assert_array_equal(s.max_accel, accel)
+    np.testing.assert_allclose(_headings(np.asarray(s.final_velocity)[:, 0]), heading, atol=1e-9)
+    gaps = np.asarray(s.final[:, 1, 0] - s.final[:, 0, 0])
+    np.testing.assert_allclose(gaps, spacing, rtol=1e-12)
+    for k in (0, 3, 5):  # each scenario as if drawn with its scalar values
+        one = scenarios.generate(2, 6, "paper", max_accel=float(accel[k]),
+                                 final_heading=float(heading[k]),
+                                 formation_spacing=float(spacing[k]))  # fmt: skip
+        for name in scenarios.FIELDS:
+            np.testing.assert_allclose(getattr(s, name)[k], getattr(one, name)[k], rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("preset", "overrides", "message"),
+    [
+        ("crossing", dict(formation_spacing=100.0), r"'crossing': the preset does not use"),
+        ("crossing", dict(final_heading=10.0), r"\['final_heading'\] for preset 'crossing'"),
+        ("paper-ball", dict(altitude=50.0), r"\['altitude'\] for preset 'paper-ball'"),
+        ("paper", dict(degree=5.5), "degree must be an int"),
+        ("paper", dict(num_vehicles=0), "num_vehicles must be >= 1"),
+        ("paper", dict(max_accel=np.ones(3)), r"max_accel must .* shape \(4,\); got shape \(3,\)"),
+        ("paper", dict(max_accel=-0.5), "max_accel must be finite and > 0; got -0.5"),
+        ("paper", dict(altitude=np.array([1.0, 2.0, np.nan, 4.0])), r"altitude .* \(scenario 2\)"),
+        ("paper", dict(final_heading="north"), "final_heading must be a number"),
+        ("paper", dict(final_heading_spread=5.0), "final_heading_spread needs final_heading"),
+        ("paper", dict(speed=np.array([1 + 1j] * 4)), "speed must be real numbers"),
+    ],
+)
+def test_bad_overrides_name_the_parameter(preset, overrides, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.generate(0, 4, preset, **overrides)
+
+
+@pytest.mark.parametrize(("seed", "message"), [(0.5, "seed must be an int"),
+                                               (2**70, r"seed must be an int in \[0, 2\*\*63\)"),
+                                               (True, "seed must be an int")])  # fmt: skip
+def test_bad_seeds_name_the_seed(seed, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.generate(seed, 4, "paper")
+
+
+def test_concatenate_joins_validated_batches():
+    a, b = scenarios.generate(0, 3, "paper"), scenarios.generate(1, 2, "paper")
+    both = scenarios.concatenate([a, b])
+    assert both.batch_shape == (5,)
+    for name in scenarios.FIELDS:
+        np.testing.assert_array_equal(getattr(both, name)[:3], getattr(a, name))
+        np.testing.assert_array_equal(getattr(both, name)[3:], getattr(b, name))
+    with pytest.raises(ValueError, match="at least one batch"):
+        scenarios.concatenate([])
+    with pytest.raises(TypeError, match=r"batches\[1\] must be a jaxbez Scenario"):
+        scenarios.concatenate([a, {"start": 1}])
+    with pytest.raises(ValueError, match=r"batches\[1\] has num_vehicles 5"):
+        scenarios.concatenate([a, scenarios.generate(0, 2, "paper", num_vehicles=5)])
+    with pytest.raises(ValueError, match=r"batches\[0\] must have batch shape \(B,\)"):
+        scenarios.concatenate([a[0], b])

@@ -24,8 +24,9 @@ Building a ``Scenario`` validates it on the host (``ValueError`` naming the fiel
 the scenario index). JAX transformations rebuild scenarios without validation, so a
 ``Scenario`` can be passed through ``jit`` and ``vmap`` like any pytree.
 
-:func:`generate` draws random scenarios from a preset (``PRESETS``), deterministically
-for a seed on every machine; :func:`save` and :func:`load` keep batches in ``.npz``
+:func:`generate` draws random scenarios from a preset (``PRESETS``; :func:`parameters`
+checks its overrides), deterministically for a seed on every machine;
+:func:`concatenate` joins batches; :func:`save` and :func:`load` keep batches in ``.npz``
 files (:func:`to_arrays` and :func:`from_arrays` are the one field-to-key map).
 
 The package's private modules: ``_scenario`` (the pytree and its validation),
@@ -33,18 +34,26 @@ The package's private modules: ``_scenario`` (the pytree and its validation),
 """
 
 from jaxbez.scenarios._files import FIELDS, from_arrays, load, save, to_arrays
-from jaxbez.scenarios._presets import PRESETS, generate
-from jaxbez.scenarios._scenario import Scenario, check_batch, fixed_control_points, validate
+from jaxbez.scenarios._presets import PRESETS, generate, parameters
+from jaxbez.scenarios._scenario import (
+    Scenario,
+    check_batch,
+    concatenate,
+    fixed_control_points,
+    validate,
+)
 
 __all__ = [
     "FIELDS",
     "PRESETS",
     "Scenario",
     "check_batch",
+    "concatenate",
     "fixed_control_points",
     "from_arrays",
     "generate",
     "load",
+    "parameters",
     "save",
     "to_arrays",
     "validate",

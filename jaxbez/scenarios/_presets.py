@@ -10,11 +10,30 @@ import numpy as np
 
 from jaxbez.scenarios._scenario import Scenario
 
-_PAPER = dict(
+# What every preset has: the Scenario's limits and the paper's values (Table I).
+_LIMITS = dict(
     num_vehicles=3, degree=5, duration=400.0, min_speed=10.0, max_speed=40.0, max_accel=0.8,
-    min_separation=60.0, radius=8000.0, region_radius=5000.0, altitude=100.0, speed=20.0,
-    formation_spacing=150.0,
+    min_separation=60.0, radius=8000.0,
 )  # fmt: skip
+
+# The random start/final region, the boundary speed and the final formation.
+_REGION = dict(region_radius=5000.0, altitude=100.0, speed=20.0, formation_spacing=150.0)
+_BALL_REGION = {name: value for name, value in _REGION.items() if name != "altitude"}
+
+# Headings in degrees (counter-clockwise from +x, horizontal): None draws them uniformly
+# (the paper); a value fixes them, and the spread (degrees, full width) draws each one
+# uniformly in [heading - spread/2, heading + spread/2]. The start heading is one value
+# for all vehicles of a scenario (each vehicle draws its own offset in the spread).
+_HEADINGS = dict(
+    start_heading=None, start_heading_spread=0.0, final_heading=None, final_heading_spread=0.0
+)
+
+# Parameters that fix array shapes: one int for the whole batch.
+_STRUCTURAL = ("num_vehicles", "degree", "row_size")
+# Parameters that must be > 0 (the others, spreads, altitude, spacing, jitter: >= 0;
+# headings: any finite value).
+_POSITIVE = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius",
+             "region_radius", "speed", "ring_radius")  # fmt: skip
 
 
 def _uniform_disk(key, shape, radius):
@@ -37,36 +56,56 @@ def _heading(angle, speed):
     return speed * jnp.stack([jnp.cos(angle), jnp.sin(angle), jnp.zeros_like(angle)], -1)
 
 
+def _per(value, ndim: int):
+    """A per-scenario ``(num,)`` parameter reshaped to broadcast against ``ndim`` axes."""
+    return jnp.reshape(value, jnp.shape(value) + (1,) * (ndim - 1)) if jnp.ndim(value) else value
+
+
+def _angles(key, shape, heading, spread):
+    """Heading angles (rad) of ``shape`` (``(num,)`` or ``(num, m)``): see ``_HEADINGS``."""
+    if heading is None:
+        return jax.random.uniform(key, shape, maxval=2 * math.pi)
+    centre = _per(jnp.deg2rad(heading), len(shape))
+    width = _per(jnp.deg2rad(spread), len(shape))
+    return centre + width * (jax.random.uniform(key, shape) - 0.5)
+
+
 def _paper_like(key, num, p, *, region="disk", formation="trail"):
     """The paper's Table I set-up; ``formation`` 'trail' (+x offsets) or 'abreast'."""
     m = p["num_vehicles"]
     keys = jax.random.split(key, 6)
+    radius = p["region_radius"]
     if region == "disk":
-        xy = _uniform_disk(keys[0], (num, m), p["region_radius"])
-        z = jax.random.uniform(keys[1], (num, m, 1), minval=-p["altitude"], maxval=p["altitude"])
+        altitude = p["altitude"]
+        xy = _uniform_disk(keys[0], (num, m), _per(radius, 2))
+        z = jax.random.uniform(keys[1], (num, m, 1), minval=-_per(altitude, 3),
+                               maxval=_per(altitude, 3))  # fmt: skip
         start = jnp.concatenate([xy, z], -1)
-        xy_f = _uniform_disk(keys[2], (num,), p["region_radius"])
-        z_f = jax.random.uniform(keys[3], (num, 1), minval=-p["altitude"], maxval=p["altitude"])
+        xy_f = _uniform_disk(keys[2], (num,), radius)
+        z_f = jax.random.uniform(keys[3], (num, 1), minval=-_per(altitude, 2),
+                                 maxval=_per(altitude, 2))  # fmt: skip
         lead = jnp.concatenate([xy_f, z_f], -1)
     else:
-        start = _uniform_ball(keys[0], (num, m), p["region_radius"])
-        lead = _uniform_ball(keys[2], (num,), p["region_radius"])
-    start_heading = jax.random.uniform(keys[4], (num, m), maxval=2 * math.pi)
-    final_heading = jax.random.uniform(keys[5], (num,), maxval=2 * math.pi)
-    slots = p["formation_spacing"] * jnp.arange(m)
+        start = _uniform_ball(keys[0], (num, m), _per(radius, 2))
+        lead = _uniform_ball(keys[2], (num,), radius)
+    start_heading = _angles(keys[4], (num, m), p["start_heading"], p["start_heading_spread"])
+    final_heading = _angles(keys[5], (num,), p["final_heading"], p["final_heading_spread"])
+    slots = _per(p["formation_spacing"], 2) * jnp.arange(m)
     if formation == "trail":  # +150 m, +300 m, ... in world x
-        offsets = slots[:, None] * jnp.array([1.0, 0.0, 0.0])
-        final = lead[:, None, :] + offsets
+        final = lead[:, None, :] + slots[..., None] * jnp.array([1.0, 0.0, 0.0])
     else:  # line abreast: offsets along the left normal of the final heading
         normal = jnp.stack(
             [-jnp.sin(final_heading), jnp.cos(final_heading), jnp.zeros_like(final_heading)], -1
         )
-        final = lead[:, None, :] + slots[None, :, None] * normal[:, None, :]
+        final = lead[:, None, :] + slots[..., None] * normal[:, None, :]
+    speed = p["speed"]
     return dict(
         start=start,
-        start_velocity=_heading(start_heading, p["speed"]),
+        start_velocity=_heading(start_heading, _per(speed, 3)),
         final=final,
-        final_velocity=jnp.broadcast_to(_heading(final_heading, p["speed"])[:, None], final.shape),
+        final_velocity=jnp.broadcast_to(
+            _heading(final_heading, _per(speed, 2))[:, None], final.shape
+        ),
     )
 
 
@@ -76,12 +115,13 @@ def _crossing(key, num, p):
     k1, k2, k3 = jax.random.split(key, 3)
     base = 2 * math.pi * jnp.arange(m) / m
     angle = base + jax.random.uniform(k1, (num, 1), maxval=2 * math.pi)
-    angle = angle + jax.random.normal(k2, (num, m)) * p["angle_jitter"]
-    ring = p["ring_radius"] * jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1)
-    z = jax.random.uniform(k3, (num, m, 1), minval=-p["altitude"], maxval=p["altitude"])
+    angle = angle + jax.random.normal(k2, (num, m)) * _per(p["angle_jitter"], 2)
+    ring = _per(p["ring_radius"], 3) * jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1)
+    altitude = _per(p["altitude"], 3)
+    z = jax.random.uniform(k3, (num, m, 1), minval=-altitude, maxval=altitude)
     start = jnp.concatenate([ring, z], -1)
     final = jnp.concatenate([-ring, z], -1)
-    inward = _heading(angle + math.pi, p["speed"])
+    inward = _heading(angle + math.pi, _per(p["speed"], 3))
     return dict(start=start, start_velocity=inward, final=final, final_velocity=inward)
 
 
@@ -95,50 +135,58 @@ def _swarm(key, num, p):
     """
     m = p["num_vehicles"]
     keys = jax.random.split(key, 5)
-    xy = _uniform_disk(keys[0], (num, m), p["region_radius"])
-    z = jax.random.uniform(keys[1], (num, m, 1), minval=-p["altitude"], maxval=p["altitude"])
+    altitude = _per(p["altitude"], 3)
+    xy = _uniform_disk(keys[0], (num, m), _per(p["region_radius"], 2))
+    z = jax.random.uniform(keys[1], (num, m, 1), minval=-altitude, maxval=altitude)
     start = jnp.concatenate([xy, z], -1)
     lead = jnp.concatenate(
         [_uniform_disk(keys[2], (num,), p["region_radius"] - 1000.0), jnp.zeros((num, 1))], -1
     )
-    start_heading = jax.random.uniform(keys[3], (num, m), maxval=2 * math.pi)
-    heading = jax.random.uniform(keys[4], (num,), maxval=2 * math.pi)
+    start_heading = _angles(keys[3], (num, m), p["start_heading"], p["start_heading_spread"])
+    heading = _angles(keys[4], (num,), p["final_heading"], p["final_heading_spread"])
     row, col = np.divmod(np.arange(m), p["row_size"])
     forward = jnp.stack([jnp.cos(heading), jnp.sin(heading), jnp.zeros_like(heading)], -1)
     left = jnp.stack([-jnp.sin(heading), jnp.cos(heading), jnp.zeros_like(heading)], -1)
     up = jnp.array([0.0, 0.0, 1.0])
-    spacing = p["formation_spacing"]
+    spacing = _per(p["formation_spacing"], 2)
     final = (
         lead[:, None, :]
-        - (spacing * row)[None, :, None] * forward[:, None, :]
-        + (spacing * col)[None, :, None] * left[:, None, :]
-        + (spacing * row)[None, :, None] * up
+        - (spacing * row)[..., None] * forward[:, None, :]
+        + (spacing * col)[..., None] * left[:, None, :]
+        + (spacing * row)[..., None] * up
     )
+    speed = p["speed"]
     return dict(
         start=start,
-        start_velocity=_heading(start_heading, p["speed"]),
+        start_velocity=_heading(start_heading, _per(speed, 3)),
         final=final,
-        final_velocity=jnp.broadcast_to(_heading(heading, p["speed"])[:, None], final.shape),
+        final_velocity=jnp.broadcast_to(_heading(heading, _per(speed, 2))[:, None], final.shape),
     )
 
 
 PRESETS: dict[str, dict] = {
     # Exactly shared/DESIGN.md: the paper's Table I.
-    "paper": dict(_PAPER, sampler="paper"),
-    # As paper, but start and final positions uniform in a 5 km ball.
-    "paper-ball": dict(_PAPER, sampler="paper-ball"),
+    "paper": dict(_LIMITS, **_REGION, **_HEADINGS, sampler="paper"),
+    # As paper, but start and final positions uniform in a 5 km ball (no altitude band).
+    "paper-ball": dict(_LIMITS, **_BALL_REGION, **_HEADINGS, sampler="paper-ball"),
     # As paper, but the +150/+300 m formation offsets along the left normal of the
     # final heading (line abreast) instead of world x.
-    "abreast": dict(_PAPER, sampler="abreast"),
+    "abreast": dict(_LIMITS, **_REGION, **_HEADINGS, sampler="abreast"),
     # m vehicles (default 4) on a 4 km ring at equal angles (random rotation, 0.05 rad
     # jitter), flying through the centre to the opposite point at 20 m/s.
     "crossing": dict(
-        _PAPER, sampler="crossing", num_vehicles=4, ring_radius=4000.0, angle_jitter=0.05
+        _LIMITS,
+        num_vehicles=4,
+        ring_radius=4000.0,
+        angle_jitter=0.05,
+        altitude=100.0,
+        speed=20.0,
+        sampler="crossing",
     ),
     # m = 8 (up to 16 by override) random starts, final grid formation 4 abreast with
     # 150 m spacing, each row 150 m behind and 150 m above the one ahead, lead uniform
     # in a 4 km disk at altitude 0.
-    "swarm": dict(_PAPER, sampler="swarm", num_vehicles=8, row_size=4),
+    "swarm": dict(_LIMITS, **_REGION, **_HEADINGS, num_vehicles=8, row_size=4, sampler="swarm"),
 }
 
 
@@ -151,45 +199,118 @@ _SAMPLERS = {
 }
 
 
+def _is_int(value) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _check_override(name: str, value, num: int):
+    """An override as the samplers take it: an int, a float, or a ``(num,)`` float array."""
+    if name in _STRUCTURAL:
+        if not _is_int(value):
+            raise ValueError(f"{name} must be an int (one value for the batch); got {value!r}.")
+        return int(value)
+    if value is None and name.endswith("_heading"):
+        return None
+    if isinstance(value, bool | str) or value is None:
+        raise ValueError(f"{name} must be a number or an array of shape ({num},); got {value!r}.")
+    array = np.asarray(value)
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be real numbers; got dtype {array.dtype}.")
+    if array.ndim and array.shape != (num,):
+        raise ValueError(
+            f"{name} must be a number or have one value per scenario, shape ({num},); "
+            f"got shape {array.shape}."
+        )
+    array = array.astype(np.float64)
+    bad = ~np.isfinite(array) | (array <= 0 if name in _POSITIVE else array < 0)
+    if name.endswith("_heading"):
+        bad = ~np.isfinite(array)
+    if bad.any():
+        where = f" (scenario {int(np.flatnonzero(bad)[0])})" if array.ndim else ""
+        rule = "finite" if name.endswith("_heading") else (
+            "finite and > 0" if name in _POSITIVE else "finite and >= 0")  # fmt: skip
+        raise ValueError(f"{name} must be {rule}; got {float(array[bad].flat[0])!r}{where}.")
+    return float(array) if array.ndim == 0 else jnp.asarray(array)
+
+
+def parameters(preset: str, num: int, **overrides) -> dict:
+    """The preset's parameters with ``overrides`` applied and checked (no draw).
+
+    Raises:
+        ValueError: unknown preset; an override the preset does not use; a value of
+            the wrong type, shape (not scalar or ``(num,)``) or sign; a heading's
+            spread without its heading.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}.")
+    if isinstance(num, bool) or not isinstance(num, int | np.integer) or num < 1:
+        raise ValueError(f"num must be an int >= 1; got {num!r}.")
+    params = dict(PRESETS[preset])
+    known = sorted(set(params) - {"sampler"})
+    unknown = sorted(set(overrides) - set(known))
+    if unknown:
+        raise ValueError(
+            f"unknown override(s) {unknown} for preset {preset!r}: the preset does not use "
+            f"them; its parameters: {known}."
+        )
+    params.update({name: _check_override(name, v, int(num)) for name, v in overrides.items()})
+    for heading in ("start_heading", "final_heading"):
+        if heading in params and params[heading] is None and overrides.get(f"{heading}_spread"):
+            raise ValueError(f"{heading}_spread needs {heading} (None draws it uniformly).")
+    if params["num_vehicles"] < 1:
+        raise ValueError(f"num_vehicles must be >= 1; got {params['num_vehicles']}.")
+    if params["degree"] < 4:
+        raise ValueError(f"degree must be >= 4 (P2 free); got {params['degree']}.")
+    if preset == "swarm" and not 2 <= params["num_vehicles"] <= 16:
+        raise ValueError(f"swarm takes 2 to 16 vehicles; got {params['num_vehicles']}.")
+    if params.get("row_size", 1) < 1:
+        raise ValueError(f"row_size must be >= 1; got {params['row_size']}.")
+    return params
+
+
 def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scenario:
     """Draws ``num`` random scenarios from a preset.
 
     Args:
-        seed_or_key: an int seed or a ``jax.random`` key. The same seed gives the
-            same scenarios on every machine (JAX's counter-based threefry generator).
+        seed_or_key: an int seed (``0 <= seed < 2**63``) or a ``jax.random`` key. The
+            same seed gives the same scenarios on every machine (JAX's counter-based
+            threefry generator). Overrides change values, not the random draws: two
+            calls with one seed and different ``max_accel`` or ``final_heading`` share
+            their start points (common random numbers).
         num: number of scenarios (batch shape ``(num,)``).
         preset: a name in :data:`PRESETS` (see their comments there and in
             ``docs/problem.md``).
-        **overrides: preset parameters to change (e.g. ``num_vehicles=5``,
-            ``duration=500.0``, ``min_separation=100.0``, ``radius=9000.0``).
+        **overrides: preset parameters to change, a number for every scenario or an
+            array of shape ``(num,)``, one value per scenario (``num_vehicles``,
+            ``degree`` and ``row_size`` take one int): e.g. ``num_vehicles=5``,
+            ``duration=500.0``, ``max_accel=np.linspace(0.4, 1.2, num)``,
+            ``final_heading=90.0`` (degrees; ``None``, the default, draws it
+            uniformly), ``final_heading_spread=10.0``, ``start_heading``.
 
     Returns:
         A validated :class:`Scenario` with batch shape ``(num,)``, ``d = 3``.
 
     Raises:
-        ValueError: unknown preset or override, or a draw that violates
-            :func:`validate` (e.g. an override that puts fixed points outside).
+        ValueError: unknown preset, an override the preset does not use or with a
+            bad value (named), or a draw that violates :func:`validate` (e.g. an
+            override that puts fixed points outside).
 
     Examples:
         >>> scenarios = generate(0, 252, "paper")
         >>> scenarios.start.shape
         (252, 3, 3)
+        >>> generate(0, 2, "paper", final_heading=90.0).final_velocity[0, 0]
+        Array([1.2246468e-15, 2.0000000e+01, 0.0000000e+00], dtype=float64)
     """
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}.")
-    params = dict(PRESETS[preset])
-    unknown = (set(overrides) - set(params)) | ({"sampler"} & set(overrides))
-    if unknown:
-        raise ValueError(
-            f"unknown override(s) {sorted(unknown)} for preset {preset!r}; "
-            f"known: {sorted(set(params) - {'sampler'})}."
-        )
-    params.update(overrides)
-    if isinstance(num, bool) or not isinstance(num, int | np.integer) or num < 1:
-        raise ValueError(f"num must be an int >= 1; got {num!r}.")
-    if preset == "swarm" and not 2 <= params["num_vehicles"] <= 16:
-        raise ValueError(f"swarm takes 2 to 16 vehicles; got {params['num_vehicles']}.")
-    key = jax.random.key(seed_or_key) if isinstance(seed_or_key, int | np.integer) else seed_or_key
+    params = parameters(preset, num, **overrides)
+    if isinstance(seed_or_key, int | np.integer) and not isinstance(seed_or_key, bool):
+        if not 0 <= int(seed_or_key) < 2**63:
+            raise ValueError(f"seed must be an int in [0, 2**63); got {seed_or_key}.")
+        key = jax.random.key(int(seed_or_key))
+    elif isinstance(seed_or_key, float | bool | str | complex) or seed_or_key is None:
+        raise ValueError(f"seed must be an int or a jax.random key; got {seed_or_key!r}.")
+    else:
+        key = seed_or_key
     fields = _SAMPLERS[params["sampler"]](key, int(num), params)
     return Scenario(
         **fields,
@@ -200,5 +321,5 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
         min_separation=params["min_separation"],
         centre=np.zeros(3),
         radius=params["radius"],
-        degree=int(params["degree"]),
+        degree=params["degree"],
     )

@@ -264,3 +264,44 @@ def fixed_control_points(s: Scenario) -> Array:
         [s.start, s.start + step * s.start_velocity, s.final - step * s.final_velocity, s.final],
         axis=-2,
     )
+
+
+def concatenate(batches) -> Scenario:
+    """Joins batches of scenarios along the batch axis, validated.
+
+    Args:
+        batches: a sequence of :class:`Scenario`, each with batch shape ``(B_i,)``, of
+            one degree, vehicle count and dimension.
+
+    Returns:
+        A :class:`Scenario` with batch shape ``(sum B_i,)``, validated like any other.
+
+    Raises:
+        TypeError: an entry is not a Scenario.
+        ValueError: no batches, a batch shape that is not ``(B_i,)``, or batches of
+            different degree, vehicle count or dimension (named with the batch's index).
+
+    Examples:
+        >>> from jaxbez.scenarios import generate
+        >>> both = concatenate([generate(0, 3, "paper"), generate(1, 2, "paper")])
+        >>> both.batch_shape
+        (5,)
+    """
+    batches = list(batches)
+    if not batches:
+        raise ValueError("concatenate needs at least one batch of scenarios.")
+    for i, batch in enumerate(batches):
+        check_batch(batch, f"batches[{i}]")
+    first = batches[0]
+    for i, batch in enumerate(batches[1:], start=1):
+        for name in ("degree", "num_vehicles", "dim"):
+            if getattr(batch, name) != getattr(first, name):
+                raise ValueError(
+                    f"batches[{i}] has {name} {getattr(batch, name)}, batches[0] has "
+                    f"{getattr(first, name)}: only batches of one {name} concatenate."
+                )
+    fields = {
+        name: np.concatenate([np.asarray(getattr(b, name)) for b in batches])
+        for name in _DATA_FIELDS
+    }
+    return Scenario(**fields, degree=first.degree)
