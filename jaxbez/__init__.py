@@ -10,7 +10,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxbez import bezier, distance, problem, scenarios, solver, verify  # noqa: E402
+from jaxbez import bezier, distance, problem, scenarios, solver, sweep, verify  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
     Derivative,
     Solution,
@@ -43,5 +43,6 @@ __all__ = [
     "sensitivity",
     "solve",
     "solver",
+    "sweep",
     "verify",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``jaxbez paper`` (the paper's experiment), ``jaxbez demo``, ``--version``.
+"""Command line: ``jaxbez paper`` (the paper's experiment), ``jaxbez sweep``, ``jaxbez demo``.
 
 Argument parsing only; the work is done by library functions.
 """
@@ -94,6 +94,89 @@ def _paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _literal(text: str):
+    """A TOML literal (``0.5``, ``true``, ``"x"``) or, failing that, the text itself."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _pairs(items, option: str) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"{option} takes NAME=VALUE; got {item!r}.")
+        if name in out:
+            raise ValueError(f"{option} {name} is given twice.")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _sweep_spec(args: argparse.Namespace):
+    """The :class:`jaxbez.sweep.SweepSpec` of the command line (or of ``--spec``)."""
+    from jaxbez.solver import SolverConfig
+    from jaxbez.sweep import SweepSpec, load_spec
+
+    defining = [args.grid, args.range, args.set, args.solver, args.points, args.per_cell,
+                args.seed, args.seeds, args.sampling, args.chunk_size]  # fmt: skip
+    if args.spec is not None:
+        if any(x is not None for x in defining) or args.preset != "paper":
+            raise ValueError("--spec gives the whole sweep; drop the other sweep options.")
+        return load_spec(args.spec)
+    grid = {k: [_literal(x) for x in v.split(",")] if v else []
+            for k, v in _pairs(args.grid, "--grid").items()}  # fmt: skip
+    ranges = {}
+    for name, value in _pairs(args.range, "--range").items():
+        low, sep, high = value.partition(":")
+        if not sep:
+            raise ValueError(f"--range {name} takes LOW:HIGH; got {value!r}.")
+        ranges[name] = [_literal(low), _literal(high)]
+    overrides = {k: _literal(v) for k, v in _pairs(args.set, "--set").items()}
+    solver = {k: _literal(v) for k, v in _pairs(args.solver, "--solver").items()}
+    options = dict(
+        per_cell=args.per_cell, seed=args.seed, seeds=args.seeds, sampling=args.sampling,
+        num_points=args.points, chunk_size=args.chunk_size,
+    )  # fmt: skip
+    return SweepSpec(
+        preset=args.preset, grid=grid, ranges=ranges, overrides=overrides,
+        solver=SolverConfig(**solver), **{k: v for k, v in options.items() if v is not None},
+    )  # fmt: skip
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """A sweep over scenario parameters: ``jaxbez.sweep.run`` into ``--out``."""
+    from jaxbez import sweep
+
+    try:
+        spec = _sweep_spec(args)
+    except (ValueError, TypeError, OSError) as error:
+        print(f"jaxbez sweep: {error}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(f"[jaxbez sweep] {spec.num_cells} cells x {spec.per_cell} scenarios = "
+              f"{spec.total} in {spec.num_chunks} chunks -> {args.out}", flush=True)  # fmt: skip
+    try:
+        result = sweep.run(
+            spec, args.out, executor=args.executor, workers=args.workers,
+            address=args.address, progress=not args.quiet, figures=not args.no_figures,
+        )  # fmt: skip
+    except ValueError as error:
+        print(f"jaxbez sweep: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    if not args.quiet:
+        solved = int(result.summary["successes"].sum())
+        print(f"[jaxbez sweep] done: {solved} of {spec.total} verified solved; "
+              f"{result.chunks_run} chunks run in {result.seconds:.0f} s; "
+              f"{pathlib.Path(args.out) / 'summary.csv'}", flush=True)  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jaxbez", description="Spatially deconflicted Bézier paths for many UAVs."
@@ -124,6 +207,64 @@ def build_parser() -> argparse.ArgumentParser:
                        help="scipy worker processes (default: all cores)")  # fmt: skip
     paper.add_argument("--quiet", action="store_true", help="no progress bars")
     paper.set_defaults(run=_paper)
+    sweep = commands.add_parser(
+        "sweep",
+        help="a resumable sweep over scenario parameters, written as a Parquet dataset",
+        description="Solves per_cell scenarios for every cell of a grid (and/or a design over "
+        "ranges) of preset parameters, in chunks written to DIR/results.parquet as they "
+        "finish; the same command on the same DIR resumes. Also writes DIR/sweep.toml, "
+        "DIR/summary.csv and figures. docs/sweeps.md has examples.",
+    )
+    sweep.add_argument("--spec", help="a sweep.toml (instead of the options below)")
+    sweep.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        metavar="NAME=V1,V2,...",
+        help="an axis of values, e.g. final_heading=0,30,60,90 (repeatable)",
+    )
+    sweep.add_argument(
+        "--range",
+        action="append",
+        metavar="NAME=LOW:HIGH",
+        help="an axis of a design over a range (repeatable; needs --points)",
+    )
+    sweep.add_argument("--points", type=int, help="points of the design over the ranges")
+    sweep.add_argument(
+        "--sampling", choices=("lhs", "random"), help="design over the ranges (default: lhs)"
+    )
+    sweep.add_argument("--per-cell", type=int, help="scenarios per cell (default: 256)")
+    sweep.add_argument("--seed", type=int, help="scenario seed (default: 0)")
+    sweep.add_argument(
+        "--seeds",
+        choices=("common", "independent"),
+        help="seed policy across cells (default: common random numbers)",
+    )
+    sweep.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a preset parameter fixed for the sweep (repeatable)",
+    )
+    sweep.add_argument(
+        "--solver",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a jaxbez.SolverConfig option, e.g. num_starts=2 (repeatable)",
+    )
+    sweep.add_argument("--chunk-size", type=int, help="scenarios per chunk (default: 4096)")
+    sweep.add_argument("--out", required=True, help="output directory (resumed if it exists)")
+    sweep.add_argument(
+        "--executor",
+        default="local",
+        choices=("local", "dask"),
+        help="where chunks run (default: local, this process)",
+    )
+    sweep.add_argument("--workers", type=int, help="dask: local worker processes (default 2)")
+    sweep.add_argument("--address", help="dask: a scheduler address instead of a local cluster")
+    sweep.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(run=_sweep)
     demo = commands.add_parser("demo", help="evaluate and plot a few curves to demo.png")
     demo.add_argument("--out", default="out", help="output folder (default: out)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")

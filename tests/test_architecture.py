@@ -19,7 +19,7 @@ LAYERS = [
     ["jaxbez.solver"],
     ["jaxbez.reference", "jaxbez.analysis"],
     ["jaxbez.plotting"],
-    ["jaxbez.paper"],
+    ["jaxbez.paper", "jaxbez.sweep"],
     ["jaxbez.cli", "jaxbez"],
 ]
 

@@ -1,0 +1,92 @@
+"""A sweep's figures: success with Wilson bars against each axis, a heatmap of two axes.
+
+matplotlib is imported inside :func:`write_figures` only.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from jaxbez.sweep._spec import SweepSpec
+from jaxbez.sweep._summary import pooled
+
+__all__ = ["write_figures"]
+
+_RANGE_BINS = 8  # range axes are binned for the figures
+
+
+def _label(axis: str) -> str:
+    units = {"final_heading": "deg", "start_heading": "deg", "max_accel": "m/s^2",
+             "duration": "s", "min_separation": "m", "formation_spacing": "m",
+             "max_speed": "m/s", "min_speed": "m/s", "speed": "m/s", "radius": "m",
+             "region_radius": "m", "altitude": "m"}  # fmt: skip
+    return f"{axis} ({units[axis]})" if axis in units else axis
+
+
+def _success_against(ax, summary, spec: SweepSpec, axis: str) -> None:
+    bins = None if axis in spec.grid else _RANGE_BINS
+    table = pooled(summary, axis, bins=bins)
+    x, rate = table[axis].to_numpy(), 100 * table["success_rate"].to_numpy()
+    error = 100 * np.maximum(0.0, np.stack([table["success_rate"] - table["success_low"],
+                            table["success_high"] - table["success_rate"]]))  # fmt: skip
+    ax.errorbar(x, rate, yerr=error, fmt="o-", capsize=3, label="verified success")
+    ax.plot(x, 100 * (1 - table["proven_infeasible"].to_numpy()), "k:", lw=1,
+            label="not proven infeasible")  # fmt: skip
+    ax.set_xlabel(_label(axis))
+    ax.set_ylabel("scenarios (%)")
+    ax.set_ylim(0, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    n = int(table["scenarios"].min())
+    ax.set_title(f"success against {axis} (95 % Wilson bars; >= {n} scenarios per point)")
+
+
+def _heatmap(fig, ax, summary, spec: SweepSpec, first: str, second: str) -> None:
+    if first in spec.grid and second in spec.grid:
+        grid = summary.pivot_table(index=second, columns=first, values="success_rate")
+        xs, ys, values = grid.columns.to_numpy(), grid.index.to_numpy(), grid.to_numpy()
+        image = ax.imshow(100 * values, origin="lower", aspect="auto", cmap="viridis",
+                          vmin=0, vmax=100)  # fmt: skip
+        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+        for (i, j), value in np.ndenumerate(values):
+            ax.text(j, i, f"{100 * value:.0f}", ha="center", va="center", fontsize=7,
+                    color="w" if value < 0.6 else "k")  # fmt: skip
+    else:
+        image = ax.scatter(summary[first], summary[second], c=100 * summary["success_rate"],
+                           cmap="viridis", vmin=0, vmax=100, s=30)  # fmt: skip
+    fig.colorbar(image, ax=ax, label="verified success (%)")
+    ax.set_xlabel(_label(first))
+    ax.set_ylabel(_label(second))
+    ax.set_title(f"success rate per cell ({int(summary['scenarios'].min())}+ scenarios each)")
+
+
+def write_figures(out, summary, spec: SweepSpec) -> list[pathlib.Path]:
+    """``success_vs_<axis>.png`` for every axis and ``success_heatmap.png`` for the first two.
+
+    Returns:
+        The paths written (none for a sweep without axes).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out, files = pathlib.Path(out), []
+    for axis in spec.axes:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        _success_against(ax, summary, spec, axis)
+        fig.tight_layout()
+        files.append(out / f"success_vs_{axis}.png")
+        fig.savefig(files[-1], dpi=110)
+        plt.close(fig)
+    if len(spec.axes) >= 2:
+        fig, ax = plt.subplots(figsize=(7, 5))
+        _heatmap(fig, ax, summary, spec, *spec.axes[:2])
+        fig.tight_layout()
+        files.append(out / "success_heatmap.png")
+        fig.savefig(files[-1], dpi=110)
+        plt.close(fig)
+    return files

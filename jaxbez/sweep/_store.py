@@ -1,0 +1,109 @@
+"""A sweep's directory: the spec, the Parquet dataset written chunk by chunk, the summary.
+
+``DIR/sweep.toml`` (the resolved spec), ``DIR/results.parquet/part-NNNNNN.parquet``
+(one file per finished chunk: a Parquet dataset that pandas, polars, DuckDB and
+pyarrow read as one table), ``DIR/summary.csv`` and the figures. A part file appears
+only complete: it is written under a hidden temporary name, flushed to disk and
+renamed (atomic on POSIX), so a run stopped at any instant, ``kill -9`` included,
+leaves whole chunks and at most a temporary file, which the next run removes.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+from jaxbez.sweep._spec import SweepSpec, load_spec
+
+__all__ = ["RESULTS", "SPEC", "SUMMARY", "done_chunks", "prepare", "read_results", "write_part"]
+
+RESULTS = "results.parquet"
+SPEC = "sweep.toml"
+SUMMARY = "summary.csv"
+
+
+def _parts(out: pathlib.Path) -> pathlib.Path:
+    return pathlib.Path(out) / RESULTS
+
+
+def prepare(out, spec: SweepSpec) -> None:
+    """Makes ``out`` for ``spec``, or checks that it already holds the same sweep.
+
+    Raises:
+        ValueError: ``out`` holds a sweep with another spec (the differences named),
+            or results without a spec.
+    """
+    out = pathlib.Path(out)
+    parts = _parts(out)
+    if (out / SPEC).exists():
+        differences = load_spec(out / SPEC).differences(spec)
+        if differences:
+            raise ValueError(
+                f"{out} holds another sweep; its spec differs in: " + "; ".join(differences)
+                + ". Use a new directory, or the same spec to resume."
+            )  # fmt: skip
+    elif parts.exists() and any(parts.glob("part-*.parquet")):
+        raise ValueError(f"{parts} has results but {out / SPEC} is missing: not a resumable sweep.")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        _atomic_write(out / SPEC, spec.to_toml().encode())
+    parts.mkdir(exist_ok=True)
+    for temporary in parts.glob(".part-*.tmp*"):  # a chunk cut off by a stop
+        temporary.unlink()
+
+
+def done_chunks(out) -> set[int]:
+    """The chunks whose part file is in ``out`` (each complete by construction)."""
+    return {int(p.stem.split("-")[1]) for p in _parts(out).glob("part-*.parquet")}
+
+
+def _fsync_dir(path: pathlib.Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # not on every platform
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: pathlib.Path, data: bytes) -> None:
+    temporary = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with temporary.open("wb") as file:
+        file.write(data)
+        file.flush()
+        os.fsync(file.fileno())
+    os.replace(temporary, path)
+    _fsync_dir(path.parent)
+
+
+def write_part(out, chunk: int, columns: dict) -> pathlib.Path:
+    """Writes one chunk's columns as ``part-<chunk>.parquet``, atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = _parts(out) / f"part-{chunk:06d}.parquet"
+    temporary = path.with_name(f".part-{chunk:06d}.tmp{os.getpid()}")
+    pq.write_table(pa.table(columns), temporary)
+    with temporary.open("rb+") as file:
+        os.fsync(file.fileno())
+    os.replace(temporary, path)
+    _fsync_dir(path.parent)
+    return path
+
+
+def read_results(out, columns=None):
+    """The sweep's dataset as one ``pyarrow.Table``, rows in chunk order.
+
+    Args:
+        out: the sweep's directory.
+        columns: column names to read (default: all); reading a few bounds memory.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(_parts(out).glob("part-*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"{_parts(out)} has no results yet.")
+    return pa.concat_tables([pq.read_table(f, columns=columns) for f in files])

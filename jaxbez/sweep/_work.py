@@ -1,0 +1,119 @@
+"""One chunk of a sweep: its scenarios, its solve, its rows (what a worker runs)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from jaxbez import scenarios
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import Solution, Status, solve
+from jaxbez.sweep._spec import SweepSpec
+
+__all__ = ["SCENARIO_COLUMNS", "check_cells", "chunk_rows", "chunk_scenarios", "run_chunk"]
+
+# The scenario's parameters in the dataset (the required E_min is ``min_separation``;
+# the achieved distance is ``achieved_separation``).
+SCENARIO_COLUMNS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
+# Not attempted: no cost, energy or length (NaN in the dataset).
+_NOT_ATTEMPTED = (int(Status.INFEASIBLE), int(Status.INVALID_INPUT))
+
+
+def cell_scenarios(spec: SweepSpec, cell: int, params: dict) -> Scenario:
+    """The ``per_cell`` scenarios of cell ``cell`` (its parameters ``params``)."""
+    return scenarios.generate(
+        spec.cell_seed(cell), spec.per_cell, spec.preset, **spec.overrides, **params
+    )
+
+
+def check_cells(spec: SweepSpec) -> None:
+    """Draws every cell once: a cell whose scenarios fail validation is a ValueError.
+
+    The message names the cell's axes and values and the validation's own reason.
+    """
+    for cell, params in enumerate(spec.cells()):
+        try:
+            cell_scenarios(spec, cell, params)
+        except ValueError as error:
+            values = ", ".join(f"{k}={v!r}" for k, v in params.items()) or "no axes"
+            raise ValueError(f"cell {cell} ({values}): {error}") from None
+
+
+def chunk_scenarios(spec: SweepSpec, chunk: int):
+    """``(scenarios, cell, index)`` of chunk ``chunk``: its rows of the cell-major order.
+
+    Row ``r`` of the sweep is scenario ``r % per_cell`` of cell ``r // per_cell``. The
+    rows are gathered on the host (numpy) and validated once, as one batch: eager JAX
+    ops would compile for every new slice shape.
+    """
+    begin = chunk * spec.chunk_size
+    rows = np.arange(begin, min(begin + spec.chunk_size, spec.total))
+    cell, index = np.divmod(rows, spec.per_cell)
+    cells = spec.cells()
+    parts = []
+    for c in np.unique(cell):
+        drawn = cell_scenarios(spec, int(c), cells[int(c)])
+        parts.append({name: np.asarray(getattr(drawn, name))[index[cell == c]]
+                      for name in scenarios.FIELDS})  # fmt: skip
+    fields = {name: np.concatenate([part[name] for part in parts]) for name in scenarios.FIELDS}
+    return Scenario(**fields, degree=drawn.degree), cell, index
+
+
+def _final_heading(scen: Scenario) -> np.ndarray:
+    """The first vehicle's final heading in degrees, in ``[0, 360)``."""
+    velocity = np.asarray(scen.final_velocity)[:, 0]
+    return np.mod(np.rad2deg(np.arctan2(velocity[:, 1], velocity[:, 0])), 360.0)
+
+
+def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: float) -> dict:
+    """The dataset's columns for one solved chunk (numpy arrays, one entry per scenario)."""
+    cells = spec.cells()
+    status = np.asarray(solution.status)
+    attempted = ~np.isin(status, _NOT_ATTEMPTED)
+    columns = dict(
+        chunk=np.full(len(cell), chunk, np.int32),
+        cell=cell.astype(np.int32),
+        index=index.astype(np.int32),
+        seed=np.array([spec.cell_seed(int(c)) for c in cell], np.int64),
+    )
+    for axis in spec.axes:
+        if axis not in SCENARIO_COLUMNS:
+            columns[axis] = np.array([cells[int(c)][axis] for c in cell], np.float64)
+    columns["num_vehicles"] = np.full(len(cell), scen.num_vehicles, np.int16)
+    for name in SCENARIO_COLUMNS:
+        columns[name] = np.asarray(getattr(scen, name), np.float64)
+    columns["final_heading_deg"] = _final_heading(scen)
+
+    def attempted_only(x):
+        return np.where(attempted, np.asarray(x, np.float64), np.nan)
+
+    columns.update(
+        status=np.array([Status(int(s)).name for s in status]),
+        success=np.asarray(solution.success, bool),
+        proven_infeasible=status == int(Status.INFEASIBLE),
+        cost=attempted_only(solution.cost),
+        energy=attempted_only(solution.energy),
+        length=attempted_only(solution.length),
+        achieved_separation=np.asarray(solution.min_separation, np.float64),
+        max_violation=np.asarray(solution.max_violation, np.float64),
+        inner_iterations=np.asarray(solution.inner_iterations, np.int32),
+        outer_iterations=np.asarray(solution.outer_iterations, np.int32),
+        start_index=np.asarray(solution.start_index, np.int16),
+        time_s=np.full(len(cell), seconds / len(cell)),
+    )
+    return columns
+
+
+def run_chunk(spec: SweepSpec, chunk: int) -> dict:
+    """Draws, solves and tabulates chunk ``chunk`` of ``spec`` (the unit of work).
+
+    Returns:
+        The chunk's columns (:func:`chunk_rows`); ``time_s`` is the chunk's wall time
+        (draw and solve) divided by its rows.
+    """
+    begin = time.perf_counter()
+    scen, cell, index = chunk_scenarios(spec, chunk)
+    solution = solve(scen, config=dataclasses.replace(spec.solver, progress=False))
+    return chunk_rows(spec, chunk, scen, cell, index, solution, time.perf_counter() - begin)
