@@ -10,7 +10,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxbez import bezier, distance, problem, scenarios, solver, sweep, verify  # noqa: E402
+from jaxbez import bezier, distance, problem, scenarios, solver, sweep, tables, verify  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
     Derivative,
     Solution,
@@ -23,6 +23,7 @@ from jaxbez.solver import (  # noqa: E402
     sensitivity,
     solve,
 )
+from jaxbez.tables import to_arrow, to_dataframe  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -44,5 +45,8 @@ __all__ = [
     "solve",
     "solver",
     "sweep",
+    "tables",
+    "to_arrow",
+    "to_dataframe",
     "verify",
 ]

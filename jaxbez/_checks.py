@@ -141,3 +141,35 @@ def check_free(free: ArrayLike, scenario) -> Array:
             f"for this scenario; got {free.shape}."
         )
     return free
+
+
+def check_batch_index(index, length: int, name: str):
+    """``index`` for the leading (batch) axis of ``length``, checked like a numpy index.
+
+    JAX arrays clamp out-of-range indices (``x[8]`` of 8 rows is row 7); a batch is
+    indexed as numpy would: an int, an int array or a bool mask, a slice, or a tuple
+    whose first entry is one of those.
+
+    Raises:
+        IndexError: an index out of ``[-length, length)`` or a mask of another length,
+            naming ``name``.
+        TypeError: a float, string or other non-index.
+    """
+    first = index[0] if isinstance(index, tuple) and index else index
+    if first is None or first is Ellipsis or isinstance(first, slice):
+        return index
+    if isinstance(first, str | float | complex):
+        raise TypeError(f"{name} indices must be ints, slices or masks; got {first!r}.")
+    values = np.asarray(first)
+    if values.dtype == bool:
+        if values.ndim and values.shape[0] != length:
+            raise IndexError(f"{name}: a mask of length {values.shape[0]} for {length} rows.")
+        return index
+    if values.dtype.kind not in "iu":
+        raise TypeError(f"{name} indices must be ints, slices or masks; got dtype {values.dtype}.")
+    bad = (values < -length) | (values >= length)
+    if np.any(bad):
+        raise IndexError(
+            f"{name} index {int(values[bad].flat[0])} is out of range for {length} rows."
+        )
+    return index

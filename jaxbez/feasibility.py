@@ -100,6 +100,8 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
     # width differently), and memory stays bounded (the grid's differences take about
     # 0.3 MB per scenario at the default num_times: 3.4 GB at once for 16384).
     total = fields[0].shape[0]
+    if total == 0:  # an empty batch: empty results
+        return Clearance(np.zeros(0), *(np.zeros(0, np.int64) for _ in range(4)))
     chunk = max(1, min(_CLEARANCE_CHUNK, _CLEARANCE_CHUNK * 33**2 // num_times**2))
     grid = functools.partial(_clearance_grid, num_times=num_times)
     bound, which = map_padded(grid, total, chunk, *fields)

@@ -17,7 +17,7 @@ LAYERS = [
     ["jaxbez.distance"],
     ["jaxbez.problem", "jaxbez.feasibility", "jaxbez.verify", "jaxbez.linesearch"],
     ["jaxbez.solver"],
-    ["jaxbez.reference", "jaxbez.analysis"],
+    ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables"],
     ["jaxbez.plotting"],
     ["jaxbez.paper", "jaxbez.sweep"],
     ["jaxbez.cli", "jaxbez"],

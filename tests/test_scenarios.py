@@ -209,7 +209,7 @@ def _with(field, index, value):
         (_valid(degree=3), r"degree must be >= 4"),
         (_with("start", (2, 1, 0), 7990.0), r"P0 lies outside the airspace .* scenario 2, veh"),
         (_with("radius", 0, 2000.0), r"outside the airspace .* scenario 0"),
-        (dict(_valid(), final=np.zeros((3, 2, 3))), r"final must have shape \(3, 3, 3\)"),
+        (dict(_valid(), final=np.zeros((3, 2, 3))), r"one shape .* final \(3, 2, 3\)"),
         (dict(_valid(), start=np.zeros((3, 3, 4))), r"d = 2 or 3"),
         (dict(_valid(), duration=np.ones(2)), r"duration must broadcast"),
         (dict(_valid(), centre=np.zeros(2)), r"centre must broadcast"),

@@ -60,7 +60,10 @@ def from_arrays(
         if "degree" not in arrays:
             missing.append("degree")
         else:
-            degree = int(arrays["degree"])
+            stored = np.asarray(arrays["degree"])
+            if stored.shape or stored.dtype.kind not in "iu":
+                raise ValueError(f"{source}: degree must be one int; got {stored!r}.")
+            degree = int(stored)
     if missing:
         raise ValueError(f"{source} lacks scenario field(s) {missing}.")
     return Scenario(**{field: np.asarray(arrays[key]) for field, key in keys.items()},

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
 
 _VEHICLE_FIELDS = ("start", "start_velocity", "final", "final_velocity")
@@ -65,7 +66,15 @@ class Scenario:
         return self.batch_shape[0]
 
     def __getitem__(self, index) -> Scenario:
-        """Indexes the batch axes (numpy indexing); the result is validated again."""
+        """Indexes the batch axes (numpy indexing); the result is validated again.
+
+        Raises:
+            IndexError: an index out of range (JAX would clamp it), or a mask of
+                another length.
+        """
+        if not self.batch_shape:
+            raise IndexError("an unbatched Scenario cannot be indexed.")
+        check_batch_index(index, self.batch_shape[0], "Scenario")
         return Scenario(
             **{name: getattr(self, name)[index] for name in _DATA_FIELDS}, degree=self.degree
         )
@@ -135,9 +144,12 @@ def _normalise(s: Scenario) -> dict[str, Array]:
         value = getattr(s, name)
         if isinstance(value, jax.core.Tracer):
             raise ValueError(f"build Scenario outside jit: field {name} is a tracer.")
+        if jnp.iscomplexobj(value):  # before a conversion that would drop the imaginary part
+            raise ValueError(f"{name} must be real; got complex values.")
+        kind = np.asarray(value).dtype.kind if not isinstance(value, jax.Array) else "f"
+        if kind not in "biuf":
+            raise ValueError(f"{name} must be real numbers; got {np.asarray(value).dtype}.")
         array = np.asarray(value, dtype=np.float64) if not isinstance(value, jax.Array) else value
-        if jnp.iscomplexobj(array):
-            raise ValueError(f"{name} must be real.")
         out[name] = jnp.asarray(array, dtype=jnp.float64)
     start = out["start"]
     if start.ndim < 2:
@@ -147,11 +159,19 @@ def _normalise(s: Scenario) -> dict[str, Array]:
         raise ValueError(f"start must have d = 2 or 3 coordinates (axis -1); got {d}.")
     if m < 1:
         raise ValueError("start must describe at least one vehicle (axis -2).")
-    for name in _VEHICLE_FIELDS:
-        if out[name].shape != (*batch, m, d):
-            raise ValueError(
-                f"{name} must have shape {(*batch, m, d)} like start; got {out[name].shape}."
-            )
+    shapes = {name: out[name].shape for name in _VEHICLE_FIELDS}
+    if len(set(shapes.values())) > 1:
+        listed = ", ".join(f"{k} {v}" for k, v in shapes.items())
+        raise ValueError(
+            f"start, start_velocity, final and final_velocity must have one shape (..., m, d); "
+            f"got {listed}. A batch of one-vehicle scenarios needs its vehicle axis: (B, 1, d)."
+        )
+    durations = out["duration"].shape
+    if len(durations) > len(batch):  # more batch axes than start has: a missing vehicle axis?
+        raise ValueError(
+            f"duration has shape {durations} but start {start.shape} gives the batch shape "
+            f"{batch}: start must be (..., m, d) (a batch of one-vehicle scenarios is (B, 1, d))."
+        )
     for name in _SCALAR_FIELDS:
         try:
             out[name] = jnp.broadcast_to(out[name], batch)
@@ -196,7 +216,8 @@ def validate(s: Scenario) -> None:
     for name, value in values.items():
         bad = ~np.isfinite(value)
         if bad.any():
-            raise ValueError(f"{name} is not finite in {_where(bad, batch)}.")
+            where = _where(bad.any(-1) if name == "centre" else bad, batch)
+            raise ValueError(f"{name} is not finite in {where}.")
     for name in _SCALAR_FIELDS:
         bad = values[name] <= 0
         if bad.any():
@@ -218,6 +239,7 @@ def validate(s: Scenario) -> None:
                 f"{name} speed must lie in [min_speed, max_speed]; {_where(bad, batch)} "
                 f"flies at {speed[bad][0]:.6g} m/s."
             )
+    _check_precision(values, s.degree, batch)
     fixed = np.asarray(fixed_control_points(s))  # (..., m, 4, d)
     distance = np.linalg.norm(fixed - values["centre"][..., None, None, :], axis=-1)
     outside = distance > values["radius"][..., None, None] * (1 + 1e-12)
@@ -231,6 +253,26 @@ def validate(s: Scenario) -> None:
             f"{values['radius'][first[:-2]]:.6g} m) in {where}: start/final positions and "
             f"velocities put it {distance[first]:.6g} m from the centre."
         )
+
+
+def _check_precision(values: dict, degree: int, batch: tuple[int, ...]) -> None:
+    """The end velocities must survive ``P1 = p0 + (T/n) v0`` in float64.
+
+    Positions far from the origin (1e15 m and more for a 20 m/s, 400 s path) leave
+    too few bits for the velocity's offset: ``P1 - P0`` would no longer be ``(T/n) v0``.
+    """
+    step = (values["duration"] / degree)[..., None]
+    for position, velocity in (("start", "start_velocity"), ("final", "final_velocity")):
+        offset = step * np.linalg.norm(values[velocity], axis=-1)
+        magnitude = np.max(np.abs(values[position]), axis=-1)
+        lost = magnitude * 1e-10 > offset  # fewer than ~6 significant digits of the offset
+        if lost.any():
+            raise ValueError(
+                f"{position} is too large for its velocity to be represented in float64 in "
+                f"{_where(lost, batch)}: |{position}| = {magnitude[lost][0]:.3g} m against an "
+                f"offset (T/n)|{velocity}| = {offset[lost][0]:.3g} m. Move the origin "
+                "(centre) near the scenario."
+            )
 
 
 def check_batch(scenarios, name: str = "scenarios") -> Scenario:

@@ -13,6 +13,48 @@ def _host(default):
     return dataclasses.field(default=default, metadata={"host": True})
 
 
+_CHOICES = dict(
+    mode=("certified", "sampled"),
+    objective=("energy", "length"),
+    inner=("gauss-newton", "lbfgs"),
+    linesearch=("parallel", "sequential"),
+)
+
+# int fields: (least, most, why the upper bound).
+_INTS = dict(
+    num_starts=(1, 1024, "each start is one more solve of every scenario"),
+    seed=(0, 2**63 - 1, "a jax.random seed"),
+    max_steps=(1, 10**6, "an instance's whole budget"),
+    max_outer=(1, 10**4, "multiplier updates"),
+    inner_steps=(1, 10**5, "inner iterations per multiplier update"),
+    max_backtracking=(0, 60, "the last trial step would be 2**-60"),
+    segment_steps=(1, 10**5, "iterations between host visits"),
+    lbfgs_memory=(1, 1000, "stored pairs per lane"),
+    bound_depth=(0, 10, "2**depth pieces per curve in every bound"),
+    num_samples=(2, 10**4, "samples per path and iteration"),
+    separation_samples=(2, 4096, "grid samples per path and pair"),
+    separation_starts=(1, 64, "the grid's blocks per axis"),
+    separation_trackers=(1, 256, "tracked minima per pair"),
+    separation_refine=(0, 100, "Newton steps per tracker and iteration"),
+    separation_search_every=(1, 10**5, "iterations between grid searches"),
+    batch_size=(1, 2**20, "lanes held in memory at once"),
+    group_size=(1, 2**16, "the compiled vmap's width"),
+)
+
+# float fields: (low, high, why), the value in (low, high].
+_FLOATS = dict(
+    random_spread=(0.0, 1e8, "metres of the random starts' offsets"),
+    feasibility_tol=(0.0, 1.0, "the rows are dimensionless, g <= 0 is feasible"),
+    stationarity_tol=(0.0, 1e6, "on the scaled Lagrangian's gradient"),
+    penalty_growth=(1.0, 1e6, "a factor > 1 on the penalty"),
+    decrease_ratio=(0.0, 0.999999, "a required fall of the infeasibility, < 1"),
+    penalty_max=(0.0, 1e300, "a cap on the penalty"),
+    multiplier_max=(0.0, 1e300, "a cap on the multipliers"),
+    certify_tol=(0.0, 10.0, "metres of the check's distance: a looser one only rejects paths"),
+    length_scale=(1e-3, 1e9, "metres per internal unit: outside, the scaled problem rounds away"),
+)
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SolverConfig:
     """Budgets, tolerances and modelling options of :func:`solve` (keyword-only).
@@ -132,40 +174,32 @@ class SolverConfig:
     progress: bool = _host(False)
 
     def __post_init__(self):
-        choices = dict(
-            mode=("certified", "sampled"),
-            objective=("energy", "length"),
-            inner=("gauss-newton", "lbfgs"),
-            linesearch=("parallel", "sequential"),
-        )
-        for name, allowed in choices.items():
+        for name, allowed in _CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}; got {getattr(self, name)!r}.")
-        counts = dict(
-            num_starts=1, max_steps=1, max_outer=1, inner_steps=1, max_backtracking=0,
-            segment_steps=1,
-            lbfgs_memory=1, bound_depth=0, num_samples=2, separation_samples=2,
-            separation_starts=1, separation_trackers=1, separation_refine=0,
-            separation_search_every=1, batch_size=1, group_size=1,
-        )  # fmt: skip
-        for name, least in counts.items():
+        for name, (least, most, why) in _INTS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
+            if value > most:
+                raise ValueError(f"{name} must be <= {most} ({why}); got {value}.")
+        for name, (low, high, why) in _FLOATS.items():
+            value = getattr(self, name)
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and low < value <= high):
+                raise ValueError(f"{name} must be a number in ({low:g}, {high:g}] ({why}); "
+                                 f"got {value!r}.")  # fmt: skip
+        for name in ("repair", "screen", "progress"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False; got {getattr(self, name)!r}.")
         if self.separation_starts > 2 * self.separation_samples:
             raise ValueError("separation_starts must be <= 2 * separation_samples.")
         if self.separation_trackers > self.separation_starts**2:
             raise ValueError("separation_trackers must be <= separation_starts**2.")
-        positive = ("feasibility_tol", "stationarity_tol", "penalty_max", "multiplier_max",
-                    "certify_tol", "length_scale", "random_spread")  # fmt: skip
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0; got {value!r}.")
-        if not self.penalty_growth > 1 or not 0 < self.decrease_ratio < 1:
-            raise ValueError("penalty_growth must be > 1 and decrease_ratio in (0, 1).")
-        if not (math.isfinite(self.constraint_margin) and 0 <= self.constraint_margin < 1):
-            raise ValueError(f"constraint_margin must be in [0, 1); got {self.constraint_margin}.")
+        margin = self.constraint_margin
+        if not (isinstance(margin, int | float) and not isinstance(margin, bool)
+                and math.isfinite(margin) and 0 <= margin < 1):  # fmt: skip
+            raise ValueError(f"constraint_margin must be in [0, 1); got {margin!r}.")
 
     @property
     def lanes(self) -> int:

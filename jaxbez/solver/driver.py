@@ -134,6 +134,28 @@ def _warm_start(x0, guesses: np.ndarray) -> np.ndarray:
     return guesses
 
 
+def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
+    """The :class:`Solution` of an empty batch: every field with leading axis 0."""
+    m, d, n = scenarios.num_vehicles, scenarios.dim, scenarios.degree
+    placeholder = jax.tree.map(lambda x: np.zeros((1, *x.shape[1:]), x.dtype), scenarios)
+    state = kernel.initial_state(config.compiled(), np.zeros((1, m, n - 3, d)), placeholder)
+
+    def empty(*shape, dtype=jnp.float64):
+        return jnp.zeros((0, *shape), dtype)
+
+    floats = ("cost", "energy", "length", "max_violation", "min_separation", "stationarity")
+    ints = ("outer_iterations", "inner_iterations", "function_evaluations")
+    scalars = {name: empty() for name in floats}
+    counts = {name: empty(dtype=state.steps.dtype) for name in ints}
+    return Solution(
+        ctrl=empty(m, n + 1, d), free=empty(m, n - 3, d), **scalars, **counts,
+        status=empty(dtype=state.status.dtype), success=empty(dtype=bool),
+        multipliers=empty(state.multipliers.shape[1]),
+        trackers=empty(*state.trackers.shape[1:], dtype=state.trackers.dtype),
+        start_index=empty(dtype=jnp.int64),
+    )  # fmt: skip
+
+
 def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -> Solution:
     """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
 
@@ -147,7 +169,8 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
             polish of another solver's answer.
 
     Returns:
-        A :class:`Solution` with leading axis ``B``. No exception is raised because
+        A :class:`Solution` with leading axis ``B`` (an empty batch gives an empty
+        Solution, every field with leading axis 0). No exception is raised because
         some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
         instances run on the ``batch_size`` lanes of one compiled, vmapped loop, in
         groups of ``group_size`` (continuous batching: finished lanes take pending
@@ -173,6 +196,10 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
     _refuse_tracers(scenarios, x0)
     check_batch(scenarios)
     total, starts = scenarios.batch_shape[0], cfg.num_starts
+    if total == 0:
+        if x0 is not None:
+            _warm_start(x0, np.zeros((0, starts, *np.shape(x0)[1:])))  # checks its shape
+        return _empty_solution(scenarios, cfg)
     host = jax.tree.map(np.asarray, scenarios)
     guesses = np.asarray(initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)
     if x0 is not None:

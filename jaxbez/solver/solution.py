@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 from typing import NamedTuple
 
+from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
 
 __all__ = ["RUNNING", "Solution", "Status"]
@@ -80,3 +81,19 @@ class Solution(NamedTuple):
     multipliers: Array
     trackers: Array
     start_index: Array
+
+    def __getitem__(self, index) -> Solution:
+        """The scenarios at ``index`` (an int, a slice, an int array or a bool mask).
+
+        ``solution[k]`` is scenario ``k``'s result (every field at ``k``), as
+        ``scenarios[k]`` is its scenario; fields are attributes (``solution.cost``).
+
+        Raises:
+            IndexError: an index out of range, or a mask of another length.
+        """
+        check_batch_index(index, len(self.status), "Solution")
+        return Solution(*(field[index] for field in self))
+
+    def __len__(self) -> int:
+        """``B``, the number of scenarios."""
+        return len(self.status)

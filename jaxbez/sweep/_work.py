@@ -7,18 +7,12 @@ import time
 
 import numpy as np
 
-from jaxbez import scenarios
+from jaxbez import scenarios, tables
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import Solution, Status, solve
+from jaxbez.solver import Solution, solve
 from jaxbez.sweep._spec import SweepSpec
 
-__all__ = ["SCENARIO_COLUMNS", "check_cells", "chunk_rows", "chunk_scenarios", "run_chunk"]
-
-# The scenario's parameters in the dataset (the required E_min is ``min_separation``;
-# the achieved distance is ``achieved_separation``).
-SCENARIO_COLUMNS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
-# Not attempted: no cost, energy or length (NaN in the dataset).
-_NOT_ATTEMPTED = (int(Status.INFEASIBLE), int(Status.INVALID_INPUT))
+__all__ = ["check_cells", "chunk_rows", "chunk_scenarios", "run_chunk"]
 
 
 def cell_scenarios(spec: SweepSpec, cell: int, params: dict) -> Scenario:
@@ -61,17 +55,14 @@ def chunk_scenarios(spec: SweepSpec, chunk: int):
     return Scenario(**fields, degree=drawn.degree), cell, index
 
 
-def _final_heading(scen: Scenario) -> np.ndarray:
-    """The first vehicle's final heading in degrees, in ``[0, 360)``."""
-    velocity = np.asarray(scen.final_velocity)[:, 0]
-    return np.mod(np.rad2deg(np.arctan2(velocity[:, 1], velocity[:, 0])), 360.0)
-
-
 def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: float) -> dict:
-    """The dataset's columns for one solved chunk (numpy arrays, one entry per scenario)."""
+    """The dataset's columns for one solved chunk (numpy arrays, one entry per scenario).
+
+    Where the row comes from (``chunk``, ``cell``, ``index``, ``seed``), the cell's axes
+    that are not scenario fields, :func:`jaxbez.tables.columns` (less its batch
+    position ``scenario``) and ``time_s``.
+    """
     cells = spec.cells()
-    status = np.asarray(solution.status)
-    attempted = ~np.isin(status, _NOT_ATTEMPTED)
     columns = dict(
         chunk=np.full(len(cell), chunk, np.int32),
         cell=cell.astype(np.int32),
@@ -79,30 +70,12 @@ def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: floa
         seed=np.array([spec.cell_seed(int(c)) for c in cell], np.int64),
     )
     for axis in spec.axes:
-        if axis not in SCENARIO_COLUMNS:
+        if axis not in tables.SCENARIO_COLUMNS:
             columns[axis] = np.array([cells[int(c)][axis] for c in cell], np.float64)
-    columns["num_vehicles"] = np.full(len(cell), scen.num_vehicles, np.int16)
-    for name in SCENARIO_COLUMNS:
-        columns[name] = np.asarray(getattr(scen, name), np.float64)
-    columns["final_heading_deg"] = _final_heading(scen)
-
-    def attempted_only(x):
-        return np.where(attempted, np.asarray(x, np.float64), np.nan)
-
-    columns.update(
-        status=np.array([Status(int(s)).name for s in status]),
-        success=np.asarray(solution.success, bool),
-        proven_infeasible=status == int(Status.INFEASIBLE),
-        cost=attempted_only(solution.cost),
-        energy=attempted_only(solution.energy),
-        length=attempted_only(solution.length),
-        achieved_separation=np.asarray(solution.min_separation, np.float64),
-        max_violation=np.asarray(solution.max_violation, np.float64),
-        inner_iterations=np.asarray(solution.inner_iterations, np.int32),
-        outer_iterations=np.asarray(solution.outer_iterations, np.int32),
-        start_index=np.asarray(solution.start_index, np.int16),
-        time_s=np.full(len(cell), seconds / len(cell)),
-    )
+    results = tables.columns(scen, solution)
+    del results["scenario"]
+    columns.update(results)
+    columns["time_s"] = np.full(len(cell), seconds / len(cell))
     return columns
 
 

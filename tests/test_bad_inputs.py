@@ -1,0 +1,165 @@
+"""Bad inputs across the API: each raises a clear exception that names the field.
+
+The cases of issue 19's fuzzing (an empty batch, out-of-range indices, a missing
+vehicle axis, complex and string values, precision loss, config types and ranges,
+seeds, overrides) and the kinds that were already handled (NaN/inf per field, signs,
+shapes, presets). Each asserts the exception type and the name in its message.
+"""
+
+import numpy as np
+import pytest
+
+import jaxbez
+from jaxbez import analysis, scenarios
+from jaxbez.scenarios import Scenario
+
+BASE = scenarios.generate(0, 4, "paper")
+FIELDS = {name: np.asarray(getattr(BASE, name)) for name in scenarios.FIELDS}
+
+
+def build(**changes):
+    return Scenario(**{**FIELDS, **changes}, degree=changes.pop("degree", 5))
+
+
+@pytest.mark.parametrize("name", scenarios.FIELDS)
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+def test_non_finite_values_name_the_field_and_scenario(name, value):
+    bad = FIELDS[name].copy()
+    bad[2] = value
+    with pytest.raises(ValueError, match=rf"{name} is not finite in scenario 2"):
+        build(**{name: bad})
+
+
+def test_centre_error_names_the_scenario_not_a_vehicle():
+    centre = FIELDS["centre"].copy()
+    centre[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"centre is not finite in scenario 1\.$"):
+        build(centre=centre)
+
+
+@pytest.mark.parametrize("name", ["duration", "min_speed", "max_speed", "max_accel",
+                                  "min_separation", "radius"])  # fmt: skip
+def test_non_positive_limits_name_the_field(name):
+    bad = FIELDS[name].copy()
+    bad[3] = -1.0
+    with pytest.raises(ValueError, match=rf"{name} must be > 0; scenario 3 has -1.0"):
+        build(**{name: bad})
+
+
+@pytest.mark.parametrize("name", scenarios.FIELDS)
+def test_complex_and_string_values_are_refused(name):
+    with pytest.raises(ValueError, match=rf"{name} must be real; got complex"):
+        build(**{name: FIELDS[name] + 1j})
+    with pytest.raises(ValueError, match=rf"{name} must be real numbers"):
+        build(**{name: FIELDS[name].astype(str)})
+
+
+def test_missing_vehicle_axis_is_explained():
+    vehicle = ("start", "start_velocity", "final", "final_velocity")
+    one = scenarios.generate(0, 8, "paper", num_vehicles=1)
+    fields = {name: np.asarray(getattr(one, name)) for name in scenarios.FIELDS}
+    with pytest.raises(ValueError, match=r"duration has shape \(8,\) but start \(8, 3\)"):
+        Scenario(**{**fields, **{k: fields[k][:, 0] for k in vehicle}})
+    with pytest.raises(ValueError, match=r"one shape .* got start \(8, 3\), start_velocity"):
+        Scenario(**{**fields, "start": fields["start"][:, 0]})
+
+
+def test_positions_that_round_the_velocity_away_are_an_error():
+    far = {k: FIELDS[k] + 1e30 for k in ("start", "final", "centre")}
+    with pytest.raises(ValueError, match=r"start is too large for its velocity .* scenario 0"):
+        build(**far)
+
+
+def test_bad_degree_is_refused_everywhere(tmp_path):
+    with pytest.raises(ValueError, match="degree must be an int"):
+        Scenario(**FIELDS, degree=5.5)
+    with pytest.raises(ValueError, match="degree must be an int"):
+        scenarios.generate(0, 2, "paper", degree=5.5)
+    arrays = scenarios.to_arrays(BASE)
+    arrays["degree"] = np.asarray(5.5)
+    with pytest.raises(ValueError, match="degree must be one int"):
+        scenarios.from_arrays(arrays)
+
+
+@pytest.mark.parametrize("index", [4, -5, np.array([0, 4]), [1, -7]])
+def test_out_of_range_indices_raise_index_error(index):
+    with pytest.raises(IndexError, match=r"Scenario index .* out of range for 4 rows"):
+        BASE[index]
+
+
+def test_index_kinds():
+    with pytest.raises(IndexError, match="a mask of length 3 for 4 rows"):
+        BASE[np.ones(3, bool)]
+    with pytest.raises(TypeError, match="indices must be ints"):
+        BASE[1.0]
+    assert BASE[-4].batch_shape == () and BASE[np.array([True, False] * 2)].batch_shape == (2,)
+
+
+def test_empty_batch_gives_an_empty_solution_and_bounds():
+    empty = BASE[np.zeros(4, bool)]
+    solution = jaxbez.solve(empty)
+    one = jaxbez.solve(BASE[:1])
+    for name, field in solution._asdict().items():
+        reference = getattr(one, name)
+        assert field.shape == (0, *reference.shape[1:]) and field.dtype == reference.dtype, name
+    assert len(solution) == 0 and analysis.clearance_bound(empty).bound.shape == (0,)
+    assert jaxbez.to_dataframe(empty, solution).shape[0] == 0
+    with pytest.raises(IndexError, match="Solution index 0 is out of range for 0 rows"):
+        solution[0]
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (dict(seed=1.5), "seed must be an int"),
+        (dict(seed=-1), "seed must be an int >= 0"),
+        (dict(screen="no"), "screen must be True or False"),
+        (dict(repair=None), "repair must be True or False"),
+        (dict(progress=1), "progress must be True or False"),
+        (dict(num_starts=2**40), r"num_starts must be <= 1024 \(each start"),
+        (dict(num_starts=True), "num_starts must be an int"),
+        (dict(batch_size=2**30), "batch_size must be <= "),
+        (dict(length_scale=1e-300), r"length_scale must be a number in \(0.001, 1e\+09\]"),
+        (dict(certify_tol=1e30), r"certify_tol must be a number in \(0, 10\]"),
+        (dict(certify_tol=0.0), "certify_tol"),
+        (dict(mode=1), "mode must be one of"),
+        (dict(max_steps=3.0), "max_steps must be an int"),
+        (dict(decrease_ratio=1.0), "decrease_ratio"),
+        (dict(random_spread=float("inf")), "random_spread"),
+        (dict(constraint_margin=True), "constraint_margin"),
+    ],
+)
+def test_solver_config_checks_types_and_ranges(changes, message):
+    with pytest.raises(ValueError, match=message):
+        jaxbez.SolverConfig(**changes)
+
+
+@pytest.mark.parametrize(
+    ("args", "overrides", "message"),
+    [
+        ((0.5, 4), {}, "seed must be an int or a jax.random key"),
+        ((2**70, 4), {}, r"seed must be an int in \[0, 2\*\*63\)"),
+        ((0, 0), {}, "num must be an int >= 1"),
+        ((0, 4, "nope"), {}, "unknown preset 'nope'"),
+        ((0, 4), dict(num_vehicles=0), "num_vehicles must be >= 1"),
+        ((0, 4), dict(bogus=1.0), r"unknown override\(s\) \['bogus'\]"),
+        ((0, 4), dict(max_accel=np.ones(2)), "max_accel must be a number or have one value"),
+        ((0, 4), dict(speed=[1 + 1j] * 4), "speed must be real numbers"),
+        ((0, 4), dict(max_speed=15.0), "start_velocity speed must lie in"),
+        ((0, 4), dict(radius=100.0), "fixed control point P0 lies outside the airspace"),
+    ],
+)
+def test_generate_errors_name_the_argument(args, overrides, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.generate(*args, **overrides)
+
+
+def test_solve_input_errors():
+    with pytest.raises(TypeError, match="scenarios must be a jaxbez Scenario"):
+        jaxbez.solve({"start": 1})
+    with pytest.raises(TypeError, match="config must be a SolverConfig"):
+        jaxbez.solve(BASE, config={"num_starts": 1})
+    with pytest.raises(ValueError, match=r"scenarios must have batch shape \(B,\)"):
+        jaxbez.solve(BASE[0])
+    with pytest.raises(ValueError, match=r"x0 must be real with shape \(B, m, n-3, d\)"):
+        jaxbez.solve(BASE, x0=np.zeros((4, 3, 3, 3)))

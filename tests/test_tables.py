@@ -1,0 +1,67 @@
+"""Tests of jaxbez.tables and of Solution's indexing by scenario."""
+
+import jax
+import numpy as np
+import pytest
+
+import jaxbez
+from jaxbez import scenarios, tables
+
+
+@pytest.fixture(scope="module")
+def solved():
+    # Heading 0 puts the paper's +x formation in trail: most such scenarios are proven
+    # infeasible (not attempted), so both kinds of rows are here.
+    trail = scenarios.generate(4, 4, "paper", final_heading=0.0)
+    scen = scenarios.concatenate([scenarios.generate(4, 6, "paper"), trail])
+    return scen, jaxbez.solve(scen)
+
+
+def test_columns_are_the_solution_per_scenario(solved):
+    scen, sol = solved
+    frame = jaxbez.to_dataframe(scen, sol)
+    assert len(frame) == 10 and list(frame["scenario"]) == list(range(10))
+    assert len(set(frame.columns)) == len(frame.columns)
+    np.testing.assert_array_equal(frame["min_separation"], 60.0)  # required, not achieved
+    np.testing.assert_array_equal(frame["achieved_separation"], np.asarray(sol.min_separation))
+    np.testing.assert_array_equal(frame["success"], np.asarray(sol.success))
+    np.testing.assert_array_equal(frame["max_accel"], np.asarray(scen.max_accel))
+    names = [jaxbez.Status(int(s)).name for s in sol.status]
+    assert list(frame["status"]) == names
+    np.testing.assert_allclose(frame["final_heading_deg"][6:], 0.0, atol=1e-9)
+    attempted = ~frame["status"].isin(["INFEASIBLE", "INVALID_INPUT"])
+    assert (~attempted).any() and attempted.any()
+    assert frame.loc[~attempted, ["cost", "energy", "length"]].isna().all().all()
+    np.testing.assert_array_equal(frame.loc[attempted, "cost"], np.asarray(sol.cost)[attempted])
+    np.testing.assert_array_equal(frame["proven_infeasible"], frame["status"] == "INFEASIBLE")
+    table = jaxbez.to_arrow(scen, sol)
+    assert table.num_rows == 10 and table.schema.field("status").type == "string"
+    assert table.column_names == list(frame.columns)
+
+
+def test_columns_check_their_input(solved):
+    scen, sol = solved
+    with pytest.raises(ValueError, match="10 scenarios but a solution of 3"):
+        tables.columns(scen, sol[:3])
+    with pytest.raises(TypeError, match="solution must be a jaxbez Solution"):
+        tables.columns(scen, sol._asdict())
+
+
+def test_solution_indexes_by_scenario(solved):
+    _, sol = solved
+    assert len(sol) == 10
+    mask = np.asarray(sol.success)
+    for index in (3, -1, slice(2, 5), mask, np.array([0, 7])):
+        part = sol[index]
+        assert isinstance(part, jaxbez.Solution)
+        for name, field in part._asdict().items():
+            np.testing.assert_array_equal(field, np.asarray(getattr(sol, name))[index])
+    with pytest.raises(IndexError, match="Solution index 10 is out of range for 10 rows"):
+        sol[10]
+    with pytest.raises(IndexError, match="Solution index -11"):
+        sol[-11]
+    # Still a NamedTuple pytree: fields, unpacking, tree maps.
+    ctrl, *_ = sol
+    np.testing.assert_array_equal(ctrl, sol.ctrl)
+    doubled = jax.tree.map(lambda x: x, sol)
+    assert isinstance(doubled, jaxbez.Solution) and len(jax.tree.leaves(sol)) == 16
