@@ -19,7 +19,7 @@ LAYERS = [
     ["jaxbez.solver"],
     ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables"],
     ["jaxbez.plotting"],
-    ["jaxbez.paper", "jaxbez.sweep"],
+    ["jaxbez.paper", "jaxbez.sweep", "jaxbez.testing"],
     ["jaxbez.cli", "jaxbez"],
 ]
 
