@@ -1,0 +1,87 @@
+"""Tests of jaxbez.plotting: shapes, colours and labels, limits, zoom (Agg backend)."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from jaxbez import plotting, scenarios
+
+# Three straight 3D paths of degree 5, evenly spaced control points: speed |pf - p0| / T.
+STARTS = np.array([[0.0, 0.0, 0.0], [0.0, 500.0, 0.0], [0.0, 1000.0, 50.0]])
+ENDS = STARTS + np.array([6000.0, 800.0, 0.0])
+LINES = STARTS[:, None] + np.linspace(0, 1, 6)[None, :, None] * (ENDS - STARTS)[:, None]
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def test_curves_one_or_several_with_colours_and_labels():
+    ax = plotting.plot_curve(LINES[0, :, :2], label="one", color="k")
+    assert ax.lines[0].get_label() == "one"
+    ax = plotting.plot_curve(LINES, color=["r", "g", "b"], control_polygon=False)
+    assert [line.get_label() for line in ax.lines] == ["UAV 1", "UAV 2", "UAV 3"]
+    assert [line.get_color() for line in ax.lines] == ["r", "g", "b"]
+    np.testing.assert_allclose(ax.lines[2].get_ydata()[[0, -1]], [1000.0, 1800.0])
+
+
+def test_speed_bounds_for_a_scenario_hold_the_closed_form_speed():
+    ax = plotting.plot_speed_bounds(LINES, 400.0, label=["a", "b", "c"])
+    assert len(ax.lines) == 3
+    expected = np.linalg.norm(ENDS - STARTS, axis=-1) / 400.0
+    for line, speed in zip(ax.lines, expected, strict=True):
+        np.testing.assert_allclose(line.get_ydata(), speed, rtol=1e-12)
+        assert line.get_xdata()[-1] == 400.0
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels == ["a", "certified enclosure", "b", "c"]
+
+
+@pytest.mark.parametrize(
+    ("function", "ctrl", "message"),
+    [
+        (plotting.plot_curve, np.zeros(4), r"plot_curve draws one path .* got shape \(4,\)"),
+        (plotting.plot_curve, np.zeros((3, 6, 4)), r"got shape \(3, 6, 4\)"),
+        (plotting.plot_paths_3d, LINES[..., :2], r"plot_paths_3d draws .* d in \(3,\)"),
+        (plotting.plot_curve, LINES.astype(str), "must be real numbers"),
+    ],
+)
+def test_bad_shapes_are_explained(function, ctrl, message):
+    with pytest.raises(ValueError, match=message):
+        function(ctrl)
+
+
+def test_colour_and_label_lists_must_match_the_paths():
+    with pytest.raises(ValueError, match="color has 2 entries for 3 paths"):
+        plotting.plot_curve(LINES, color=["r", "g"])
+    with pytest.raises(ValueError, match="label has 4 entries for 3 paths"):
+        plotting.plot_speed_bounds(LINES, 400.0, label=list("abcd"))
+    ax = plotting.plot_curve(LINES, color=(0.1, 0.2, 0.3), label="path")  # one RGB for all
+    assert [line.get_label() for line in ax.lines[::2]] == ["path 1", "path 2", "path 3"]
+
+
+def test_profiles_draw_every_vehicle_and_the_limits():
+    scen = scenarios.generate(0, 2, "paper")[0]
+    top, bottom = plotting.plot_profiles(LINES, scen)
+    speeds = [line for line in top.lines if line.get_label().startswith("UAV")]
+    assert len(speeds) == 3 and len(bottom.lines) == 4  # three vehicles and max_accel
+    np.testing.assert_allclose(bottom.lines[0].get_ydata(), 0.0, atol=1e-12)  # straight
+    limits = sorted(line.get_ydata()[0] for line in top.lines if line.get_label()[0] == "_")
+    assert limits == [10.0, 40.0]
+    assert bottom.lines[-1].get_ydata()[0] == 0.8
+    with pytest.raises(ValueError, match=r"takes one scenario; got batch shape \(2,\)"):
+        plotting.plot_profiles(LINES, scenarios.generate(0, 2, "paper"))
+
+
+def test_paths_3d_zoom_to_the_paths_with_the_airspace_inset():
+    ax = plotting.plot_paths_3d(LINES, radius=8000.0)
+    low, high = ax.get_xlim()
+    assert -1000.0 < low < 0.0 and 6000.0 < high < 7000.0  # the paths, not the 16 km sphere
+    assert len(ax.figure.axes) == 2  # the inset with the sphere
+    full = plotting.plot_paths_3d(LINES, radius=8000.0, zoom=False)
+    assert full.get_xlim()[1] >= 7900.0 and len(full.figure.axes) == 1
