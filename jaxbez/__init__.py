@@ -4,11 +4,20 @@ Importing :mod:`jaxbez` turns on JAX's 64-bit mode (``jax_enable_x64``): every
 quantity in the library is float64, and the accuracy guarantees in the docs hold
 only in that mode. If you need float32 elsewhere in the same process, pass
 explicit ``dtype=jnp.float32`` there.
+
+The first call of :func:`solve` in a process compiles the solver (tens of seconds
+on a laptop CPU); :func:`enable_compilation_cache` (or the environment variable
+``JAXBEZ_COMPILATION_CACHE``) keeps the compiled programs on disk for later
+processes.
 """
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+from jaxbez._cache import enable_compilation_cache, enable_from_environment  # noqa: E402
+
+enable_from_environment()
 
 from jaxbez import bezier, distance, problem, scenarios, solver, sweep, tables, verify  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
@@ -36,6 +45,7 @@ __all__ = [
     "bezier",
     "derivative_status",
     "distance",
+    "enable_compilation_cache",
     "optimal_cost",
     "optimal_ctrl",
     "optimal_free",

@@ -264,7 +264,10 @@ def solve_scipy_batch(
 
     Args:
         scenarios: batch shape ``(B,)``.
-        method, config, maxiter, ftol: as in :func:`solve_scipy`.
+        method: as in :func:`solve_scipy`.
+        config: as in :func:`solve_scipy`.
+        maxiter: as in :func:`solve_scipy`.
+        ftol: as in :func:`solve_scipy`.
         processes: worker processes (default: the CPU count; 1 runs in this
             process). Each worker compiles the JAX functions once.
         progress: show a progress bar.

@@ -53,8 +53,8 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
     if not isinstance(solution, Solution):
         raise TypeError(f"solution must be a jaxbez Solution; got {type(solution).__name__}.")
     total = scenarios.batch_shape[0]
-    if len(solution) != total:
-        raise ValueError(f"{total} scenarios but a solution of {len(solution)}.")
+    if solution.num_scenarios != total:
+        raise ValueError(f"{total} scenarios but a solution of {solution.num_scenarios}.")
     status = np.asarray(solution.status)
     attempted = ~np.isin(status, _NOT_ATTEMPTED)
 

@@ -12,7 +12,7 @@ ROOT = pathlib.Path(jaxbez.__file__).parent
 
 # Bottom to top; a module may import only from its own layer's package or lower layers.
 LAYERS = [
-    ["jaxbez._types", "jaxbez._numerics", "jaxbez._checks", "jaxbez._chunks"],
+    ["jaxbez._types", "jaxbez._numerics", "jaxbez._checks", "jaxbez._chunks", "jaxbez._cache"],
     ["jaxbez.bezier", "jaxbez.scenarios"],
     ["jaxbez.distance"],
     ["jaxbez.problem", "jaxbez.feasibility", "jaxbez.verify", "jaxbez.linesearch"],

@@ -102,7 +102,7 @@ def test_empty_batch_gives_an_empty_solution_and_bounds():
     for name, field in solution._asdict().items():
         reference = getattr(one, name)
         assert field.shape == (0, *reference.shape[1:]) and field.dtype == reference.dtype, name
-    assert len(solution) == 0 and analysis.clearance_bound(empty).bound.shape == (0,)
+    assert solution.num_scenarios == 0 and analysis.clearance_bound(empty).bound.shape == (0,)
     assert jaxbez.to_dataframe(empty, solution).shape[0] == 0
     with pytest.raises(IndexError, match="Solution index 0 is out of range for 0 rows"):
         solution[0]

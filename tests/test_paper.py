@@ -7,10 +7,11 @@ import importlib.util
 import numpy as np
 import pytest
 
-from jaxbez import cli, verify
+from jaxbez import cli
 from jaxbez.paper import PaperConfig, run_paper, write_outputs
 from jaxbez.paper.report import CSV_COLUMNS, FIGURES, NPZ_KEYS, load_paths
 from jaxbez.solver import Status
+from jaxbez.testing import assert_paths_verified
 
 
 def test_paper_command_writes_every_file_with_its_schema(tmp_path):
@@ -64,8 +65,7 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
             # No success in the file fails an independent check, redone from the file alone.
             scen, ctrl, success = load_paths(tmp_path / f"paths_{solver}.npz")
             np.testing.assert_array_equal(success, data["success"])
-            check = verify.verify(scen, ctrl)
-            assert np.all(np.asarray(check.passed)[data["success"]])
+            assert_paths_verified(scen, ctrl, where=data["success"])
             assert [by_run[(k, solver)]["verified"] == "True" for k in range(3)] == list(
                 data["success"]
             )

@@ -228,10 +228,14 @@ def test_dask_local_cluster_gives_the_same_dataset_and_survives_a_dead_worker(
 ):
     pytest.importorskip("distributed")
     import cloudpickle
+    import distributed
 
     out, _ = uninterrupted
     target = tmp_path / "dask"
-    with sweep.DaskExecutor(workers=2) as executor:
+    # A cluster started and stopped by the test, reached by its address as a remote one.
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)  # fmt: skip
+    with cluster, sweep.DaskExecutor(address=cluster.scheduler_address) as executor:
         assert len(executor.client.scheduler_info()["workers"]) == 2
         result = sweep.run(SweepSpec(**SMALL), target, executor=executor, progress=False,
                            figures=False)  # fmt: skip

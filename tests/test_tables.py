@@ -6,6 +6,7 @@ import pytest
 
 import jaxbez
 from jaxbez import scenarios, tables
+from jaxbez.testing import assert_paths_verified
 
 
 @pytest.fixture(scope="module")
@@ -19,6 +20,7 @@ def solved():
 
 def test_columns_are_the_solution_per_scenario(solved):
     scen, sol = solved
+    assert_paths_verified(scen, sol.ctrl, where=sol.success)  # the successes are real
     frame = jaxbez.to_dataframe(scen, sol)
     assert len(frame) == 10 and list(frame["scenario"]) == list(range(10))
     assert len(set(frame.columns)) == len(frame.columns)
@@ -49,7 +51,7 @@ def test_columns_check_their_input(solved):
 
 def test_solution_indexes_by_scenario(solved):
     _, sol = solved
-    assert len(sol) == 10
+    assert sol.num_scenarios == 10 and len(sol) == 16  # len: the NamedTuple's fields
     mask = np.asarray(sol.success)
     for index in (3, -1, slice(2, 5), mask, np.array([0, 7])):
         part = sol[index]
@@ -65,3 +67,6 @@ def test_solution_indexes_by_scenario(solved):
     np.testing.assert_array_equal(ctrl, sol.ctrl)
     doubled = jax.tree.map(lambda x: x, sol)
     assert isinstance(doubled, jaxbez.Solution) and len(jax.tree.leaves(sol)) == 16
+    replaced = sol._replace(cost=sol.cost + 1.0)
+    np.testing.assert_array_equal(replaced.cost, np.asarray(sol.cost) + 1.0)
+    assert replaced._asdict().keys() == sol._asdict().keys()

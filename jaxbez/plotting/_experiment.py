@@ -77,8 +77,8 @@ def plot_success_rates(rates, converged=None, *, paper_rate=None, paper_runs=Non
         rates: solver name -> ``(successes, runs)`` (verified).
         converged: solver name -> ``(converged, runs)`` (the optimiser's own exit
             status), drawn as open markers; optional.
-        paper_rate, paper_runs: the paper's rate and its number of runs, drawn as a
-            band of its interval; optional.
+        paper_rate: the paper's rate, drawn as a band of its interval; optional.
+        paper_runs: the paper's number of runs (the interval's width).
         ax: axes; a new one when ``None``.
 
     Returns:

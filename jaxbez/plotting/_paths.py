@@ -217,7 +217,8 @@ def plot_paths_3d(ctrl, *, centre=None, radius=None, ax=None, num_points=200, zo
 
     Args:
         ctrl: ``(m, n+1, 3)`` control points (m), or ``(n+1, 3)`` for one path.
-        centre, radius: the airspace sphere (m); not drawn when ``None``.
+        centre: the airspace sphere's centre (m; default the origin).
+        radius: the airspace sphere's radius (m); not drawn when ``None``.
         ax: a 3D axes; a new one when ``None``.
         num_points: samples per path.
         zoom: limits around the paths (equal scale); the airspace sphere with the
@@ -264,7 +265,8 @@ def plot_control_points(initial, final, *, ax=None, num_points=200):
     """Initial and final control points and paths of one scenario, in x-y (Fig. 8).
 
     Args:
-        initial, final: ``(m, n+1, d)`` control points (m), ``d >= 2``.
+        initial: ``(m, n+1, d)`` initial control points (m), ``d >= 2``.
+        final: ``(m, n+1, d)`` final control points (m).
         ax: axes; a new one when ``None``.
         num_points: samples per path.
 

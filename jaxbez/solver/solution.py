@@ -91,9 +91,10 @@ class Solution(NamedTuple):
         Raises:
             IndexError: an index out of range, or a mask of another length.
         """
-        check_batch_index(index, len(self.status), "Solution")
+        check_batch_index(index, self.num_scenarios, "Solution")
         return Solution(*(field[index] for field in self))
 
-    def __len__(self) -> int:
-        """``B``, the number of scenarios."""
-        return len(self.status)
+    @property
+    def num_scenarios(self) -> int:
+        """``B``. (``len(solution)`` stays the NamedTuple's field count, 16.)"""
+        return int(self.status.shape[0])

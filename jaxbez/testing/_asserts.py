@@ -161,8 +161,10 @@ def assert_matches_reference(
     check_batch(scenarios)
     cfg = SolverConfig() if config is None else config
     ref = reference if isinstance(reference, References) else stack_references(reference)
-    if len(ref.cost) != len(solution):
-        raise ValueError(f"{len(solution)} solutions but {len(ref.cost)} reference results.")
+    if len(ref.cost) != solution.num_scenarios:
+        raise ValueError(
+            f"{solution.num_scenarios} solutions but {len(ref.cost)} reference results."
+        )
     ours = np.asarray(solution.cost)
     common = np.asarray(solution.success) & ref.success
     relative = np.where(common, (ours - ref.cost) / np.abs(ref.cost), np.nan)
