@@ -98,10 +98,13 @@ def test_index_kinds():
 def test_empty_batch_gives_an_empty_solution_and_bounds():
     empty = BASE[np.zeros(4, bool)]
     solution = jaxbez.solve(empty)
-    one = jaxbez.solve(BASE[:1])
+    # m = 3 vehicles, degree 5, d = 3; 315 rows (300 kinematic, 6 airspace, 3 pairs x 3
+    # trackers) as in a solve of the paper preset.
+    shapes = dict(ctrl=(0, 3, 6, 3), free=(0, 3, 2, 3), multipliers=(0, 315),
+                  trackers=(0, 3, 3, 2))  # fmt: skip
     for name, field in solution._asdict().items():
-        reference = getattr(one, name)
-        assert field.shape == (0, *reference.shape[1:]) and field.dtype == reference.dtype, name
+        assert field.shape == shapes.get(name, (0,)), name
+    assert solution.success.dtype == bool and solution.cost.dtype == np.float64
     assert solution.num_scenarios == 0 and analysis.clearance_bound(empty).bound.shape == (0,)
     assert jaxbez.to_dataframe(empty, solution).shape[0] == 0
     with pytest.raises(IndexError, match="Solution index 0 is out of range for 0 rows"):

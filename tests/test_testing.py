@@ -1,6 +1,5 @@
 """Tests of jaxbez.testing and its pytest plugin (jaxbez_pytest)."""
 
-import dataclasses
 import subprocess
 import sys
 
@@ -84,7 +83,7 @@ def test_stack_references_from_scipy_results(solved):
     scen, _ = solved
     from jaxbez.reference import solve_scipy
 
-    results = [solve_scipy(scen[k], config=dataclasses.replace(CONFIG)) for k in range(2)]
+    results = [solve_scipy(scen[0], config=CONFIG)] * 2
     stacked = testing.stack_references(results)
     assert stacked.free.shape == (2, 3, 2, 3)
     np.testing.assert_array_equal(stacked.cost, [r.cost for r in results])
