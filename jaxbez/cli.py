@@ -177,12 +177,8 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jaxbez", description="Spatially deconflicted Bézier paths for many UAVs."
-    )
-    parser.add_argument("--version", action="version", version=f"jaxbez {jaxbez.__version__}")
-    commands = parser.add_subparsers(dest="command")
+def _add_paper(commands) -> None:
+    """``jaxbez paper``: the paper's experiment."""
     paper = commands.add_parser(
         "paper",
         help="the paper's experiment: 252 runs, JAX vs scipy, failure analysis",
@@ -207,6 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="scipy worker processes (default: all cores)")  # fmt: skip
     paper.add_argument("--quiet", action="store_true", help="no progress bars")
     paper.set_defaults(run=_paper)
+
+
+def _add_sweep(commands) -> None:
+    """``jaxbez sweep``: a sweep over scenario parameters."""
     sweep = commands.add_parser(
         "sweep",
         help="a resumable sweep over scenario parameters, written as a Parquet dataset",
@@ -265,10 +265,24 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(run=_sweep)
+
+
+def _add_demo(commands) -> None:
+    """``jaxbez demo``: a few curves and their speed bounds."""
     demo = commands.add_parser("demo", help="evaluate and plot a few curves to demo.png")
     demo.add_argument("--out", default="out", help="output folder (default: out)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     demo.set_defaults(run=_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxbez", description="Spatially deconflicted Bézier paths for many UAVs."
+    )
+    parser.add_argument("--version", action="version", version=f"jaxbez {jaxbez.__version__}")
+    commands = parser.add_subparsers(dest="command")
+    for add in (_add_paper, _add_sweep, _add_demo):
+        add(commands)
     return parser
 
 
