@@ -9,6 +9,10 @@ per second after compilation (median of ``--repeats`` runs; one run for B >= 409
 the process's peak RSS so far, the certified success rate, median inner/outer
 iterations and the status counts.
 
+IPOPT (CasADi, exact Hessian: :func:`jaxbez.reference.solve_ipopt`), in the same
+run on the first ``--ipopt`` scenarios: its throughput, verified success, median
+iterations and objective against jaxbez's, beside SLSQP's.
+
 Baseline, in the same run on the first ``--slsqp`` scenarios: a plain
 per-scenario ``scipy.optimize.minimize(method="SLSQP")`` loop over the same
 scaled objective and constraints (``jaxbez.solver.rows``, separation by
@@ -39,7 +43,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios, solver
-from jaxbez.reference import solve_scipy
+from jaxbez.reference import solve_reference
 from jaxbez.solver import SolverConfig, Status, pool
 
 
@@ -93,20 +97,55 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
     return row, solution
 
 
-def slsqp_loop(scen, config: SolverConfig, *, maxiter=500, ftol=1e-10):
-    """One :func:`jaxbez.reference.solve_scipy` (SLSQP) per scenario, in this process."""
-    first = solve_scipy(scen[0], config=config, maxiter=1)  # compile outside the timing
-    del first
-    results = [
-        solve_scipy(scen[k], config=config, maxiter=maxiter, ftol=ftol)
-        for k in range(scen.batch_shape[0])
-    ]
+def reference_loop(scen, config: SolverConfig, method: str = "SLSQP"):
+    """One :func:`jaxbez.reference.solve_reference` per scenario, in this process.
+
+    SLSQP with ``maxiter=500, ftol=1e-10``; IPOPT (CasADi, exact Hessian) with its
+    defaults. The first call compiles (JAX, and IPOPT's CasADi problem): it runs
+    once outside the timing.
+    """
+    solve_reference(scen[0], method=method, config=config, maxiter=1)
+    results = [solve_reference(scen[k], method=method, config=config)
+               for k in range(scen.batch_shape[0])]  # fmt: skip
     return dict(
         energy=np.array([r.energy for r in results]),
         success=np.array([r.success for r in results]),
         iterations=np.array([r.iterations for r in results]),
         times=np.array([r.time_s for r in results]),
     )
+
+
+def compare_ipopt(count: int, seed: int, ours: dict, slsqp: dict, slsqp_rate: float) -> dict:
+    """The IPOPT loop on the first ``count`` scenarios, beside SLSQP and jaxbez (same run)."""
+    scen = scenarios.generate(seed, count, "paper")
+    ipopt = reference_loop(scen, SolverConfig(), "ipopt")
+    rate = count / ipopt["times"].sum()
+    jax_ok, slsqp_ok = ours["success"][:count], slsqp["success"][:count]
+    both = ipopt["success"] & jax_ok
+    rel = (ours["energy"][:count][both] - ipopt["energy"][both]) / ipopt["energy"][both]
+    row = dict(
+        scenarios=count, ipopt_s=float(ipopt["times"].sum()), ipopt_scenarios_per_s=rate,
+        ipopt_solved_per_s=float(ipopt["success"].sum() / ipopt["times"].sum()),
+        ipopt_success_rate=float(ipopt["success"].mean()),
+        slsqp_success_rate_same=float(slsqp_ok.mean()),
+        jax_success_rate_same=float(jax_ok.mean()),
+        ipopt_median_iterations=float(np.median(ipopt["iterations"])),
+        ipopt_over_slsqp_speed=rate / slsqp_rate, both_jax=int(both.sum()),
+        median_rel_objective_jax=float(np.median(rel)) if both.any() else float("nan"),
+        median_abs_rel_objective_jax=float(np.median(np.abs(rel))) if both.any()
+        else float("nan"),
+    )  # fmt: skip
+    print(
+        f"IPOPT loop on {count}: {row['ipopt_s']:.1f} s, {rate:.2f} scen/s "
+        f"({row['ipopt_solved_per_s']:.2f} verified-solved/s), success "
+        f"{row['ipopt_success_rate']:.3f} (SLSQP {row['slsqp_success_rate_same']:.3f}, jax "
+        f"{row['jax_success_rate_same']:.3f}), median iterations "
+        f"{row['ipopt_median_iterations']:.0f}, "
+        f"speed vs SLSQP {row['ipopt_over_slsqp_speed']:.2f}x, "
+        f"median |rel. objective| jax vs IPOPT {row['median_abs_rel_objective_jax']:.2e}",
+        flush=True,
+    )
+    return row
 
 
 def main():
@@ -121,6 +160,10 @@ def main():
     parser.add_argument(
         "--slsqp", type=int, default=64, help="scenarios for the SLSQP loop (0: none)"
     )
+    parser.add_argument(
+        "--ipopt", type=int, default=64,
+        help="scenarios for the IPOPT loop (CasADi; the first of the SLSQP ones; 0: none)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
@@ -160,7 +203,7 @@ def main():
     if not any(size >= count for size in sizes):
         raise SystemExit(f"--slsqp {count} needs a --batches size of at least {count}.")
     scen = scenarios.generate(args.seed, count, "paper")
-    reference = slsqp_loop(scen, SolverConfig())
+    reference = reference_loop(scen, SolverConfig())
     base = next(size for size in sizes if size >= count)
     ours = {name: value[:count] for name, value in by_size[base].items()}
     both = reference["success"] & ours["success"]
@@ -189,9 +232,14 @@ def main():
         f" speed-up at B={best['batch']}: {baseline['speedup_best']:.1f}x",
         flush=True,
     )
+    ipopt = None
+    if args.ipopt:
+        if args.ipopt > count:
+            raise SystemExit(f"--ipopt {args.ipopt} must not exceed --slsqp {count}.")
+        ipopt = compare_ipopt(args.ipopt, args.seed, ours, reference, slsqp_rate)
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump(dict(batches=rows, slsqp=baseline), handle, indent=1)
+            json.dump(dict(batches=rows, slsqp=baseline, ipopt=ipopt), handle, indent=1)
     if args.plot:
         import matplotlib
 
@@ -215,6 +263,9 @@ def main():
             ax.loglog(sizes_on, [r["solved_per_s"] for r in group], "v--", color=f"C{k + 2}",
                       label=f"on {lanes} lanes, solved")  # fmt: skip
         ax.axhline(slsqp_rate, color="k", ls=":", label="scipy SLSQP loop")
+        if ipopt is not None:
+            ax.axhline(ipopt["ipopt_scenarios_per_s"], color="k", ls="--", lw=0.8,
+                       label="CasADi IPOPT loop")  # fmt: skip
         ax.axhline(1000.0, color="r", ls="-.", lw=0.8, label="target: 1000 solved/s")
         ax.set_xlabel("batch size (paper preset scenarios)")
         ax.set_ylabel("scenarios per second (2-core CPU)")

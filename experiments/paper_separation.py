@@ -156,7 +156,7 @@ def main(argv=None) -> None:
     fields["degree"] = int(fields["degree"])
     tasks = [(fields, int(k), args.maxiter, args.samples) for k in [*infeasible, *others]]
     begin = time.perf_counter()
-    from jaxbez.reference import _single_threaded_children
+    from jaxbez.reference._batch import _single_threaded_children
 
     with (
         _single_threaded_children(),

@@ -191,7 +191,8 @@ def _add_paper(commands) -> None:
     paper.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
     paper.add_argument(
         "--reference", default="slsqp",
-        help="comma-separated scipy references: slsqp, trust-constr, or none (default: slsqp)",
+        help="comma-separated references: slsqp, trust-constr, ipopt (CasADi: pip install "
+        "'jaxbez[ipopt]'), or none (default: slsqp)",
     )  # fmt: skip
     paper.add_argument("--starts", type=int, default=1, help="JAX starts per run (default: 1)")
     paper.add_argument(

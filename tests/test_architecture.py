@@ -60,7 +60,7 @@ def imports(module: str):
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_go_down_and_private_names_stay_in_their_package(module):
     for target, name in imports(module):
-        if target == "jaxbez" and module in ("jaxbez.cli", "jaxbez.reference"):
+        if target == "jaxbez" and module in ("jaxbez.cli", "jaxbez.reference._batch"):
             continue  # float64 and the version, in the CLI and the scipy worker processes
         same_package = package(target) == package(module) or target.startswith(module + ".")
         assert same_package or layer(target) <= layer(module), f"{module} imports {target}"

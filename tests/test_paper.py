@@ -17,8 +17,9 @@ from jaxbez.testing import assert_paths_verified
 def test_paper_command_writes_every_file_with_its_schema(tmp_path):
     # Seed 9: runs 0 and 1 are solvable, run 2 is infeasible by construction (its
     # clearance bound is 34 m < E_min = 60 m).
+    # Both references: SLSQP (the default) and IPOPT (CasADi, in the test extra).
     argv = ["paper", "--runs", "3", "--seed", "9", "--out", str(tmp_path), "--processes", "1",
-            "--restart-starts", "3", "--quiet"]  # fmt: skip
+            "--restart-starts", "3", "--reference", "slsqp,ipopt", "--quiet"]  # fmt: skip
     assert cli.main(argv) == 0
 
     for name in FIGURES:
@@ -30,7 +31,7 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
         assert tuple(reader.fieldnames) == CSV_COLUMNS
         rows = list(reader)
     assert [(int(r["scenario"]), r["solver"]) for r in rows] == [
-        (k, solver) for solver in ("jax", "slsqp") for k in range(3)
+        (k, solver) for solver in ("jax", "slsqp", "ipopt") for k in range(3)
     ]
     statuses = {s.name.lower() for s in Status}
     for row in rows:
@@ -46,13 +47,13 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
             assert int(row["iterations"]) >= 1 and int(row["function_evaluations"]) >= 1
         assert float(row["time_s"]) > 0
     by_run = {(int(r["scenario"]), r["solver"]): r for r in rows}
-    for solver in ("jax", "slsqp"):
+    for solver in ("jax", "slsqp", "ipopt"):
         assert by_run[(2, solver)]["cause"] == "infeasible-clearance"
         assert float(by_run[(2, solver)]["clearance_bound"]) < 60.0
         assert by_run[(2, solver)]["verified"] == "False"
     assert by_run[(2, "jax")]["status"] == "infeasible"
 
-    for solver in ("jax", "slsqp"):
+    for solver in ("jax", "slsqp", "ipopt"):
         with np.load(tmp_path / f"paths_{solver}.npz") as data:
             assert set(data.files) == set(NPZ_KEYS)
             assert data["ctrl"].shape == (3, 3, 6, 3)

@@ -28,11 +28,11 @@ def test_scipy_and_jax_agree_on_easy_scenarios(method):
 
 def test_slsqp_reports_its_failure_on_the_symmetric_crossing():
     # Both paths start on the symmetry plane's crossing: SLSQP's linearised separation is
-    # degenerate there ("Inequality constraints incompatible"); the JAX solver solves it.
+    # degenerate there ("Inequality constraints incompatible"). The JAX solver solves it:
+    # tests/test_solver_driver.py::test_symmetric_two_vehicle_crossing_keeps_the_symmetry...
     theirs = solve_scipy(crossing_pair()[0])
     assert theirs.status == Status.STALLED and not theirs.success
     assert "incompatible" in theirs.message
-    assert bool(solve(crossing_pair()).success[0])
 
 
 def test_budget_exhaustion_is_max_iterations_and_success_is_certified():
@@ -46,12 +46,13 @@ def test_budget_exhaustion_is_max_iterations_and_success_is_certified():
 def test_batch_on_two_processes_returns_each_scenario_its_own_result():
     # The workers run single-threaded XLA, the test process does not: float sums differ in
     # their last bits and SLSQP amplifies that (measured: 2.4 mm on one coordinate), so
-    # pools are compared with pools. Reversing the order must give the same answers,
-    # exactly, each at its own scenario.
+    # pool results are compared with pool results. One pool (one start of the workers)
+    # solves the scenarios and then the same ones reversed: each copy must get the same
+    # answer, exactly, at its own place, whichever worker ran it.
     scen = scenarios.generate(1, 3, "paper")
-    pooled = solve_scipy_batch(scen, processes=2, progress=False)
-    backwards = solve_scipy_batch(jax.tree.map(lambda x: x[::-1], scen), processes=2,
-                                  progress=False)[::-1]  # fmt: skip
+    both = scenarios.concatenate([scen, jax.tree.map(lambda x: x[::-1], scen)])
+    results = solve_scipy_batch(both, processes=2, progress=False)
+    pooled, backwards = results[:3], results[3:][::-1]
     for k in range(3):
         np.testing.assert_array_equal(pooled[k].ctrl, backwards[k].ctrl)
         assert pooled[k].status == backwards[k].status

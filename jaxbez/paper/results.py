@@ -25,7 +25,7 @@ class PaperConfig:
         runs: number of random scenarios (the paper: 252).
         seed: seed of :func:`jaxbez.scenarios.generate`.
         preset: scenario preset (``paper`` is the paper's Table I).
-        references: scipy methods to compare with, from
+        references: reference solvers to compare with, from
             :data:`jaxbez.reference.METHODS` (``()`` for none).
         starts: initial guesses per scenario of the JAX solve.
         restart_starts: initial guesses of the restart of scenarios that some
@@ -71,7 +71,7 @@ class SolverRun(NamedTuple):
     """One solver's results on the ``B`` scenarios (arrays ``(B,)`` unless noted).
 
     Attributes:
-        name: ``jax``, ``slsqp`` or ``trust-constr``.
+        name: ``jax``, ``slsqp``, ``trust-constr`` or ``ipopt``.
         ctrl: ``(B, m, n+1, d)`` returned paths (m).
         cost, energy, length: objective, energy (m^2/s), arc length (m).
         status: :class:`jaxbez.Status` codes (why the optimiser stopped).

@@ -11,7 +11,7 @@ scenarios that some solver failed and that are not proven infeasible from
 :class:`~jaxbez.paper.results.PaperResult`. It writes nothing:
 :func:`jaxbez.paper.write_outputs` writes the report, tables, paths and figures.
 
-Solver names in results and files: ``jax``, ``slsqp``, ``trust-constr``.
+Solver names in results and files: ``jax``, ``slsqp``, ``trust-constr``, ``ipopt``.
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ def run_paper(config: PaperConfig | None = None) -> PaperResult:
     _say(config, "JAX solver (the first call compiles)")
     runs = {"jax": _jax_run(scen, config)}
     for method in config.references:
-        _say(config, f"scipy {method}")
+        _say(config, f"reference {method}")
         run = _scipy_run(scen, method, config)
         runs[run.name] = run
 

@@ -50,7 +50,9 @@ from jaxbez.solver.scaling import Scaling, scaling
 __all__ = [
     "Linearization",
     "Scaling",
+    "cold_kinematic_rows",
     "cold_rows",
+    "cold_separation",
     "cost",
     "initial_trackers",
     "kinematic_order",
@@ -262,22 +264,39 @@ def tracked_rows_along(
     )
 
 
-def cold_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig) -> Array:
-    """``(G',)``: kinematic rows in block order, one cold separation row per pair.
-
-    The separation rows come from a fresh
-    :func:`jaxbez.distance.local_min_distance` search (no trackers); with the margin.
-    """
+def cold_kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig) -> Array:
+    """``(m R,)``: the kinematic rows in block order, with the margin (quadratic in ``z``)."""
     blocks = problem.constraints(
         scaling.free(z), scenario, config.mode, num_samples=config.num_samples,
         bound_depth=config.bound_depth, include_separation=False,
     )  # fmt: skip
     rows = [blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace]
-    if scenario.num_vehicles >= 2:
-        local = functools.partial(
-            tracking.local_min_pair, num_samples=2 * config.separation_samples,
-            num_starts=config.separation_starts, refine_steps=2 * config.separation_refine,
-        )  # fmt: skip
-        sep, _, _ = jax.vmap(local)(*_pairs(z, scaling, scenario))
-        rows.append(1.0 - sep / scenario.min_separation)
     return jnp.concatenate(rows) + config.constraint_margin
+
+
+def cold_separation(z, scaling: Scaling, scenario: Scenario, config: SolverConfig):
+    """``(distance, s, t)``, each ``(P,)``: a fresh local distance search per pair (m).
+
+    :func:`jaxbez.distance.tracking.local_min_pair` with twice the solver's samples
+    and refinement steps; differentiable in ``z`` with the parameters held fixed.
+    """
+    local = functools.partial(
+        tracking.local_min_pair, num_samples=2 * config.separation_samples,
+        num_starts=config.separation_starts, refine_steps=2 * config.separation_refine,
+    )  # fmt: skip
+    return jax.vmap(local)(*_pairs(z, scaling, scenario))
+
+
+def cold_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig) -> Array:
+    """``(G',)``: kinematic rows in block order, one cold separation row per pair.
+
+    The separation rows come from a fresh
+    :func:`jaxbez.distance.local_min_distance` search (:func:`cold_separation`, no
+    trackers); with the margin.
+    """
+    kinematic = cold_kinematic_rows(z, scaling, scenario, config)
+    if scenario.num_vehicles < 2:
+        return kinematic
+    sep, _, _ = cold_separation(z, scaling, scenario, config)
+    separation = 1.0 - sep / scenario.min_separation + config.constraint_margin
+    return jnp.concatenate([kinematic, separation])

@@ -116,11 +116,11 @@ def _polish_with_jax(scenarios, free, config):
 
 
 def _polish_with_reference(scenarios, free, config, method):
-    from jaxbez.reference import solve_scipy
+    from jaxbez.reference import solve_reference
 
     costs = []
     for k in range(len(free)):
-        result = solve_scipy(scenarios[k], method=method, config=config, x0=free[k])
+        result = solve_reference(scenarios[k], method=method, config=config, x0=free[k])
         costs.append(result.cost if result.success else np.inf)
     return np.array(costs)
 
@@ -150,7 +150,8 @@ def assert_matches_reference(
         rtol: relative tolerance on the objective.
         config: the config of the solve (its objective and constraints; default
             ``SolverConfig()``), used by both polishes.
-        method: the scipy method of the reference polish.
+        method: the reference's method for its polish, one of
+            :data:`jaxbez.reference.METHODS` (``"ipopt"`` needs CasADi).
 
     Returns:
         A :class:`Comparison`.

@@ -1,0 +1,139 @@
+"""The references over a batch: one process per core, results in scenario order."""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+
+import jax
+import numpy as np
+
+from jaxbez.reference._common import ReferenceResult
+from jaxbez.reference._ipopt import solve_ipopt
+from jaxbez.reference._scipy import SCIPY_METHODS, solve_scipy
+from jaxbez.scenarios import Scenario
+from jaxbez.solver import SolverConfig
+
+__all__ = ["METHODS", "solve_reference", "solve_scipy_batch"]
+
+METHODS = (*SCIPY_METHODS, "ipopt")
+
+
+def solve_reference(
+    scenario: Scenario, *, method: str = "SLSQP", config: SolverConfig | None = None, **options
+) -> ReferenceResult:
+    """One scenario by the reference ``method`` (one of :data:`METHODS`).
+
+    ``"ipopt"`` calls :func:`~jaxbez.reference.solve_ipopt`, the others
+    :func:`~jaxbez.reference.solve_scipy`; ``options`` go to that function.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}.")
+    if method == "ipopt":
+        return solve_ipopt(scenario, config=config, **options)
+    return solve_scipy(scenario, method=method, config=config, **options)
+
+
+def _worker(args):
+    fields, indices, method, config, options = args
+    import jaxbez  # noqa: F401  (float64 in the spawned process)
+
+    batch = Scenario(**fields)
+    out = []
+    for k in indices:
+        one = jax.tree.map(lambda x, k=k: x[k], batch)
+        out.append(solve_reference(one, method=method, config=config, **options))
+    return indices, out
+
+
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Environment for worker processes: one XLA/BLAS thread each.
+
+    Each worker is one process per core; XLA's default intra-op thread pool (one
+    thread per core in every process) oversubscribes the machine. Measured on 32
+    paper scenarios, 2 cores: 67 s with two default workers against 30 s for one
+    process, their minimisations 4.7x slower each.
+    """
+    changes = {
+        "XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+                      " intra_op_parallelism_threads=1").strip(),
+        "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+    }  # fmt: skip
+    saved = {name: os.environ.get(name) for name in changes}
+    os.environ.update(changes)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def solve_scipy_batch(
+    scenarios: Scenario,
+    *,
+    method: str = "SLSQP",
+    config: SolverConfig | None = None,
+    processes: int | None = None,
+    progress: bool = True,
+    **options,
+) -> list[ReferenceResult]:
+    """A reference solver for every scenario of a batch ``(B,)``, on all cores.
+
+    The name is historical: ``method="ipopt"`` runs
+    :func:`~jaxbez.reference.solve_ipopt` (CasADi), the others
+    :func:`~jaxbez.reference.solve_scipy`.
+
+    Args:
+        scenarios: batch shape ``(B,)``.
+        method: one of :data:`METHODS`.
+        config: as in :func:`solve_scipy`.
+        processes: worker processes (default: the CPU count; 1 runs in this
+            process). Each worker compiles the JAX functions once.
+        progress: show a progress bar.
+        **options: keyword arguments of the per-scenario solver
+            (:func:`solve_scipy`: ``maxiter``, ``ftol``; :func:`solve_ipopt`:
+            ``maxiter``, ``tol``, ``max_exchanges``).
+
+    Returns:
+        ``B`` :class:`ReferenceResult` in scenario order.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}.")
+    total = scenarios.batch_shape[0]
+    processes = min(total, processes or os.cpu_count() or 1)
+    fields = {name: np.asarray(value) for name, value in scenarios.as_numpy().items()}
+    fields["degree"] = int(fields["degree"])
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, desc=f"reference {method}", unit="scenario")
+    results: list = [None] * total
+    # Small tasks keep every worker busy to the end; results come back per task.
+    tasks = [np.arange(total)[k :: processes * 16] for k in range(processes * 16)]
+    tasks = [(fields, t, method, config, options) for t in tasks if len(t)]
+    try:
+        if processes == 1:
+            for task in tasks:
+                indices, out = _worker(task)
+                for k, r in zip(indices, out, strict=True):
+                    results[k] = r
+                if bar is not None:
+                    bar.update(len(indices))
+        else:
+            context = multiprocessing.get_context("spawn")
+            with _single_threaded_children(), context.Pool(processes) as pool:
+                for indices, out in pool.imap_unordered(_worker, tasks):
+                    for k, r in zip(indices, out, strict=True):
+                        results[k] = r
+                    if bar is not None:
+                        bar.update(len(indices))
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
