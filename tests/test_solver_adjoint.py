@@ -117,6 +117,12 @@ PERTURBATIONS = [
 ]
 
 
+# The tests that use `paper_solved` run on one pytest-xdist worker (`--dist loadgroup`),
+# so that its solves run once per test run, not once per worker (measured in CI: the
+# fixture's setup took 86 s and 73 s on the two workers).
+ON_ONE_WORKER = pytest.mark.xdist_group("paper_solved")
+
+
 @pytest.fixture(scope="module")
 def paper_solved():
     """Paper scenarios solved tightly, the CONVERGED successes with an OK code kept,
@@ -162,6 +168,7 @@ def _differences(paper_solved):
         )
 
 
+@ON_ONE_WORKER
 def test_cost_gradient_matches_finite_differences_of_warm_re_solves(paper_solved):
     scen, sol, _ = paper_solved
     grads = jaxbez.sensitivity(scen, sol, config=TIGHT)
@@ -172,6 +179,7 @@ def test_cost_gradient_matches_finite_differences_of_warm_re_solves(paper_solved
         assert np.abs(fd_cost).max() > 0, name  # the field moves some optimum
 
 
+@ON_ONE_WORKER
 def test_point_derivative_matches_finite_differences_of_warm_re_solves(paper_solved):
     scen, sol, _ = paper_solved
 
@@ -201,6 +209,7 @@ def test_length_objective_cost_gradient_matches_finite_differences():
 # ------------------------------------------------ transformations, NaN policy
 
 
+@ON_ONE_WORKER
 def test_gradients_are_batch_independent_and_jit_consistent(paper_solved):
     scen, sol, _ = paper_solved
     batched = jaxbez.sensitivity(scen, sol, config=TIGHT)
