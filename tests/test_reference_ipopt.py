@@ -1,5 +1,5 @@
-"""Tests of the IPOPT reference (jaxbez.reference._ipopt): its CasADi problem against
-the JAX rows, its answers against the JAX solver and the independent verifier."""
+"""Tests of the IPOPT reference (jaxbez.reference._ipopt and _ipopt_problem): its CasADi
+problem against the JAX rows, its answers against the JAX solver and the verifier."""
 
 import dataclasses
 
@@ -11,6 +11,7 @@ import jaxbez
 from jaxbez import problem, scenarios
 from jaxbez.reference import METHODS, solve_ipopt, solve_reference, solve_scipy_batch
 from jaxbez.reference import _ipopt as ipopt
+from jaxbez.reference import _ipopt_problem as ipopt_problem
 from jaxbez.solver import SolverConfig, Status
 from jaxbez.solver import rows as solver_rows
 from jaxbez.testing import assert_matches_reference, assert_paths_verified
@@ -26,13 +27,15 @@ def paper():
 def problem_at(scen, config, slots=2):
     """The CasADi rows as a function, the parameters' pieces and a random point."""
     x0 = np.asarray(problem.initial_guess(scen, "45deg"))
-    quadratics = ipopt.vehicle_quadratics(ipopt.exact_quadratics(x0, scen, config), scen, config)
-    nlp = ipopt.problem_expressions(
+    quadratics = ipopt_problem.vehicle_quadratics(
+        ipopt_problem.exact_quadratics(x0, scen, config), scen, config
+    )
+    nlp = ipopt_problem.problem_expressions(
         scen.num_vehicles, scen.degree, scen.dim, quadratics[3].shape[1], slots
     )
     rows = casadi.Function("rows", [nlp["x"], nlp["p"]], [nlp["g"]])
     cost = casadi.Function("cost", [nlp["x"], nlp["p"]], [nlp["f"]])
-    return x0, quadratics, ipopt.geometry(x0, scen, config), rows, cost
+    return x0, quadratics, ipopt_problem.geometry(x0, scen, config), rows, cost
 
 
 def test_the_casadi_problem_is_the_jax_problem(paper, rng):
@@ -44,8 +47,8 @@ def test_the_casadi_problem_is_the_jax_problem(paper, rng):
     # Anchors at the pairs' closest points at z (slot 0), slot 1 inactive.
     _, s, t = map(np.asarray, ipopt._closest(z, x0, scen, config))
     anchors = np.zeros((len(s), 2, 5))
-    anchors[:, 0] = [ipopt.make_anchor(*st) for st in zip(s, t, strict=True)]
-    p = ipopt.parameters(quadratics, shape, anchors, config.constraint_margin)
+    anchors[:, 0] = [ipopt_problem.make_anchor(*st) for st in zip(s, t, strict=True)]
+    p = ipopt_problem.parameters(quadratics, shape, anchors, config.constraint_margin)
     values = np.asarray(rows(z, p)).reshape(-1)
     kinematic = np.asarray(solver_rows.cold_kinematic_rows(z, scale, scen, config))
     order = np.argsort(solver_rows.kinematic_order(scen.num_vehicles, scen.degree, config))
@@ -74,8 +77,10 @@ def test_a_shifted_anchor_still_gives_the_minimum_to_second_order(paper, rng):
     _, s, t = map(np.asarray, ipopt._closest(z, x0, scen, config))
     interior = (s > 0.05) & (s < 0.95) & (t > 0.05) & (t < 0.95)
     assert interior.any()
-    anchors = np.array([ipopt.make_anchor(a + SHIFT, b - SHIFT) for a, b in zip(s, t, strict=True)])
-    p = ipopt.parameters(quadratics, shape, anchors[:, None], config.constraint_margin)
+    anchors = np.array(
+        [ipopt_problem.make_anchor(a + SHIFT, b - SHIFT) for a, b in zip(s, t, strict=True)]
+    )
+    p = ipopt_problem.parameters(quadratics, shape, anchors[:, None], config.constraint_margin)
     model = np.asarray(rows(z, p)).reshape(-1)[-len(s) :]
     scale = solver_rows.scaling(x0, scen, config)
     dist, _, _ = map(np.asarray, solver_rows.cold_separation(z, scale, scen, config))

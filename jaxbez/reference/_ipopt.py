@@ -5,20 +5,17 @@ interior-point algorithm resembles): an interior-point method (Waechter & Biegle
 *Math. Program.* 106, 2006) with the exact Hessian of the Lagrangian, on the same
 problem as :func:`jaxbez.solve` and :func:`~jaxbez.reference.solve_scipy`: the scaled
 energy and the kinematic rows of :mod:`jaxbez.solver.rows` (same mode, margin and
-initial guess), and the separation of every vehicle pair.
+initial guess), and the separation of every vehicle pair
+(:mod:`jaxbez.reference._ipopt_problem` builds it).
 
-The problem is a quadratically constrained one. The energy and every kinematic row
-are exact quadratics of the scaled free points ``z (N,)`` (``|P'|^2``, ``|P''|^2`` and
-``|x - centre|^2`` are quadratic forms): their values, gradients and Hessians at
-``z = 0`` (by JAX) define them exactly, and enter one parametric CasADi problem as
-parameters, so that IPOPT's problem is built once per shape, not per scenario. The
-separation is semi-infinite (every pair of curve points); it is handled by an
-*exchange loop* over closest points: each round solves with the rows
-``|a(s_k) - b(t_k)|^2 >= ((1 + margin) E_min)^2`` at a finite set of parameter pairs
-(start: each pair's closest points at the initial guess), then a fresh local distance
-search (:func:`jaxbez.solver.rows.cold_separation`) at the answer adds the closest
-points of every pair still closer than allowed, and IPOPT starts again from the
-answer; the loop ends when no pair is violated.
+The separation is semi-infinite (every pair of curve points); it is handled by an
+*exchange loop*: each round solves with ``slots`` rows per pair, each anchored at a
+pair of curve parameters and following that local minimum of the distance (start:
+each pair's closest points at the initial guess). After a round every anchor moves to
+its local minimum at the answer (Newton), a fresh local distance search
+(:func:`jaxbez.solver.rows.cold_separation`) adds the closest points of every pair
+still closer than allowed, and IPOPT starts again from its answer and multipliers;
+the loop ends when the anchors no longer move.
 
 Success is decided by the same certified check as every solver here, never by
 IPOPT's return status (which is reported in ``message``).
@@ -27,16 +24,23 @@ IPOPT's return status (which is reported in ``message``).
 from __future__ import annotations
 
 import functools
-import math
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from jaxbez import distance, problem, scenarios
+from jaxbez import distance, problem
 from jaxbez.distance import tracking
 from jaxbez.reference._common import ReferenceResult, result_at
+from jaxbez.reference._ipopt_problem import (
+    _casadi,
+    exact_quadratics,
+    geometry,
+    make_anchor,
+    parameters,
+    problem_expressions,
+    vehicle_quadratics,
+)
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, Status
 from jaxbez.solver import rows as solver_rows
@@ -61,39 +65,6 @@ _IPOPT_STATUS = {
 }
 
 
-def _casadi():
-    try:
-        import casadi
-    except ImportError as error:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "solve_ipopt needs CasADi (with its bundled IPOPT): pip install 'jaxbez[ipopt]'."
-        ) from error
-    return casadi
-
-
-@functools.partial(jax.jit, static_argnums=2)
-def exact_quadratics(x0, scenario, config):
-    """The scaled cost and the kinematic rows as exact quadratics of ``z``.
-
-    Returns:
-        ``(c0 (), g (N,), H (N, N), k0 (R,), K1 (R, N), K2 (R, N, N))``: values,
-        gradients and Hessians at ``z = 0``.
-    """
-    scale = solver_rows.scaling(x0, scenario, config)
-    zero = jnp.zeros(x0.size)
-
-    def cost(z):
-        return solver_rows.cost(z, scale, scenario, config)
-
-    def kinematic(z):
-        return solver_rows.cold_kinematic_rows(z, scale, scenario, config)
-
-    return (
-        cost(zero), jax.grad(cost)(zero), jax.hessian(cost)(zero),
-        kinematic(zero), jax.jacfwd(kinematic)(zero), jax.hessian(kinematic)(zero),
-    )  # fmt: skip
-
-
 @functools.partial(jax.jit, static_argnums=3)
 def _refine(z, x0, scenario, config, params):
     """Every anchor ``params (P, S, 2)`` moved to its local minimum at ``z`` (Newton)."""
@@ -113,112 +84,6 @@ def _closest(z, x0, scenario, config):
     return 1.0 - dist / scenario.min_separation + config.constraint_margin, s, t
 
 
-# The Newton shift of a separation row's parameters is bounded smoothly by this.
-MAX_SHIFT = 0.05
-
-
-def _curve(ca, ctrl, s):
-    """A Bezier curve's point and first two derivatives at a symbolic ``s``.
-
-    Args:
-        ca: the casadi module. ctrl: ``n+1`` control points (``(d, 1)`` each).
-        s: a scalar expression.
-    """
-    n = len(ctrl) - 1
-
-    def bernstein(points, s):
-        k = len(points) - 1
-        return sum(math.comb(k, i) * s**i * (1 - s) ** (k - i) * p for i, p in enumerate(points))
-
-    first = [n * (ctrl[i + 1] - ctrl[i]) for i in range(n)]
-    second = [(n - 1) * (first[i + 1] - first[i]) for i in range(n - 1)]
-    return bernstein(ctrl, s), bernstein(first, s), bernstein(second, s)
-
-
-def _separation_row(ca, a, b, anchor, bound):
-    """One separation row at an anchored pair of parameters that follows the minimum.
-
-    The row is ``(1 + margin)^2 - |a(s1) - b(t1)|^2`` (units of ``E_min^2``) at the
-    parameters ``(s1, t1)`` one Newton step on ``|a(s) - b(t)|^2`` from the anchor
-    ``(s0, t0)``, the step bounded smoothly by :data:`MAX_SHIFT`: as the curves move
-    the row follows the pair's local minimum (to second order in the shift), where
-    a row at fixed parameters lags behind it (an exchange loop on fixed points
-    converged linearly, by a factor of ~4 per round, measured). The row stays the
-    distance between two curve points, so it is never more demanding than the pair's
-    true minimum. A parameter at an end of its curve (a boundary minimum) is held
-    there.
-
-    Args:
-        anchor: ``(s0, t0, s_free, t_free, active)``; an inactive slot is the row
-            ``-1``.
-    """
-    s0, t0, s_free, t_free, active = (anchor[k] for k in range(5))
-    pa, da, dda = _curve(ca, a, s0)
-    pb, db, ddb = _curve(ca, b, t0)
-    diff = pa - pb
-    gs, gt = 2 * ca.dot(diff, da), -2 * ca.dot(diff, db)
-    hss = 2 * (ca.dot(da, da) + ca.dot(diff, dda))
-    htt = 2 * (ca.dot(db, db) - ca.dot(diff, ddb))
-    hst = -2 * ca.dot(da, db)
-    # The free parameters only: a held one gets the unit curvature and no slope.
-    gs, gt, hst = s_free * gs, t_free * gt, s_free * t_free * hst
-    hss, htt = s_free * hss + (1 - s_free), t_free * htt + (1 - t_free)
-    det = ca.fmax(hss * htt - hst**2, 1e-12 * (hss**2 + htt**2) + 1e-30)
-    step_s, step_t = -(htt * gs - hst * gt) / det, -(hss * gt - hst * gs) / det
-    shrink = MAX_SHIFT / ca.sqrt(MAX_SHIFT**2 + step_s**2 + step_t**2)
-    point_a = _curve(ca, a, s0 + shrink * step_s)[0]
-    point_b = _curve(ca, b, t0 + shrink * step_t)[0]
-    gap = point_a - point_b
-    return active * (bound - ca.dot(gap, gap)) - (1 - active)
-
-
-def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slots: int):
-    """The parametric CasADi problem for these sizes: ``{"x", "p", "f", "g"}`` (SX).
-
-    Variables ``z (m F,)``, vehicle-major (``F = (n-3) d`` per vehicle). Parameters:
-    the quadratics of :func:`vehicle_quadratics` (each kinematic row is a quadratic
-    of its own vehicle's ``F`` variables), the fixed control points and the origin
-    of the free ones (units of ``E_min``), metres per unit of ``z`` over ``E_min``,
-    ``(1 + margin)^2`` and every pair's ``slots`` anchors (:func:`_separation_row`).
-    Constraints ``g(z) <= 0``: ``R`` kinematic rows per vehicle, then ``slots``
-    separation rows per pair.
-    """
-    ca = _casadi()
-    f, r = (degree - 3) * dim, num_rows
-    size = vehicles * f
-    z = ca.SX.sym("z", size)
-    c0, g, hess = ca.SX.sym("c0"), ca.SX.sym("g", size), ca.SX.sym("H", size, size)
-    params, rows = [c0, g, ca.vec(hess)], []
-    for v in range(vehicles):
-        zv = z[v * f : (v + 1) * f]
-        k0, k1, k2 = (
-            ca.SX.sym(f"k0_{v}", r),
-            ca.SX.sym(f"K1_{v}", r, f),
-            ca.SX.sym(f"K2_{v}", r, f * f),
-        )
-        rows.append(k0 + ca.mtimes(k1, zv) + 0.5 * ca.mtimes(k2, ca.vec(ca.mtimes(zv, zv.T))))
-        params += [k0, ca.vec(k1), ca.vec(k2)]
-    fixed = ca.SX.sym("fixed", dim, 4 * vehicles)  # column 4 v + k: P0, P1, P(n-1), Pn
-    origin = ca.SX.sym("origin", dim, (degree - 3) * vehicles)
-    length, bound = ca.SX.sym("length"), ca.SX.sym("r2")
-    pair_i, pair_j = distance.pair_indices(vehicles)
-    anchors = ca.SX.sym("anchors", 5, slots * len(pair_i))
-    params += [ca.vec(fixed), ca.vec(origin), length, bound, ca.vec(anchors)]
-    ctrl = []
-    for v in range(vehicles):
-        inner = [
-            origin[:, v * (degree - 3) + k] + length * z[v * f + k * dim : v * f + (k + 1) * dim]
-            for k in range(degree - 3)
-        ]
-        ends = [fixed[:, 4 * v + k] for k in range(4)]
-        ctrl.append([ends[0], ends[1], *inner, ends[2], ends[3]])
-    for p, (i, j) in enumerate(zip(pair_i, pair_j, strict=True)):
-        for k in range(slots):
-            rows.append(_separation_row(ca, ctrl[i], ctrl[j], anchors[:, p * slots + k], bound))
-    cost = c0 + ca.dot(g, z) + 0.5 * ca.dot(z, ca.mtimes(hess, z))
-    return {"x": z, "p": ca.vertcat(*params), "f": cost, "g": ca.vertcat(*rows)}
-
-
 @functools.lru_cache(maxsize=64)
 def _nlp(vehicles: int, degree: int, dim: int, num_rows: int, slots: int, options: tuple):
     """IPOPT on :func:`problem_expressions` (built once per sizes and options)."""
@@ -227,62 +92,6 @@ def _nlp(vehicles: int, degree: int, dim: int, num_rows: int, slots: int, option
     settings = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
     settings.update({f"ipopt.{key}": value for key, value in options})
     return ca.nlpsol("jaxbez_reference", "ipopt", nlp, settings)
-
-
-def vehicle_quadratics(quadratics, scenario: Scenario, config: SolverConfig):
-    """:func:`exact_quadratics`' rows regrouped per vehicle, on that vehicle's variables.
-
-    Returns:
-        ``(c0, g, H, k0 (m, R), K1 (m, R, F), K2 (m, R, F, F))`` with ``F`` the
-        variables of one vehicle, rows vehicle-major.
-    """
-    c0, g, hess, k0, k1, k2 = (np.asarray(q) for q in quadratics)
-    vehicles = scenario.num_vehicles
-    order = np.argsort(solver_rows.kinematic_order(vehicles, scenario.degree, config))
-    f = g.size // vehicles
-    blocks = np.arange(vehicles * f).reshape(vehicles, f)
-    rows = order.reshape(vehicles, -1)  # (m, R) block-order indices of each vehicle's rows
-    k1v = np.stack([k1[rows[v]][:, blocks[v]] for v in range(vehicles)])
-    k2v = np.stack([k2[rows[v]][:, blocks[v]][:, :, blocks[v]] for v in range(vehicles)])
-    return c0, g, hess, k0[rows], k1v, k2v
-
-
-def parameters(quadratics, geometry, anchors: np.ndarray, margin: float) -> np.ndarray:
-    """The parameter vector of :func:`problem_expressions` (CasADi's ``vec`` is column-major).
-
-    Args:
-        quadratics: :func:`vehicle_quadratics`.
-        geometry: ``(fixed (m, 4, d), origin (m, n-3, d), length)`` in units of
-            ``E_min``.
-        anchors: ``(P, slots, 5)``, see :func:`_separation_row`.
-        margin: ``config.constraint_margin``.
-    """
-    c0, g, hess, k0, k1, k2 = quadratics
-    fixed, origin, length = geometry
-    flat = [np.atleast_1d(c0), g, hess.ravel("F")]
-    for v in range(len(k0)):
-        flat += [k0[v], k1[v].ravel("F"), k2[v].reshape(len(k0[v]), -1).ravel("F")]
-    flat += [
-        fixed.reshape(-1, fixed.shape[-1]).T.ravel("F"),
-        origin.reshape(-1, origin.shape[-1]).T.ravel("F"),
-        np.array([length, (1.0 + margin) ** 2]),
-        anchors.reshape(-1, 5).T.ravel("F"),
-    ]  # fmt: skip
-    return np.concatenate(flat)
-
-
-def geometry(x0: np.ndarray, scenario: Scenario, config: SolverConfig):
-    """``(fixed (m, 4, d), origin (m, n-3, d), length)``: the curves' data over ``E_min``."""
-    scale = solver_rows.scaling(x0, scenario, config)
-    e_min = float(scenario.min_separation)
-    fixed = np.asarray(scenarios.fixed_control_points(scenario)) / e_min
-    return fixed, np.asarray(scale.origin) / e_min, scale.length / e_min
-
-
-def make_anchor(s: float, t: float) -> np.ndarray:
-    """An active anchor at ``(s, t)``; a parameter at an end of its curve is held."""
-    end = 1e-9
-    return np.array([s, t, end < s < 1 - end, end < t < 1 - end, 1.0], float)
 
 
 # A new closest point this close (in s or t) to one of its pair's anchors moves that
@@ -425,9 +234,8 @@ def solve_ipopt(
             status = Status.STALLED if violated else Status.CONVERGED
             break
         status = Status.STALLED  # the rows moved: converged only after another round
-        if rounds == max_exchanges or iterations >= maxiter:
-            status = Status.MAX_ITERATIONS if iterations >= maxiter else Status.STALLED
-            break
+        if iterations >= maxiter:
+            status = Status.MAX_ITERATIONS
     elapsed = time.perf_counter() - start
     free = x0 + cfg.length_scale * np.where(np.isfinite(z), z, 0.0).reshape(x0.shape)
     return result_at(
