@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import itertools
 import json
 import platform
 import resource
@@ -58,8 +59,9 @@ def invalid_batch(scen):
     return jax.tree.unflatten(treedef, leaves)
 
 
-def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, dict]:
-    config = SolverConfig(batch_size=lanes)
+def bench_batch(size: int, lanes: int, repeats: int, seed: int, inner: str = "gauss-newton"):
+    """One batch size (``lanes`` lanes) with one inner method: ``(row, solution)``."""
+    config = SolverConfig(batch_size=lanes, inner=inner)
     scen = scenarios.generate(seed, size, "paper")
     # Compile time: a first call on NaN scenarios of the same shapes compiles every
     # function and then stops at once (all INVALID_INPUT).
@@ -81,11 +83,17 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int) -> tuple[dict, d
         success=np.asarray(out.success), energy=np.asarray(out.energy),
         status=np.asarray(out.status), inner=np.asarray(out.inner_iterations),
         outer=np.asarray(out.outer_iterations), evaluations=np.asarray(out.function_evaluations),
+        cost=np.asarray(out.cost),
     )  # fmt: skip
     median = statistics.median(times)
     status = collections.Counter(Status(int(s)).name for s in solution["status"])
     success = solution["success"]
+    attempted = solution["status"] != int(Status.INFEASIBLE)
+    iterations = solution["inner"][attempted]
     row = dict(
+        inner_method=inner, mean_inner_attempted=float(iterations.mean()),
+        inner_quartiles=[float(q) for q in np.percentile(iterations, [25, 50, 75])],
+        us_per_instance_iteration=1e6 * median / max(int(solution["inner"].sum()), 1),
         batch=size, lanes=config.lanes, compile_s=compile_s, solve_s=median, runs=len(times),
         scenarios_per_s=size / median, solved_per_s=success.sum() / median,
         success_rate=float(success.mean()), peak_rss_mib=peak_rss_mib(),
@@ -148,6 +156,37 @@ def compare_ipopt(count: int, seed: int, ours: dict, slsqp: dict, slsqp_rate: fl
     return row
 
 
+def compare_methods(by_method: dict, methods: list[str]) -> list[dict]:
+    """Each inner method against the first, batch by batch (the same scenarios)."""
+    out = []
+    for (size, lanes), results in by_method.items():
+        base_row, base = results[methods[0]]
+        for method in methods[1:]:
+            row, new = results[method]
+            both = base["success"] & new["success"]
+            rel = (new["cost"][both] - base["cost"][both]) / base["cost"][both]
+            item = dict(
+                batch=size, lanes=lanes, method=method, baseline=methods[0],
+                throughput_ratio=row["scenarios_per_s"] / base_row["scenarios_per_s"],
+                solved_per_s_ratio=row["solved_per_s"] / base_row["solved_per_s"],
+                successes=int(new["success"].sum()), baseline_successes=int(base["success"].sum()),
+                common=int(both.sum()), median_rel_cost=float(np.median(rel)),
+                p90_rel_cost=float(np.percentile(rel, 90)),
+                median_abs_rel_cost=float(np.median(np.abs(rel))),
+            )  # fmt: skip
+            out.append(item)
+            print(
+                f"{method} vs {methods[0]} B={size} lanes={lanes}: throughput x"
+                f"{item['throughput_ratio']:.2f}, verified-solved/s "
+                f"x{item['solved_per_s_ratio']:.2f}, "
+                f"successes {item['successes']} vs {item['baseline_successes']}, cost on "
+                f"{item['common']} common: median rel {item['median_rel_cost']:.1e}, p90 "
+                f"{item['p90_rel_cost']:.1e}, median |rel| {item['median_abs_rel_cost']:.1e}",
+                flush=True,
+            )
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batches", default="64,256,1024,4096")
@@ -164,6 +203,11 @@ def main():
         "--ipopt", type=int, default=64,
         help="scenarios for the IPOPT loop (CasADi; the first of the SLSQP ones; 0: none)",
     )  # fmt: skip
+    parser.add_argument(
+        "--inner", default="gauss-newton",
+        help="inner methods, comma-separated: each runs every batch; the first is the "
+        "baseline of the comparison (e.g. gauss-newton,newton)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
@@ -177,24 +221,30 @@ def main():
         (int(size), int(lanes)) for size, lanes in
         (pair.split("@") for pair in args.pooled.split(",") if pair)
     ]  # fmt: skip
-    for size, lanes in runs:
-        row, solution = bench_batch(size, lanes, args.repeats, args.seed)
+    methods = args.inner.split(",")
+    by_method = collections.defaultdict(dict)
+    for (size, lanes), method in itertools.product(runs, methods):
+        row, solution = bench_batch(size, lanes, args.repeats, args.seed, method)
         rows.append(row)
-        if lanes == size:
+        by_method[size, lanes][method] = (row, solution)
+        if lanes == size and method == methods[0]:
             by_size[size] = solution
         print(
-            f"B={size:6d} lanes={row['lanes']:5d}  compile {row['compile_s']:6.1f} s  "
+            f"{method:12s} B={size:6d} lanes={row['lanes']:5d}  compile {row['compile_s']:6.1f} s  "
             f"solve {row['solve_s']:8.2f} s  "
             f"{row['scenarios_per_s']:7.1f} scen/s  {row['solved_per_s']:7.1f} solved/s  "
             f"success {row['success_rate']:.3f}  inner {row['median_inner']:.0f}  "
             f"outer {row['median_outer']:.0f}  peak RSS {row['peak_rss_mib']:.0f} MiB  "
-            f"{row['status']}",
+            f"mean inner (attempted) {row['mean_inner_attempted']:.1f} "
+            f"quartiles {row['inner_quartiles']}  "
+            f"{row['us_per_instance_iteration']:.1f} us/instance-iteration  {row['status']}",
             flush=True,
         )
+    comparisons = compare_methods(by_method, methods)
 
     if args.json and not args.slsqp:  # --slsqp 0: throughput rows only
         with open(args.json, "w") as handle:
-            json.dump(dict(batches=rows, slsqp=None), handle, indent=1)
+            json.dump(dict(batches=rows, slsqp=None, inner=comparisons), handle, indent=1)
     if not args.slsqp:
         return
     # SLSQP baseline on the first --slsqp scenarios (the same scenarios as the
@@ -239,7 +289,8 @@ def main():
         ipopt = compare_ipopt(args.ipopt, args.seed, ours, reference, slsqp_rate)
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump(dict(batches=rows, slsqp=baseline, ipopt=ipopt), handle, indent=1)
+            json.dump(dict(batches=rows, slsqp=baseline, ipopt=ipopt, inner=comparisons),
+                      handle, indent=1)  # fmt: skip
     if args.plot:
         import matplotlib
 

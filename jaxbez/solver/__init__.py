@@ -11,7 +11,9 @@ The algorithm (``docs/solver.md`` has the details and references):
 * the inner minimiser is a damped Gauss-Newton direction on the augmented Lagrangian
   with Armijo backtracking, all trial steps at once in closed form
   (:func:`jaxbez.linesearch.scale_by_parallel_backtracking`, an optax transform) by
-  default, or ``optax.lbfgs`` (``inner="lbfgs"``);
+  default; ``inner="newton"`` adds the rows' curvature and the rows the step makes
+  active (:mod:`~jaxbez.solver.newton`, :mod:`~jaxbez.solver.curvature`; fewer
+  iterations, slower per iteration); or ``optax.lbfgs`` (``inner="lbfgs"``);
 * the inner and outer iterations are one flat loop: every iteration takes one inner
   step, and an instance whose inner problem is solved updates its multipliers and
   penalty in the same iteration.

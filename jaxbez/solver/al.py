@@ -27,7 +27,7 @@ import jax.numpy as jnp
 
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import inner, rows
+from jaxbez.solver import curvature, inner, newton, rows
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.solution import RUNNING, Status
 
@@ -253,18 +253,31 @@ def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=
     shifted = jnp.maximum(0.0, g + multipliers / penalty)
     value = f + 0.5 * penalty * jnp.sum(shifted**2) - 0.5 * jnp.sum(multipliers**2) / penalty
     grad = grad_f + lin.transpose_times(penalty * shifted)
-    if config.inner == "gauss-newton":
+    if config.inner in ("gauss-newton", "newton"):
         line_value_fn = _merit_along(
             st.z, scale, scenario, trackers, config, cost=cost, f=f, grad_f=grad_f,
             hess_f=hess_f, multipliers=multipliers, penalty=penalty,
         )  # fmt: skip
+        search = dict(value=value, grad=grad, damping=st.damping, value_fn=augmented,
+                      line_value_fn=line_value_fn, config=config)  # fmt: skip
+    if config.inner == "gauss-newton":
         # Gauss-Newton model of the augmented Lagrangian: the cost's Hessian plus
         # penalty * J_A^T J_A over the rows that are active in it.
         taken = inner.gauss_newton_step(
-            st.z, value=value, grad=grad,
-            hess=hess_f + penalty * lin.gram((shifted > 0).astype(g.dtype)),
-            damping=st.damping, value_fn=augmented, line_value_fn=line_value_fn, config=config,
+            st.z, hess=hess_f + penalty * lin.gram((shifted > 0).astype(g.dtype)), **search
+        )
+    elif config.inner == "newton":
+        # The merit's model with the rows' curvature and the rows the step makes
+        # active (jaxbez.solver.newton).
+        rows_curvature = curvature.row_curvature(
+            st.z, scale, scenario, trackers, penalty * shifted, config
+        )
+        direction = newton.model_direction(
+            grad_f=grad_f, hess_f=hess_f, curvature=rows_curvature, lin=lin,
+            shifted=g + multipliers / penalty, penalty=penalty, damping=st.damping,
+            passes=config.active_set_passes,
         )  # fmt: skip
+        taken = inner.line_search_step(st.z, direction, **search)
     else:
         taken = inner.lbfgs_step(
             st.z, value=value, grad=grad, damping=st.damping, opt_state=st.opt_state,

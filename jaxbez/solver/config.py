@@ -16,7 +16,7 @@ def _host(default):
 _CHOICES = dict(
     mode=("certified", "sampled"),
     objective=("energy", "length"),
-    inner=("gauss-newton", "lbfgs"),
+    inner=("gauss-newton", "newton", "lbfgs"),
     linesearch=("parallel", "sequential"),
 )
 
@@ -30,6 +30,7 @@ _INTS = dict(
     max_backtracking=(0, 60, "the last trial step would be 2**-60"),
     segment_steps=(1, 10**5, "iterations between host visits"),
     lbfgs_memory=(1, 1000, "stored pairs per lane"),
+    active_set_passes=(0, 50, "linear solves per Newton direction, after the first"),
     bound_depth=(0, 10, "2**depth pieces per curve in every bound"),
     num_samples=(2, 10**4, "samples per path and iteration"),
     separation_samples=(2, 4096, "grid samples per path and pair"),
@@ -68,7 +69,9 @@ class SolverConfig:
             for every ``tau``) or ``"sampled"`` (the paper's). Success is always
             checked certified.
         objective: ``"energy"`` (default) or ``"length"``.
-        inner: inner minimiser, ``"gauss-newton"`` (default) or ``"lbfgs"``.
+        inner: inner minimiser, ``"gauss-newton"`` (default), ``"newton"`` (the
+            merit's model with the rows' curvature and the rows the step makes
+            active, :mod:`jaxbez.solver.newton`) or ``"lbfgs"``.
         linesearch: the Gauss-Newton step's Armijo backtracking: ``"parallel"``
             (default; every trial step at once, in closed form,
             :func:`jaxbez.linesearch.scale_by_parallel_backtracking`) or
@@ -85,6 +88,8 @@ class SolverConfig:
         segment_steps: iterations between two host visits of the lane pool (finished
             lanes take new instances then; see ``batch_size``).
         lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
+        active_set_passes: ``inner="newton"``: active-set passes on the merit's
+            model after the first linear solve (:mod:`jaxbez.solver.newton`).
         feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
             ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
         stationarity_tol: KKT tolerance on the inf-norm of the Lagrangian's gradient
@@ -151,6 +156,7 @@ class SolverConfig:
     max_backtracking: int = 10
     segment_steps: int = 25
     lbfgs_memory: int = 10
+    active_set_passes: int = 3
     feasibility_tol: float = 1e-6
     stationarity_tol: float = 1e-4
     constraint_margin: float = 1e-4

@@ -28,7 +28,14 @@ from jaxbez._types import Array
 from jaxbez.linesearch import scale_by_parallel_backtracking
 from jaxbez.solver.config import SolverConfig
 
-__all__ = ["InnerStep", "damped_newton_direction", "gauss_newton_step", "lbfgs", "lbfgs_step"]
+__all__ = [
+    "InnerStep",
+    "damped_newton_direction",
+    "gauss_newton_step",
+    "lbfgs",
+    "lbfgs_step",
+    "line_search_step",
+]
 
 # Levenberg-Marquardt damping of the inner model, in units of the scaled cost's
 # curvature (the cost is divided by its initial value, lengths are in km).
@@ -91,37 +98,34 @@ def damped_newton_direction(hess: Array, grad: Array, damping: Array, objective:
     return -vectors @ ((vectors.T @ grad) / (jnp.abs(eigenvalues) + damping))
 
 
-def gauss_newton_step(
+def line_search_step(
     z: Array,
+    direction: Array,
     *,
     value: Array,
     grad: Array,
-    hess: Array,
     damping: Array,
     value_fn: Callable[[Array], Array],
     line_value_fn: Callable[[Array], Callable[[Array], Array]],
     config: SolverConfig,
 ) -> InnerStep:
-    """A damped Gauss-Newton step with Armijo backtracking.
+    """Armijo backtracking along ``direction`` and the damping's update.
 
     Args:
-        z: ``(N,)`` the current point.
+        z: ``(N,)`` the current point; direction: ``(N,)`` the search direction
+            (steepest descent replaces it where it is not a finite descent direction).
         value: ``()`` the merit at ``z``; grad: ``(N,)`` its gradient.
-        hess: ``(N, N)`` the Gauss-Newton model of the merit's Hessian.
         damping: ``()`` the current Levenberg-Marquardt damping.
         value_fn: the merit at a point (the sequential search).
         line_value_fn: ``direction -> (rates (T,) -> merit (T,))``, the merit at
             ``z + rate * direction`` for all rates at once (the parallel search).
-        config: ``linesearch``, ``max_backtracking`` and ``objective`` are read.
+        config: ``linesearch`` and ``max_backtracking`` are read.
 
     Returns:
         :class:`InnerStep`: the point moves only if the merit fell; the damping
         falls after a full step and grows after a short or rejected one.
     """
     linesearch = _linesearch(config)
-    hess = 0.5 * (hess + hess.T)
-    direction = damped_newton_direction(hess, grad, damping, config.objective)
-    # Not a descent direction (numerically): fall back to steepest descent.
     direction = jnp.where(
         jnp.all(jnp.isfinite(direction)) & (direction @ grad < 0), direction, -grad
     )
@@ -142,6 +146,37 @@ def gauss_newton_step(
         DAMPING_MIN, DAMPING_MAX,
     )  # fmt: skip
     return InnerStep(jnp.where(accepted, z + updates, z), trials, damping, None)
+
+
+def gauss_newton_step(
+    z: Array,
+    *,
+    value: Array,
+    grad: Array,
+    hess: Array,
+    damping: Array,
+    value_fn: Callable[[Array], Array],
+    line_value_fn: Callable[[Array], Callable[[Array], Array]],
+    config: SolverConfig,
+) -> InnerStep:
+    """A damped Gauss-Newton step with Armijo backtracking.
+
+    The direction is ``-(hess + damping I)^-1 grad``
+    (:func:`damped_newton_direction`); the rest is :func:`line_search_step`'s.
+
+    Args:
+        z: ``(N,)`` the current point.
+        value: ``()`` the merit at ``z``; grad: ``(N,)`` its gradient.
+        hess: ``(N, N)`` the Gauss-Newton model of the merit's Hessian.
+        damping: ``()`` the current Levenberg-Marquardt damping.
+        value_fn, line_value_fn, config: as :func:`line_search_step` (``objective``
+            is read too).
+    """
+    hess = 0.5 * (hess + hess.T)
+    direction = damped_newton_direction(hess, grad, damping, config.objective)
+    return line_search_step(z, direction, value=value, grad=grad, damping=damping,
+                            value_fn=value_fn, line_value_fn=line_value_fn,
+                            config=config)  # fmt: skip
 
 
 def lbfgs_step(

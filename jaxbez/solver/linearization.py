@@ -37,6 +37,12 @@ class Linearization(NamedTuple):
         kin = jnp.einsum("vrl,vr->vl", self.kinematic, weights[: m * rows].reshape(m, rows))
         return kin.reshape(-1) + self.separation.T @ weights[m * rows :]
 
+    def times(self, direction: Array) -> Array:
+        """``J direction``: ``(N,)`` -> ``(G,)``, the rows' first-order change."""
+        m, _, local = self.kinematic.shape
+        kin = jnp.einsum("vrl,vl->vr", self.kinematic, direction.reshape(m, local))
+        return jnp.concatenate([kin.reshape(-1), self.separation @ direction])
+
     def gram(self, weights: Array) -> Array:
         """``J^T diag(weights) J``: ``(G,)`` -> ``(N, N)``, block-diagonal plus separation."""
         m, rows, local = self.kinematic.shape

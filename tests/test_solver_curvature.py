@@ -1,0 +1,109 @@
+"""Tests of jaxbez.solver.curvature: the rows' weighted second derivatives against autodiff."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbez import bezier, distance, problem, scenarios
+from jaxbez.distance import tracking
+from jaxbez.solver import SolverConfig, curvature, rows
+
+CONFIG = SolverConfig()
+
+
+def _instance(seed=0, k=1, **kwargs):
+    scen = scenarios.generate(seed, k + 1, "paper", **kwargs)[k]
+    x0 = problem.initial_guess(scen)
+    scale = rows.scaling(x0, scen, CONFIG)
+    z = 0.3 * jax.random.normal(jax.random.key(seed + 1), (x0.size,))
+    return scen, scale, z
+
+
+def _stationary_trackers(z, scale, scen):
+    """Trackers refined to stationary points (where the following curvature is exact)."""
+    ctrl = problem.control_points(scale.free(z), scen)
+    pair_i, pair_j = distance.pair_indices(scen.num_vehicles)
+    start = rows.initial_trackers(z, scale, scen, CONFIG)
+    return jax.vmap(lambda a, b, t: tracking.refine_pairs(a, b, t, 30)[0])(
+        ctrl[pair_i], ctrl[pair_j], start
+    )
+
+
+@pytest.mark.parametrize("degree", [7])
+def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
+    scen, scale, z = _instance(degree=degree)
+    trackers = rows.initial_trackers(z, scale, scen, CONFIG)
+    values = rows.tracked_rows(z, scale, scen, trackers, CONFIG)
+    count = values.shape[0] - trackers.shape[0] * trackers.shape[1]
+    weights = jax.random.uniform(jax.random.key(5), values.shape).at[count:].set(0.0)
+
+    def weighted(v):
+        return weights @ rows.tracked_rows(v, scale, scen, trackers, CONFIG)
+
+    expected = jax.jit(jax.hessian(weighted))(z)
+    got = jax.jit(curvature.row_curvature, static_argnums=5)(
+        z, scale, scen, trackers, weights, CONFIG
+    )
+    np.testing.assert_allclose(got, expected, atol=1e-12 * float(jnp.max(jnp.abs(expected))))
+    # Block-diagonal: one vehicle's rows do not couple its variables with another's.
+    local = got.shape[0] // scen.num_vehicles
+    assert float(jnp.max(jnp.abs(got[:local, local:]))) == 0.0
+
+
+def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
+    """With the trackers following the curves (the implicit function theorem at a
+    stationary pair), the curvature is that of the local minimum of the distance."""
+    scen, scale, z = _instance()
+    trackers = _stationary_trackers(z, scale, scen)
+    values = rows.tracked_rows(z, scale, scen, trackers, CONFIG)
+    count = values.shape[0] - trackers.shape[0] * trackers.shape[1]
+    pair_i, pair_j = distance.pair_indices(scen.num_vehicles)
+    ctrl = problem.control_points(scale.free(z), scen)
+
+    def half_distance2(st, p):
+        diff = bezier.evaluate(ctrl[pair_i[p]], st[:1]) - bezier.evaluate(ctrl[pair_j[p]], st[1:])
+        return 0.5 * jnp.sum(diff**2)
+
+    def followed(v, weights):
+        ctrl = problem.control_points(scale.free(v), scen)
+        moved, _ = jax.vmap(tracking.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
+        return weights @ rows.tracked_rows(v, scale, scen, moved, CONFIG)
+
+    @jax.jit
+    def both(v, weights):  # one compilation for every row
+        expected = jax.hessian(followed)(v, weights)
+        return expected, curvature.row_curvature(v, scale, scen, trackers, weights, CONFIG)
+
+    slope_of = jax.jit(jax.grad(half_distance2), static_argnums=1)
+    tested = 0
+    for row in range(count, values.shape[0]):
+        p, k = divmod(row - count, trackers.shape[1])
+        # Only at stationary pairs (interior parameters with a zero gradient): a
+        # tracker held at an end with a nonzero slope in the other parameter is not.
+        slope = slope_of(trackers[p, k], p)
+        if float(jnp.max(jnp.abs(slope))) > 1e-4:
+            continue
+        tested += 1
+        weights = jnp.zeros_like(values).at[row].set(1.0)
+        expected, got = both(z, weights)
+        # The refined trackers are stationary to ~1e-8 (the exact formula assumes 0).
+        np.testing.assert_allclose(got, expected, atol=1e-6 * float(jnp.max(jnp.abs(expected))))
+    assert tested >= 4
+
+
+def test_one_vehicle_has_only_kinematic_rows():
+    alone = scenarios.generate(0, 1, "paper", num_vehicles=1)[0]
+    x0 = problem.initial_guess(alone)
+    scale = rows.scaling(x0, alone, CONFIG)
+    no_pairs = jnp.zeros((0, CONFIG.separation_trackers, 2))
+    z = jnp.zeros(x0.size)
+    count = rows.tracked_rows(z, scale, alone, no_pairs, CONFIG).shape[0]
+    weights = jnp.linspace(0.0, 1.0, count)
+    expected = jax.jit(
+        jax.hessian(lambda v: weights @ rows.tracked_rows(v, scale, alone, no_pairs, CONFIG))
+    )(z)
+    got = jax.jit(curvature.row_curvature, static_argnums=5)(
+        z, scale, alone, no_pairs, weights, CONFIG
+    )
+    np.testing.assert_allclose(got, expected, atol=1e-12 * float(jnp.max(jnp.abs(expected))))
