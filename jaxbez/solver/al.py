@@ -258,13 +258,13 @@ def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=
             st.z, scale, scenario, trackers, config, cost=cost, f=f, grad_f=grad_f,
             hess_f=hess_f, multipliers=multipliers, penalty=penalty,
         )  # fmt: skip
-        search = dict(value=value, grad=grad, damping=st.damping, value_fn=augmented,
-                      line_value_fn=line_value_fn, config=config)  # fmt: skip
+        line_search = dict(value=value, grad=grad, damping=st.damping, value_fn=augmented,
+                           line_value_fn=line_value_fn, config=config)  # fmt: skip
     if config.inner == "gauss-newton":
         # Gauss-Newton model of the augmented Lagrangian: the cost's Hessian plus
         # penalty * J_A^T J_A over the rows that are active in it.
         taken = inner.gauss_newton_step(
-            st.z, hess=hess_f + penalty * lin.gram((shifted > 0).astype(g.dtype)), **search
+            st.z, hess=hess_f + penalty * lin.gram((shifted > 0).astype(g.dtype)), **line_search
         )
     elif config.inner == "newton":
         # The merit's model with the rows' curvature and the rows the step makes
@@ -277,7 +277,7 @@ def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=
             shifted=g + multipliers / penalty, penalty=penalty, damping=st.damping,
             passes=config.active_set_passes,
         )  # fmt: skip
-        taken = inner.line_search_step(st.z, direction, **search)
+        taken = inner.line_search_step(st.z, direction, **line_search)
     else:
         taken = inner.lbfgs_step(
             st.z, value=value, grad=grad, damping=st.damping, opt_state=st.opt_state,

@@ -26,8 +26,10 @@ Optim. 13, 2002) and solves one damped ``N x N`` system. ``q`` is convex where
 ``H_f + C`` is positive definite, and then ``q(d) < q(0)`` makes ``d`` a descent
 direction of the merit (its slope at ``d = 0`` is the merit's). Where ``H_f + C +
 damping I`` has no Cholesky factor (the separation rows' curvature can make it
-indefinite) the passes run on the Gauss-Newton model (``C = 0``) instead. The step
-along ``d`` is the Gauss-Newton step's Armijo search on the true merit.
+indefinite) the passes run on the Gauss-Newton model (``C = 0``) instead (for the
+arc length, whose Hessian is indefinite, a direction without a factor is not finite
+and the line search takes steepest descent). The step along ``d`` is the Gauss-Newton
+step's Armijo search on the true merit.
 """
 
 from __future__ import annotations
