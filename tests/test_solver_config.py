@@ -18,6 +18,9 @@ from jaxbez.solver import SolverConfig
         (dict(penalty_growth=1.0), "penalty_growth"),
         (dict(constraint_margin=-1e-3), "constraint_margin"),
         (dict(feasibility_tol=float("nan")), "feasibility_tol"),
+        (dict(active_set_passes=-1), "active_set_passes"),
+        (dict(active_set_passes=51), "active_set_passes"),
+        (dict(active_set_passes=2.0), "active_set_passes"),
     ],
 )
 def test_bad_config_raises_value_error(changes, message):
