@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import pathlib
+import threading
+import warnings
 
 import jax
+import jax.export
+import numpy as np
 
-__all__ = ["ENVIRONMENT_VARIABLE", "enable_compilation_cache"]
+__all__ = ["ENVIRONMENT_VARIABLE", "StoredProgram", "enable_compilation_cache"]
 
 ENVIRONMENT_VARIABLE = "JAXBEZ_COMPILATION_CACHE"
 
@@ -23,7 +29,9 @@ def enable_compilation_cache(directory=None, *, min_compile_seconds: float = 0.5
     The solver's kernels take tens of seconds to compile on a laptop CPU; with the
     cache, a later process (a script run again, a test worker, a sweep worker)
     loads them in seconds. Programs are keyed by JAX's own fingerprint (code, shapes,
-    flags, JAX version), so a stale entry is never used. Setting the environment
+    flags, JAX version), so a stale entry is never used. The solver's kernels also
+    keep their traced programs there (:class:`StoredProgram`), so that a later
+    process does not trace them either. Setting the environment
     variable ``JAXBEZ_COMPILATION_CACHE`` to a directory (or to ``1`` for the default
     one) before ``import jaxbez`` does the same.
 
@@ -54,3 +62,111 @@ def enable_from_environment() -> None:
     value = os.environ.get(ENVIRONMENT_VARIABLE, "").strip()
     if value and value.lower() not in ("0", "false", "no"):
         enable_compilation_cache(None if value.lower() in ("1", "true", "yes") else value)
+
+
+# ------------------------------------------------------------- stored programs
+
+_PROGRAMS = "jaxbez-programs"  # subdirectory of the compilation cache
+
+
+def _dtype(x):
+    return x.dtype if hasattr(x, "dtype") else np.result_type(x)
+
+
+@functools.lru_cache(maxsize=1)
+def _source_digest() -> str:
+    """A hash of every source file of the package: a changed line is another program."""
+    root = pathlib.Path(__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+class StoredProgram:
+    """A jitted function whose traced program is kept beside the compilation cache.
+
+    With the persistent cache on (:func:`enable_compilation_cache`, or JAX's
+    ``jax_compilation_cache_dir``), a new process would still trace and lower every
+    kernel before the cache can give it the compiled code: seconds per kernel (the
+    lane group's AL segment alone: ~4 s of 4.5 s on a warm cache). A
+    ``StoredProgram`` exports its function once per argument signature
+    (:func:`jax.export.export`, the lowered StableHLO), writes it to
+    ``<cache>/jaxbez-programs/``, and a later process loads it and calls it through
+    :meth:`jax.export.Exported.call`, which needs no tracing of the original Python;
+    the compiled code then comes from the cache as before. Without the cache, or
+    where the arguments cannot be serialised (a pytree type without a registered
+    serialisation), it is the jitted function itself.
+
+    The file name hashes the program's ``name``, its ``key`` (e.g. the config), the
+    argument signature (tree, shapes, dtypes), a hash of the package's source files
+    and the JAX and jaxlib versions, so that an entry is never reused for other code.
+    """
+
+    def __init__(self, name: str, jitted, key: str = ""):
+        self._name, self._jitted, self._key = name, jitted, key
+        self._calls: dict = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, *args):
+        program = self._program(args)
+        if program is None:
+            return self._jitted(*args)
+        return program[1](*args)
+
+    def shapes(self, *args):
+        """The output's shapes and dtypes (``jax.ShapeDtypeStruct`` leaves) for ``args``.
+
+        From the stored program where there is one (no tracing), else
+        :func:`jax.eval_shape`.
+        """
+        program = self._program(args)
+        if program is None or program[0] is None:
+            return jax.eval_shape(self._jitted, *args)
+        exported = program[0]
+        structs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.out_avals]
+        return jax.tree.unflatten(exported.out_tree, structs)
+
+    def _program(self, args):
+        """``(exported or None, callable)`` for ``args``' signature; ``None`` without a cache."""
+        directory = jax.config.jax_compilation_cache_dir
+        if not directory:
+            return None
+        leaves, tree = jax.tree.flatten(args)
+        signature = (str(tree), tuple((np.shape(x), str(_dtype(x))) for x in leaves))
+        program = self._calls.get(signature)
+        if program is None:
+            with self._lock:
+                program = self._calls.get(signature)
+                if program is None:
+                    program = self._calls[signature] = self._load(args, signature, directory)
+        return program
+
+    def _load(self, args, signature, directory):
+        import jaxlib
+
+        text = repr((self._name, self._key, signature, _source_digest(), jax.__version__,
+                     jaxlib.__version__))  # fmt: skip
+        digest = hashlib.sha256(text.encode()).hexdigest()[:32]
+        path = pathlib.Path(directory) / _PROGRAMS / f"{self._name}-{digest}.bin"
+        if path.exists():
+            try:
+                program = jax.export.deserialize(bytearray(path.read_bytes()))
+                return program, jax.jit(program.call)
+            except Exception as error:  # a damaged entry must not stop a solve
+                message = f"jaxbez: ignoring the unreadable stored program {path}"
+                warnings.warn(f"{message} ({type(error).__name__}); tracing it again.",
+                              stacklevel=3)  # fmt: skip
+        try:
+            program = jax.export.export(self._jitted)(*args)
+            blob = program.serialize()
+        except (ValueError, TypeError, ImportError):
+            return None, self._jitted  # not serialisable (e.g. a pytree type): trace as usual
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partial = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
+            partial.write_bytes(blob)
+            os.replace(partial, path)  # atomic: concurrent writers write the same bytes
+        except OSError:
+            pass  # a read-only cache: use the program without keeping it
+        return program, jax.jit(program.call)

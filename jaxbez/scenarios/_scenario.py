@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import jax
+import jax.export
 import jax.numpy as jnp
 import numpy as np
 
@@ -128,6 +129,12 @@ def _unflatten(degree, children) -> Scenario:
 
 
 jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
+# Compiled kernels that take scenarios can be stored on disk (jaxbez._cache.StoredProgram).
+jax.export.register_pytree_node_serialization(
+    Scenario, serialized_name="jaxbez.Scenario",
+    serialize_auxdata=lambda degree: str(degree).encode(),
+    deserialize_auxdata=lambda data: int(bytes(data).decode()),
+)  # fmt: skip
 
 
 def _normalise(s: Scenario) -> dict[str, Array]:

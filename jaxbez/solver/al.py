@@ -23,6 +23,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax
+import jax.export
 import jax.numpy as jnp
 
 from jaxbez._types import Array
@@ -67,6 +68,11 @@ class State(NamedTuple):
     opt_state: object
     hess_f0: Array
     damping: Array
+
+
+# The pool's kernels take and return States: their programs are stored on disk
+# (jaxbez._cache.StoredProgram), which needs the type's serialisation.
+jax.export.register_namedtuple_serialization(State, serialized_name="jaxbez.solver.al.State")
 
 
 def _sanitize(x0: Array, scenario: Scenario) -> tuple[Array, Array]:

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier, distance, problem
+from jaxbez._cache import StoredProgram
 from jaxbez._checks import check_free
 from jaxbez._chunks import map_padded
 from jaxbez._types import Array
@@ -94,7 +95,7 @@ def _compiled_finish(config: SolverConfig):
         unit = jax.vmap(lambda x, s: scaling(x, s, config).cost)(starts, scenario)
         return ctrl, energy, length, max_violation, min_sep, unit
 
-    return jax.jit(finish_chunk)
+    return StoredProgram("finish", jax.jit(finish_chunk), repr(config))
 
 
 def finish(

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import feasibility, problem
+from jaxbez._cache import StoredProgram
 from jaxbez._chunks import map_padded, take
 from jaxbez.scenarios import FIELDS, Scenario, check_batch
 from jaxbez.solver import certification, kernel, rows
@@ -92,7 +93,7 @@ def _compiled_guesses(num_starts: int, seed: int, spread: float):
             )
         return jnp.stack(guesses)
 
-    return jax.jit(jax.vmap(one))
+    return StoredProgram("guesses", jax.jit(jax.vmap(one)), repr((num_starts, seed, spread)))
 
 
 def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:

@@ -23,6 +23,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from jaxbez._cache import StoredProgram
 from jaxbez._chunks import take
 from jaxbez.solver import al, rows
 from jaxbez.solver.config import SolverConfig
@@ -69,7 +70,7 @@ def compiled_start(config: SolverConfig):
         )
         return state
 
-    return jax.jit(start)
+    return StoredProgram("start", jax.jit(start), repr(config))
 
 
 @functools.lru_cache(maxsize=16)
@@ -110,7 +111,7 @@ def compiled_segment(config: SolverConfig):
         )
         return state
 
-    return jax.jit(run_group)
+    return StoredProgram("segment", jax.jit(run_group), repr(config))
 
 
 @functools.lru_cache(maxsize=16)
@@ -126,10 +127,18 @@ def compiled_check(config: SolverConfig):
         scale = rows.scaling(x0, scenario, config)
         return jnp.max(rows.cold_rows(z, scale, scenario, config)) > config.feasibility_tol
 
-    return jax.jit(jax.vmap(violated))
+    return StoredProgram("check", jax.jit(jax.vmap(violated)), repr(config))
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_init(config: SolverConfig):
+    """jit: one instance's :func:`al.init` (its output shapes; stored, not traced, on a
+    warm cache)."""
+    return StoredProgram("init", jax.jit(lambda x, s: al.init(x, s, config)), repr(config))
 
 
 def initial_state(config: SolverConfig, x0, scenario):
     """A zero state of the pool's shape (``x0 (L, ...)``, ``scenario (L,)``)."""
-    shapes = jax.eval_shape(jax.vmap(lambda x, s: al.init(x, s, config)), x0, scenario)
-    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+    shapes = _compiled_init(config).shapes(x0[0], take(scenario, 0))
+    lanes = x0.shape[0]
+    return jax.tree.map(lambda x: jnp.zeros((lanes, *x.shape), x.dtype), shapes)

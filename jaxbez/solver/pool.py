@@ -24,7 +24,6 @@ import functools
 from concurrent.futures import ThreadPoolExecutor
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxbez._chunks import cpu_threads, padded_chunks, take
@@ -63,25 +62,22 @@ def check_lanes(z, lane_x0, lane_scenario, selected: np.ndarray, config: SolverC
     return out
 
 
-@jax.jit
-def _add_counts(state, offsets):
-    """``state`` with ``offsets (L, 3)`` added to (outer, steps, evaluations)."""
-    return state._replace(**{
-        name: getattr(state, name) + offsets[:, k].astype(getattr(state, name).dtype)
-        for k, name in enumerate(_COUNTS)
-    })  # fmt: skip
-
-
 def _carry_counts(state, lanes: np.ndarray, counts: np.ndarray):
     """The repaired ``lanes`` continue from ``counts (k, 3)`` (outer, steps, evaluations).
 
-    One compiled addition over all lanes (zeros elsewhere), in every segment: a
-    per-lane update would compile again for every number of repaired lanes, and a
-    first repair would compile it in the middle of a solve.
+    On the host's (numpy) state: nothing to compile.
     """
-    offsets = np.zeros((state.steps.shape[0], len(_COUNTS)), np.int64)
-    offsets[lanes] = counts
-    return _add_counts(state, offsets)
+    changes = {}
+    for k, name in enumerate(_COUNTS):
+        field = np.array(getattr(state, name))
+        field[lanes] += counts[:, k].astype(field.dtype)
+        changes[name] = field
+    return state._replace(**changes)
+
+
+def _host(tree):
+    """The pytree's leaves as numpy arrays (indexing them compiles nothing)."""
+    return jax.tree.map(np.asarray, tree)
 
 
 def _arrange(lane: np.ndarray, full: np.ndarray, *, keep, new, idle) -> np.ndarray:
@@ -102,9 +98,9 @@ def run_groups(segment, state, lane_x0, lane_scenario, groups: int, width: int, 
         inputs = (jax.tree.map(lambda x: x[part], tree) for tree in (state, lane_x0, lane_scenario))
         return jax.block_until_ready(segment(*inputs))
 
-    done = list(executor.map(run, range(groups)))
-    rest = jax.tree.map(lambda x: x[groups * width :], state)
-    return jax.tree.map(lambda *parts: jnp.concatenate(parts), *done, rest)
+    done = [_host(part) for part in executor.map(run, range(groups))]
+    rest = jax.tree.map(lambda x: np.asarray(x)[groups * width :], state)
+    return jax.tree.map(lambda *parts: np.concatenate(parts), *done, rest)
 
 
 def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress):
@@ -128,7 +124,7 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress)
     repaired = np.zeros(total, bool)
     item = np.full(lanes, -1)  # the instance on each lane; -1: idle
     lane_x0, lane_scenario = starts[np.zeros(lanes, int)], take(scenario, np.zeros(lanes, int))
-    state = kernel.initial_state(key, lane_x0, lane_scenario)  # idle: not RUNNING
+    state = _host(kernel.initial_state(key, lane_x0, lane_scenario))  # idle: not RUNNING
     leaves, treedef = jax.tree.flatten(state)
     final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
     pending, again = 0, np.zeros(lanes, bool)
@@ -156,7 +152,7 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress)
             if not occupied:
                 break
             if fresh.any():
-                state = start(state, lane_x0, lane_scenario, fresh)
+                state = _host(start(state, lane_x0, lane_scenario, fresh))
             state = _carry_counts(state, np.arange(len(running), used), counts)
             groups = -(-occupied // width)
             state = run_groups(segment, state, lane_x0, lane_scenario, groups, width, executor)

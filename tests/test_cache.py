@@ -1,0 +1,90 @@
+"""Tests of jaxbez._cache: stored programs beside the persistent compilation cache."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbez import scenarios
+from jaxbez._cache import StoredProgram
+
+
+@pytest.fixture
+def cache_dir(tmp_path):
+    """The compilation cache directory set to a fresh one for the test, then restored."""
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
+    yield tmp_path
+    jax.config.update("jax_compilation_cache_dir", before)
+
+
+def _counted():
+    """A jitted function that counts how often Python traces it."""
+    traces = []
+
+    def f(x, scenario):
+        traces.append(1)
+        return {"sum": jnp.sum(x) * scenario.duration, "twice": 2.0 * x}
+
+    return jax.jit(f), traces
+
+
+def _files(directory):
+    return sorted(p.name for p in (directory / "jaxbez-programs").glob("*.bin"))
+
+
+def test_a_stored_program_is_loaded_without_tracing_again(cache_dir):
+    x = np.arange(6.0).reshape(2, 3)
+    scen = scenarios.generate(0, 1, "paper")[0]
+    jitted, traces = _counted()
+    first = StoredProgram("demo", jitted, key="k")(x, scen)
+    expected = jitted(x, scen)
+    assert _files(cache_dir) and _files(cache_dir)[0].startswith("demo-")
+    jax.tree.map(np.testing.assert_array_equal, first, expected)
+    count = len(traces)
+    # A new instance (as in a new process) reads the file: the function is not traced.
+    again = StoredProgram("demo", jitted, key="k")
+    out = again(x, scen)
+    assert len(traces) == count
+    jax.tree.map(np.testing.assert_array_equal, out, expected)
+    shapes = again.shapes(x, scen)
+    assert shapes["twice"].shape == (2, 3) and shapes["sum"].dtype == jnp.float64
+    assert len(traces) == count
+    # Another key or another shape is another program.
+    StoredProgram("demo", jitted, key="other")(x, scen)
+    StoredProgram("demo", jitted, key="k")(np.ones((4, 3)), scen)
+    assert len(_files(cache_dir)) == 3
+
+
+def test_without_a_cache_or_a_serialisable_type_it_is_the_jitted_function(cache_dir):
+    class Box:  # a pytree type without a registered serialisation
+        def __init__(self, value):
+            self.value = value
+
+    jax.tree_util.register_pytree_node(Box, lambda b: ((b.value,), None), lambda _, c: Box(*c))
+    program = StoredProgram("box", jax.jit(lambda b: b.value + 1.0))
+    np.testing.assert_array_equal(program(Box(np.ones(3))), np.full(3, 2.0))
+    assert not list(cache_dir.glob("jaxbez-programs/box-*"))
+    jax.config.update("jax_compilation_cache_dir", None)
+    jitted, _ = _counted()
+    plain = StoredProgram("plain", jitted)
+    scen = scenarios.generate(0, 1, "paper")[0]
+    out = plain(np.ones(2), scen)
+    assert float(out["sum"]) == pytest.approx(2.0 * float(scen.duration))
+    np.testing.assert_allclose(plain.shapes(np.ones(2), scen)["twice"].shape, (2,))
+    assert not list(cache_dir.glob("jaxbez-programs/plain-*"))
+
+
+def test_a_damaged_entry_is_traced_again_with_a_warning(cache_dir):
+    jitted, traces = _counted()
+    scen = scenarios.generate(0, 1, "paper")[0]
+    StoredProgram("demo", jitted)(np.ones(3), scen)
+    (entry,) = (cache_dir / "jaxbez-programs").glob("demo-*.bin")
+    entry.write_bytes(b"not a program")
+    with pytest.warns(UserWarning, match="unreadable stored program"):
+        out = StoredProgram("demo", jitted)(np.ones(3), scen)
+    assert entry.read_bytes() != b"not a program"  # exported again and rewritten
+    assert traces  # the function was traced (here by the jit's own cache, once)
+    np.testing.assert_array_equal(out["twice"], np.full(3, 2.0))
+    fresh = StoredProgram("demo", jitted)
+    np.testing.assert_array_equal(fresh(np.ones(3), scen)["twice"], np.full(3, 2.0))
