@@ -99,8 +99,9 @@ class StoredProgram:
     serialisation), it is the jitted function itself.
 
     The file name hashes the program's ``name``, its ``key`` (e.g. the config), the
-    argument signature (tree, shapes, dtypes), a hash of the package's source files
-    and the JAX and jaxlib versions, so that an entry is never reused for other code.
+    argument signature (tree, shapes, dtypes), a hash of the package's source files,
+    the JAX and jaxlib versions and the default backend (an exported program runs on
+    the platform it was lowered for), so that an entry is never reused for other code.
     """
 
     def __init__(self, name: str, jitted, key: str = ""):
@@ -146,7 +147,7 @@ class StoredProgram:
         import jaxlib
 
         text = repr((self._name, self._key, signature, _source_digest(), jax.__version__,
-                     jaxlib.__version__))  # fmt: skip
+                     jaxlib.__version__, jax.default_backend()))  # fmt: skip
         digest = hashlib.sha256(text.encode()).hexdigest()[:32]
         path = pathlib.Path(directory) / _PROGRAMS / f"{self._name}-{digest}.bin"
         if path.exists():
