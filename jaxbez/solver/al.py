@@ -218,34 +218,15 @@ def _merit_along(z, scale, scenario, trackers, config, *, cost, f, grad_f, hess_
     return line_value_fn
 
 
-def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=True) -> State:
-    """One iteration of an instance: outer update where due, then one inner step.
+def _inner_step(st: State, scale, scenario, trackers, config: SolverConfig, *, cost, f, grad_f,
+                hess_f, lin: rows.Linearization, multipliers, penalty, restart):  # fmt: skip
+    """One inner step on the augmented Lagrangian (``config.inner``): ``(step, merit at z)``.
 
-    Args:
-        st: the state (``st.status == RUNNING``; the caller keeps finished ones).
-        x0: ``(m, n-3, d)`` the instance's start (m): the origin of ``z``.
-        scenario: the instance's scenario (no batch axes).
-        config: the solver options.
-        search: run the trackers' grid search (else Newton refinement only).
+    The merit ``f + penalty/2 sum(max(0, g + multipliers/penalty)^2) - ...`` with the
+    rows at the iteration's (fixed) trackers; ``lin`` holds the rows and their
+    Jacobian at ``st.z``, ``restart`` marks a new subproblem (L-BFGS memory).
     """
-    x0, _ = _sanitize(x0, scenario)
-    scale = rows.scaling(x0, scenario, config)
-
-    def cost(z):
-        return rows.cost(z, scale, scenario, config)
-
-    # Between iterations the trackers follow the moving curves (and may take a newly
-    # found closest pair); within the iteration they are fixed, so the line search
-    # sees the same smooth rows as the Jacobian.
-    trackers = rows.update_trackers(st.z, scale, scenario, st.trackers, config, search)
-    lin = rows.tracked_jacobian(st.z, scale, scenario, trackers, config)
     g = lin.values
-    f, grad_f = jax.value_and_grad(cost)(st.z)
-    hess_f = st.hess_f0 if config.objective == "energy" else jax.hessian(cost)(st.z)
-    out = _outer(st, g, grad_f, lin, config)
-    multipliers, penalty = out.multipliers, out.penalty
-    outer = st.outer + out.inner_done
-    since_update = jnp.where(out.inner_done, 0, st.since_update)
 
     def augmented(z):
         # The trackers the gradient was taken with: value and slope agree.
@@ -287,8 +268,45 @@ def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=
     else:
         taken = inner.lbfgs_step(
             st.z, value=value, grad=grad, damping=st.damping, opt_state=st.opt_state,
-            restart=out.inner_done, value_fn=augmented, config=config,
+            restart=restart, value_fn=augmented, config=config,
         )  # fmt: skip
+
+    return taken, value
+
+
+def step(st: State, x0: Array, scenario: Scenario, config: SolverConfig, search=True) -> State:
+    """One iteration of an instance: outer update where due, then one inner step.
+
+    Args:
+        st: the state (``st.status == RUNNING``; the caller keeps finished ones).
+        x0: ``(m, n-3, d)`` the instance's start (m): the origin of ``z``.
+        scenario: the instance's scenario (no batch axes).
+        config: the solver options.
+        search: run the trackers' grid search (else Newton refinement only).
+    """
+    x0, _ = _sanitize(x0, scenario)
+    scale = rows.scaling(x0, scenario, config)
+
+    def cost(z):
+        return rows.cost(z, scale, scenario, config)
+
+    # Between iterations the trackers follow the moving curves (and may take a newly
+    # found closest pair); within the iteration they are fixed, so the line search
+    # sees the same smooth rows as the Jacobian.
+    trackers = rows.update_trackers(st.z, scale, scenario, st.trackers, config, search)
+    lin = rows.tracked_jacobian(st.z, scale, scenario, trackers, config)
+    g = lin.values
+    f, grad_f = jax.value_and_grad(cost)(st.z)
+    hess_f = st.hess_f0 if config.objective == "energy" else jax.hessian(cost)(st.z)
+    out = _outer(st, g, grad_f, lin, config)
+    multipliers, penalty = out.multipliers, out.penalty
+    outer = st.outer + out.inner_done
+    since_update = jnp.where(out.inner_done, 0, st.since_update)
+
+    taken, value = _inner_step(
+        st, scale, scenario, trackers, config, cost=cost, f=f, grad_f=grad_f, hess_f=hess_f,
+        lin=lin, multipliers=multipliers, penalty=penalty, restart=out.inner_done,
+    )  # fmt: skip
 
     finite = jnp.all(jnp.isfinite(taken.z)) & jnp.isfinite(value) & jnp.all(jnp.isfinite(g))
     steps = st.steps + 1

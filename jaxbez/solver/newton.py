@@ -34,21 +34,13 @@ step's Armijo search on the true merit.
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from jaxbez._types import Array
+from jaxbez.solver.inner import damped_newton_direction
 from jaxbez.solver.linearization import Linearization
 
 __all__ = ["model_direction"]
-
-
-def _solve(matrix: Array, rhs: Array, damping: Array) -> Array:
-    """``-(matrix + shift I)^-1 rhs`` by Cholesky (NaN where it has no factor)."""
-    size = matrix.shape[0]
-    shift = damping + 1e-13 * jnp.max(jnp.abs(jnp.diag(matrix)))
-    factor = jnp.linalg.cholesky(matrix + shift * jnp.eye(size, dtype=matrix.dtype))
-    return -jax.scipy.linalg.cho_solve((factor, True), rhs)
 
 
 def model_direction(
@@ -93,7 +85,9 @@ def model_direction(
 
     def direction_for(active):
         matrix = model + penalty * lin.gram(active)
-        return _solve(matrix, grad_f + lin.transpose_times(penalty * active * shifted), damping)
+        rhs = grad_f + lin.transpose_times(penalty * active * shifted)
+        # The matrix is positive definite by construction: the Cholesky form.
+        return damped_newton_direction(matrix, rhs, damping, "energy")
 
     active = (shifted > 0).astype(dtype)
     direction = direction_for(active)
