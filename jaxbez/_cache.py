@@ -8,12 +8,13 @@ import os
 import pathlib
 import threading
 import warnings
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 
 import jax
 import jax.export
 import numpy as np
 
-__all__ = ["ENVIRONMENT_VARIABLE", "StoredProgram", "enable_compilation_cache"]
+__all__ = ["ENVIRONMENT_VARIABLE", "StoredProgram", "enable_compilation_cache", "kernel_jit"]
 
 ENVIRONMENT_VARIABLE = "JAXBEZ_COMPILATION_CACHE"
 
@@ -64,6 +65,36 @@ def enable_from_environment() -> None:
         enable_compilation_cache(None if value.lower() in ("1", "true", "yes") else value)
 
 
+# ------------------------------------------------------------- compiler options
+
+# XLA:CPU's MLIR fusion emitters (its default since JAX 0.5) take ~35 % longer to
+# compile the solver's kernels than its classic elemental emitters, and their code runs
+# ~14 % slower on the paper preset (docs/benchmarks.md, "Compile time"): the kernels are
+# compiled with the classic ones.
+_CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_compiler_options() -> dict:
+    """XLA options of the solver's kernels: :data:`_CPU_OPTIONS` on CPU, else none.
+
+    An XLA that no longer knows an option gets none (checked once, on a one-line
+    program), so that a newer jaxlib costs speed, never a failure.
+    """
+    if jax.default_backend() != "cpu":
+        return {}
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=_CPU_OPTIONS)(np.zeros(1))
+    except Exception:  # an XLA without the option: its defaults
+        return {}
+    return dict(_CPU_OPTIONS)
+
+
+def kernel_jit(fn):
+    """``jax.jit(fn)`` with the kernels' compiler options (:func:`kernel_compiler_options`)."""
+    return jax.jit(fn, compiler_options=kernel_compiler_options())
+
+
 # ------------------------------------------------------------- stored programs
 
 _PROGRAMS = "jaxbez-programs"  # subdirectory of the compilation cache
@@ -83,8 +114,21 @@ def _source_digest() -> str:
     return digest.hexdigest()
 
 
+def _signature(args) -> tuple:
+    """What one compiled program serves: the argument tree, shapes and dtypes."""
+    leaves, tree = jax.tree.flatten(args)
+    return str(tree), tuple((np.shape(x), str(_dtype(x))) for x in leaves)
+
+
+# One background thread compiles prepared programs (the caller's thread is the other
+# stream of work on a two-core machine; more would only share the same cores).
+_BACKGROUND = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jaxbez-compile")
+_DONE = Future()
+_DONE.set_result(None)
+
+
 class StoredProgram:
-    """A jitted function whose traced program is kept beside the compilation cache.
+    """A function, jitted, whose traced program is kept beside the compilation cache.
 
     With the persistent cache on (:func:`enable_compilation_cache`, or JAX's
     ``jax_compilation_cache_dir``), a new process would still trace and lower every
@@ -96,7 +140,8 @@ class StoredProgram:
     :meth:`jax.export.Exported.call`, which needs no tracing of the original Python;
     the compiled code then comes from the cache as before. Without the cache, or
     where the arguments cannot be serialised (a pytree type without a registered
-    serialisation), it is the jitted function itself.
+    serialisation), it is the jitted function itself. Either way it is compiled with
+    :func:`kernel_compiler_options`.
 
     The file name hashes the program's ``name``, its ``key`` (e.g. the config), the
     argument signature (tree, shapes, dtypes), a hash of the package's source files,
@@ -104,12 +149,39 @@ class StoredProgram:
     the platform it was lowered for), so that an entry is never reused for other code.
     """
 
-    def __init__(self, name: str, jitted, key: str = ""):
-        self._name, self._jitted, self._key = name, jitted, key
+    def __init__(self, name: str, fn, key: str = ""):
+        self._name, self._jitted, self._key = name, kernel_jit(fn), key
         self._calls: dict = {}
         self._lock = threading.Lock()
+        self._prepared: dict = {}  # signature -> Future of a background compilation
+
+    def prepare(self, *args) -> None:
+        """Compiles the program for ``args``' signature on a background thread.
+
+        Only the shapes and dtypes of ``args`` matter (placeholders will do). A later
+        call with that signature waits for it instead of compiling again, so that a
+        caller can have the kernels it needs later compiled while it traces, compiles
+        or runs others: a cold first solve overlaps its kernels' compilations on two
+        cores (XLA compiles one program on ~1.7 cores, tracing is one Python thread).
+        Once prepared (or called), preparing again does nothing.
+        """
+        signature = _signature(args)
+        with self._lock:
+            if signature not in self._prepared:
+                self._prepared[signature] = _BACKGROUND.submit(self._compile, args)
+
+    def _compile(self, args):
+        program = self._program(args)
+        (self._jitted if program is None else program[1]).lower(*args).compile()
 
     def __call__(self, *args):
+        signature = _signature(args)
+        pending = self._prepared.get(signature)
+        if pending is None:
+            with self._lock:
+                self._prepared.setdefault(signature, _DONE)
+        elif not pending.done():
+            wait([pending])  # its errors, if any, come again from the call below
         program = self._program(args)
         if program is None:
             return self._jitted(*args)
@@ -133,8 +205,7 @@ class StoredProgram:
         directory = jax.config.jax_compilation_cache_dir
         if not directory:
             return None
-        leaves, tree = jax.tree.flatten(args)
-        signature = (str(tree), tuple((np.shape(x), str(_dtype(x))) for x in leaves))
+        signature = _signature(args)
         program = self._calls.get(signature)
         if program is None:
             with self._lock:
@@ -153,7 +224,7 @@ class StoredProgram:
         if path.exists():
             try:
                 program = jax.export.deserialize(bytearray(path.read_bytes()))
-                return program, jax.jit(program.call)
+                return program, kernel_jit(program.call)
             except Exception as error:  # a damaged entry must not stop a solve
                 message = f"jaxbez: ignoring the unreadable stored program {path}"
                 warnings.warn(f"{message} ({type(error).__name__}); tracing it again.",
@@ -170,4 +241,4 @@ class StoredProgram:
             os.replace(partial, path)  # atomic: concurrent writers write the same bytes
         except OSError:
             pass  # a read-only cache: use the program without keeping it
-        return program, jax.jit(program.call)
+        return program, kernel_jit(program.call)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxbez import scenarios
-from jaxbez._cache import StoredProgram
+from jaxbez._cache import StoredProgram, kernel_compiler_options, kernel_jit
 
 
 @pytest.fixture
@@ -88,3 +88,49 @@ def test_a_damaged_entry_is_traced_again_with_a_warning(cache_dir):
     np.testing.assert_array_equal(out["twice"], np.full(3, 2.0))
     fresh = StoredProgram("demo", jitted)
     np.testing.assert_array_equal(fresh(np.ones(3), scen)["twice"], np.full(3, 2.0))
+
+
+@pytest.mark.parametrize("with_cache", [False, True])
+def test_a_prepared_program_is_compiled_once_and_the_call_waits_for_it(tmp_path, with_cache):
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path) if with_cache else None)
+    try:
+        traces = []
+
+        def f(x):
+            traces.append(1)
+            return jnp.cumsum(jnp.sin(x)) * 3.0
+
+        program = StoredProgram(f"prepared-{with_cache}", f)
+        placeholder = np.zeros((5, 2))
+        program.prepare(placeholder)
+        program.prepare(placeholder)  # already prepared: nothing more
+        x = np.arange(10.0).reshape(5, 2)
+        out = program(x)  # waits for the background compilation, then runs it
+        np.testing.assert_allclose(out, np.cumsum(np.sin(x)) * 3.0, rtol=1e-14)
+        count = len(traces)
+        assert count == 1  # traced (or exported) once: in the background
+        program.prepare(placeholder)
+        program(x + 1.0)
+        assert len(traces) == count
+        assert bool(list(tmp_path.glob("jaxbez-programs/prepared-*"))) == with_cache
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
+
+
+def test_a_failed_preparation_raises_at_the_call():
+    program = StoredProgram("broken", lambda x: x @ np.ones((3, 3)))
+    program.prepare(np.ones((2, 2)))  # the wrong inner dimension: fails in the background
+    with pytest.raises(TypeError, match="dot_general"):
+        program(np.ones((2, 2)))
+
+
+def test_kernels_compile_with_the_cpu_options_and_agree_with_plain_jit():
+    assert kernel_compiler_options() == ({"xla_cpu_use_fusion_emitters": False}
+                                         if jax.default_backend() == "cpu" else {})  # fmt: skip
+
+    def f(x):
+        return jnp.exp(jnp.sin(x) * x[::-1]) @ x
+
+    x = np.linspace(-2.0, 3.0, 64).reshape(8, 8)
+    np.testing.assert_allclose(kernel_jit(f)(x), jax.jit(f)(x), rtol=1e-14)

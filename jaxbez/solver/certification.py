@@ -19,14 +19,14 @@ import numpy as np
 from jaxbez import bezier, distance, problem
 from jaxbez._cache import StoredProgram
 from jaxbez._checks import check_free
-from jaxbez._chunks import map_padded
+from jaxbez._chunks import map_padded, take
 from jaxbez._types import Array
 from jaxbez.distance import branch_and_bound
 from jaxbez.scenarios import Scenario
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.scaling import scaling
 
-__all__ = ["certify", "certify_one", "finish"]
+__all__ = ["certify", "certify_one", "finish", "prepare_finish"]
 
 
 def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple[Array, Array]:
@@ -95,7 +95,16 @@ def _compiled_finish(config: SolverConfig):
         unit = jax.vmap(lambda x, s: scaling(x, s, config).cost)(starts, scenario)
         return ctrl, energy, length, max_violation, min_sep, unit
 
-    return StoredProgram("finish", jax.jit(finish_chunk), repr(config))
+    return StoredProgram("finish", finish_chunk, repr(config))
+
+
+def prepare_finish(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> None:
+    """Has :func:`finish`'s program compiled in the background, for ``S`` instances like
+    ``x0 (S, m, n-3, d)`` and ``scenario (S,)`` (their shapes only), while they are solved."""
+    chunk = np.minimum(np.arange(config.group_size), x0.shape[0] - 1)
+    example = take((x0, scenario), chunk)
+    invalid = np.zeros(config.group_size, bool)
+    _compiled_finish(config.compiled()).prepare(example[0], example[0], example[1], invalid)
 
 
 def finish(

@@ -21,7 +21,7 @@ from jaxbez import feasibility, problem
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import map_padded, take
 from jaxbez.scenarios import FIELDS, Scenario, check_batch
-from jaxbez.solver import certification, kernel, rows
+from jaxbez.solver import certification, kernel, pool, rows
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.pool import run_pool
 from jaxbez.solver.solution import Solution, Status
@@ -93,7 +93,7 @@ def _compiled_guesses(num_starts: int, seed: int, spread: float):
             )
         return jnp.stack(guesses)
 
-    return StoredProgram("guesses", jax.jit(jax.vmap(one)), repr((num_starts, seed, spread)))
+    return StoredProgram("guesses", jax.vmap(one), repr((num_starts, seed, spread)))
 
 
 def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
@@ -213,6 +213,9 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
 
         progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
     screened = np.repeat(screen(scenarios, cfg), starts)
+    if not screened.all():  # the kernels compile in the background, in the order used
+        pool.prepare(x0, instances, cfg)
+    certification.prepare_finish(x0, instances, cfg)
     try:
         state, x0 = _run_screened(x0, instances, screened, cfg, progress)
     finally:

@@ -22,6 +22,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import take
@@ -58,9 +59,7 @@ def compiled_start(config: SolverConfig):
             k, state = carry
             lane = jax.lax.dynamic_slice(index, (k * chunk,), (chunk,))  # `lanes`: none
             safe = jnp.minimum(lane, lanes - 1)
-            new = _strict(
-                jax.vmap(lambda x, s: al.init(x, s, config))(x0[safe], take(scenario, safe))
-            )
+            new = _strict(jax.vmap(_init(config))(x0[safe], take(scenario, safe)))
             state = jax.tree.map(lambda s, n: s.at[lane].set(n, mode="drop"), state, new)
             return k + 1, state
 
@@ -70,7 +69,7 @@ def compiled_start(config: SolverConfig):
         )
         return state
 
-    return StoredProgram("start", jax.jit(start), repr(config))
+    return StoredProgram("start", start, repr(config))
 
 
 @functools.lru_cache(maxsize=16)
@@ -111,7 +110,7 @@ def compiled_segment(config: SolverConfig):
         )
         return state
 
-    return StoredProgram("segment", jax.jit(run_group), repr(config))
+    return StoredProgram("segment", run_group, repr(config))
 
 
 @functools.lru_cache(maxsize=16)
@@ -127,18 +126,25 @@ def compiled_check(config: SolverConfig):
         scale = rows.scaling(x0, scenario, config)
         return jnp.max(rows.cold_rows(z, scale, scenario, config)) > config.feasibility_tol
 
-    return StoredProgram("check", jax.jit(jax.vmap(violated)), repr(config))
+    return StoredProgram("check", jax.vmap(violated), repr(config))
+
+
+@functools.lru_cache(maxsize=16)
+def _init(config: SolverConfig):
+    """jit: one instance's :func:`al.init`, shared by :func:`initial_state` and the start
+    kernel, so that JAX traces it once (its trace is cached by argument shapes)."""
+    return jax.jit(lambda x, s: al.init(x, s, config))
 
 
 @functools.lru_cache(maxsize=16)
 def _compiled_init(config: SolverConfig):
-    """jit: one instance's :func:`al.init` (its output shapes; stored, not traced, on a
-    warm cache)."""
-    return StoredProgram("init", jax.jit(lambda x, s: al.init(x, s, config)), repr(config))
+    """:func:`_init` as a stored program (a warm cache gives its shapes untraced)."""
+    return StoredProgram("init", _init(config), repr(config))
 
 
 def initial_state(config: SolverConfig, x0, scenario):
-    """A zero state of the pool's shape (``x0 (L, ...)``, ``scenario (L,)``)."""
+    """A zero state of the pool's shape (``x0 (L, ...)``, ``scenario (L,)``), in numpy
+    (eager ``jnp.zeros`` would compile a program per field)."""
     shapes = _compiled_init(config).shapes(x0[0], take(scenario, 0))
     lanes = x0.shape[0]
-    return jax.tree.map(lambda x: jnp.zeros((lanes, *x.shape), x.dtype), shapes)
+    return jax.tree.map(lambda x: np.zeros((lanes, *x.shape), x.dtype), shapes)

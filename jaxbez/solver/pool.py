@@ -174,6 +174,28 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress)
     return jax.tree.unflatten(treedef, final), starts
 
 
+def prepare(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> None:
+    """Has the group segment and the repair check compiled in the background.
+
+    For instances like ``x0 (S, m, n-3, d)`` and ``scenario (S,)`` (their shapes
+    only), so that they compile while the caller's thread compiles the start kernel
+    (:meth:`jaxbez._cache.StoredProgram.prepare`); :func:`run_pool` then waits for them.
+    """
+    key = config.compiled()
+    lanes = np.zeros(config.lanes, int)
+    lane_x0, lane_scenario = x0[lanes], take(scenario, lanes)
+    state = kernel.initial_state(key, lane_x0, lane_scenario)
+    group = np.arange(config.group_size)
+    kernel.compiled_segment(key).prepare(
+        *(take(tree, group) for tree in (state, lane_x0, lane_scenario))
+    )
+    if config.repair:
+        chunk = np.arange(min(CHECK_CHUNK, config.lanes))
+        kernel.compiled_check(key).prepare(
+            state.z[chunk], lane_x0[chunk], take(lane_scenario, chunk)
+        )
+
+
 def _repairs(state, status, done, item, repaired, lane_x0, lane_scenario, config) -> np.ndarray:
     """``(L,)`` bool: lanes that stopped ``CONVERGED`` for the first time although the
     cold check sees a violated row (``config.repair``); they start a second pass."""
