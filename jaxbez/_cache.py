@@ -67,10 +67,10 @@ def enable_from_environment() -> None:
 
 # ------------------------------------------------------------- compiler options
 
-# XLA:CPU's MLIR fusion emitters (its default since JAX 0.5) take ~35 % longer to
-# compile the solver's kernels than its classic elemental emitters, and their code runs
-# ~14 % slower on the paper preset (docs/benchmarks.md, "Compile time"): the kernels are
-# compiled with the classic ones.
+# XLA:CPU's MLIR fusion emitters (its default in this JAX) take ~35 % longer to compile
+# the solver's kernels than its classic elemental emitters, and their code is no faster
+# on the paper preset (docs/benchmarks.md, "Compile time"): the kernels are compiled with
+# the classic ones.
 _CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
