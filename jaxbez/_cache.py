@@ -114,6 +114,31 @@ def _source_digest() -> str:
     return digest.hexdigest()
 
 
+# Stored programs kept per kernel name: the most recently used. Every edit of the
+# package's source (or a new config or shape) makes new entries of 50-300 kB each.
+KEEP_PER_NAME = 16
+
+
+def _touch(path: pathlib.Path) -> None:
+    try:
+        os.utime(path)
+    except OSError:
+        pass  # a read-only cache
+
+
+def _prune(directory: pathlib.Path, name: str) -> None:
+    """Deletes the entries of kernel ``name`` beyond the :data:`KEEP_PER_NAME` most
+    recently used (modification time, renewed at each load)."""
+    entries = []
+    for path in directory.glob(f"{name}-{'?' * 32}.bin"):
+        try:
+            entries.append((path.stat().st_mtime, path))
+        except FileNotFoundError:
+            pass  # pruned by another process meanwhile
+    for _, path in sorted(entries, reverse=True)[KEEP_PER_NAME:]:
+        path.unlink(missing_ok=True)
+
+
 def _signature(args) -> tuple:
     """What one compiled program serves: the argument tree, shapes and dtypes."""
     leaves, tree = jax.tree.flatten(args)
@@ -224,7 +249,10 @@ class StoredProgram:
         if path.exists():
             try:
                 program = jax.export.deserialize(bytearray(path.read_bytes()))
+                _touch(path)  # in use: the newest are kept (_prune)
                 return program, kernel_jit(program.call)
+            except FileNotFoundError:
+                pass  # pruned by another process meanwhile: export it again
             except Exception as error:  # a damaged entry must not stop a solve
                 message = f"jaxbez: ignoring the unreadable stored program {path}"
                 warnings.warn(f"{message} ({type(error).__name__}); tracing it again.",
@@ -239,6 +267,7 @@ class StoredProgram:
             partial = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
             partial.write_bytes(blob)
             os.replace(partial, path)  # atomic: concurrent writers write the same bytes
+            _prune(path.parent, self._name)
         except OSError:
             pass  # a read-only cache: use the program without keeping it
         return program, kernel_jit(program.call)

@@ -1,5 +1,7 @@
 """Tests of jaxbez._cache: stored programs beside the persistent compilation cache."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -134,3 +136,23 @@ def test_kernels_compile_with_the_cpu_options_and_agree_with_plain_jit():
 
     x = np.linspace(-2.0, 3.0, 64).reshape(8, 8)
     np.testing.assert_allclose(kernel_jit(f)(x), jax.jit(f)(x), rtol=1e-14)
+
+
+def test_old_entries_of_a_kernel_are_pruned_and_used_ones_kept(cache_dir):
+    from jaxbez import _cache
+
+    store = cache_dir / "jaxbez-programs"
+    store.mkdir()
+    old = [store / f"demo-{k:032x}.bin" for k in range(_cache.KEEP_PER_NAME + 4)]
+    other = store / f"demos-{0:032x}.bin"  # another kernel's entry
+    for k, path in enumerate([*old, other]):
+        path.write_bytes(b"old")
+        os.utime(path, (1e9 + k, 1e9 + k))  # 2001, the older the smaller k
+    jitted, _ = _counted()
+    scen = scenarios.generate(0, 1, "paper")[0]
+    StoredProgram("demo", jitted)(np.ones(3), scen)  # writes a new entry, then prunes
+    kept = {p.name for p in store.glob("demo-*.bin")}
+    assert len(kept) == _cache.KEEP_PER_NAME
+    assert {p.name for p in old[-(_cache.KEEP_PER_NAME - 1) :]} <= kept  # the newest old ones
+    assert not {p.name for p in old[:5]} & kept
+    assert other.exists()
