@@ -207,7 +207,7 @@ class StoredProgram:
                 self._prepared.setdefault(signature, _DONE)
         elif not pending.done():
             wait([pending])  # its errors, if any, come again from the call below
-        program = self._program(args)
+        program = self._program(args, signature)
         if program is None:
             return self._jitted(*args)
         return program[1](*args)
@@ -225,12 +225,12 @@ class StoredProgram:
         structs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.out_avals]
         return jax.tree.unflatten(exported.out_tree, structs)
 
-    def _program(self, args):
+    def _program(self, args, signature=None):
         """``(exported or None, callable)`` for ``args``' signature; ``None`` without a cache."""
         directory = jax.config.jax_compilation_cache_dir
         if not directory:
             return None
-        signature = _signature(args)
+        signature = _signature(args) if signature is None else signature
         program = self._calls.get(signature)
         if program is None:
             with self._lock:

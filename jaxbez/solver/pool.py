@@ -103,6 +103,18 @@ def run_groups(segment, state, lane_x0, lane_scenario, groups: int, width: int, 
     return jax.tree.map(lambda *parts: np.concatenate(parts), *done, rest)
 
 
+def _idle_lanes(x0: np.ndarray, scenario: Scenario, config: SolverConfig):
+    """The pool before its first instance: every lane holds instance 0's start and
+    scenario and a zero state (numpy; idle: not RUNNING)."""
+    lanes = np.zeros(config.lanes, int)
+    lane_x0, lane_scenario = x0[lanes], take(scenario, lanes)
+    return (
+        lane_x0,
+        lane_scenario,
+        _host(kernel.initial_state(config.compiled(), lane_x0, lane_scenario)),
+    )
+
+
 def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress):
     """Solves ``S`` instances on the pool's lanes (``config.lanes``).
 
@@ -123,8 +135,7 @@ def run_pool(x0: np.ndarray, scenario: Scenario, config: SolverConfig, progress)
     starts = np.array(x0)
     repaired = np.zeros(total, bool)
     item = np.full(lanes, -1)  # the instance on each lane; -1: idle
-    lane_x0, lane_scenario = starts[np.zeros(lanes, int)], take(scenario, np.zeros(lanes, int))
-    state = _host(kernel.initial_state(key, lane_x0, lane_scenario))  # idle: not RUNNING
+    lane_x0, lane_scenario, state = _idle_lanes(starts, scenario, config)
     leaves, treedef = jax.tree.flatten(state)
     final = [np.empty((total, *x.shape[1:]), x.dtype) for x in leaves]
     pending, again = 0, np.zeros(lanes, bool)
@@ -182,9 +193,7 @@ def prepare(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> None:
     (:meth:`jaxbez._cache.StoredProgram.prepare`); :func:`run_pool` then waits for them.
     """
     key = config.compiled()
-    lanes = np.zeros(config.lanes, int)
-    lane_x0, lane_scenario = x0[lanes], take(scenario, lanes)
-    state = kernel.initial_state(key, lane_x0, lane_scenario)
+    lane_x0, lane_scenario, state = _idle_lanes(x0, scenario, config)
     group = np.arange(config.group_size)
     kernel.compiled_segment(key).prepare(
         *(take(tree, group) for tree in (state, lane_x0, lane_scenario))
