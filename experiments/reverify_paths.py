@@ -1,6 +1,6 @@
 """Re-checks the successes of ``jaxbez paper``'s ``paths_*.npz`` with a stricter verifier.
 
-Rebuilds the scenarios from each file alone (:func:`jaxbez.report.load_paths`) and runs
+Rebuilds the scenarios from each file alone (:func:`jaxbez.paper.load_paths`) and runs
 :func:`jaxbez.verify.verify` with finer Bernstein bounds and a tighter distance
 tolerance than the experiment's defaults.
 
@@ -15,7 +15,8 @@ import pathlib
 import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
-from jaxbez import report, verify
+from jaxbez import verify
+from jaxbez.paper import load_paths
 
 
 def main(argv=None) -> None:
@@ -25,7 +26,7 @@ def main(argv=None) -> None:
     parser.add_argument("--tol", type=float, default=1e-5, help="distance tolerance (m)")
     args = parser.parse_args(argv)
     for path in sorted(pathlib.Path(args.folder).glob("paths_*.npz")):
-        scen, ctrl, success = report.load_paths(path)
+        scen, ctrl, success = load_paths(path)
         check = verify.verify(scen, ctrl, bound_depth=args.depth, distance_tol=args.tol)
         passed = np.asarray(check.passed)
         smallest = np.min(np.asarray(check.min_separation)[success], initial=np.inf)
