@@ -152,7 +152,7 @@ class SolverConfig:
     seed: int = _host(0)
     max_steps: int = 300
     max_outer: int = 40
-    inner_steps: int = 20
+    inner_steps: int = 30
     max_backtracking: int = 10
     segment_steps: int = 25
     lbfgs_memory: int = 10
