@@ -23,21 +23,22 @@ def main(argv=None) -> None:
 
     import jaxbez  # noqa: F401  (float64)
     from jaxbez import reference, scenarios
+    from jaxbez.reference import _batch
 
     scen = scenarios.generate(args.seed, args.runs, "paper")
     variants = [("1 process", 1, None), ("2 single-threaded workers", 2, None)]
     if args.default_threads:
         variants.append(("2 default-threaded workers", 2, contextlib.nullcontext))
     for label, processes, environment in variants:
-        saved = reference._single_threaded_children
+        saved = _batch._single_threaded_children
         if environment is not None:
-            reference._single_threaded_children = environment
+            _batch._single_threaded_children = environment
         try:
             start = time.perf_counter()
             results = reference.solve_scipy_batch(scen, processes=processes, progress=False)
             wall = time.perf_counter() - start
         finally:
-            reference._single_threaded_children = saved
+            _batch._single_threaded_children = saved
         minimisation = sum(r.time_s for r in results)
         print(f"{label}: {wall:.1f} s wall, {minimisation:.1f} s in the minimisations, "
               f"{sum(r.success for r in results)}/{args.runs} successes", flush=True)  # fmt: skip
