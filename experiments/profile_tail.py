@@ -18,11 +18,13 @@ tracked infeasibility and complementarity, penalty and multiplier updates, then 
 
 Usage:
     python experiments/profile_tail.py [--batch 1024] [--seed 0] [--settle 1e-6]
+        [--config "{'inner_steps': 20}"]
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import collections
 import itertools
 
@@ -68,8 +70,10 @@ def main():
     parser.add_argument("--batch", type=int, default=1024)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--settle", type=float, default=1e-6, help="relative cost change")
+    parser.add_argument("--config", default="{}", help="dict of SolverConfig fields, e.g. "
+                        "\"{'inner_steps': 20}\"")  # fmt: skip
     args = parser.parse_args()
-    cfg = SolverConfig()
+    cfg = SolverConfig(**ast.literal_eval(args.config))
     scen = jax.tree.map(np.asarray, scenarios.generate(args.seed, args.batch, "paper"))
     run = np.flatnonzero(~driver.screen(scen, cfg))
     scen = take(scen, run)
