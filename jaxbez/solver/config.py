@@ -16,7 +16,7 @@ def _host(default):
 _CHOICES = dict(
     mode=("certified", "sampled"),
     objective=("energy", "length"),
-    inner=("gauss-newton", "newton", "lbfgs"),
+    inner=("gauss-newton", "newton", "lbfgs", "sqp"),
     linesearch=("parallel", "sequential"),
 )
 
@@ -31,6 +31,7 @@ _INTS = dict(
     segment_steps=(1, 10**5, "iterations between host visits"),
     lbfgs_memory=(1, 1000, "stored pairs per lane"),
     active_set_passes=(0, 50, "linear solves per Newton direction, after the first"),
+    qp_iterations=(1, 1000, "interior-point iterations per SQP step"),
     bound_depth=(0, 10, "2**depth pieces per curve in every bound"),
     num_samples=(2, 10**4, "samples per path and iteration"),
     separation_samples=(2, 4096, "grid samples per path and pair"),
@@ -71,7 +72,10 @@ class SolverConfig:
         objective: ``"energy"`` (default) or ``"length"``.
         inner: inner minimiser, ``"gauss-newton"`` (default), ``"newton"`` (the
             merit's model with the rows' curvature and the rows the step makes
-            active, :mod:`jaxbez.solver.newton`) or ``"lbfgs"``.
+            active, :mod:`jaxbez.solver.newton`), ``"lbfgs"``, or ``"sqp"``: not
+            an augmented Lagrangian but an SQP method with exact Hessians and an
+            interior-point QP per iteration (:mod:`jaxbez.solver.sqp`; about half
+            the iterations, each several times dearer; energy only).
         linesearch: the Gauss-Newton step's Armijo backtracking: ``"parallel"``
             (default; every trial step at once, in closed form,
             :func:`jaxbez.linesearch.scale_by_parallel_backtracking`) or
@@ -90,6 +94,8 @@ class SolverConfig:
         lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
         active_set_passes: ``inner="newton"``: active-set passes on the merit's
             model after the first linear solve (:mod:`jaxbez.solver.newton`).
+        qp_iterations: ``inner="sqp"``: interior-point iterations per QP (fewer
+            than 15 leaves the QP too inexact: measured, ``docs/solver.md``).
         feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
             ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
         stationarity_tol: KKT tolerance on the inf-norm of the Lagrangian's gradient
@@ -157,6 +163,7 @@ class SolverConfig:
     segment_steps: int = 25
     lbfgs_memory: int = 10
     active_set_passes: int = 3
+    qp_iterations: int = 15
     feasibility_tol: float = 1e-6
     stationarity_tol: float = 1e-4
     constraint_margin: float = 1e-4
@@ -198,6 +205,9 @@ class SolverConfig:
         for name in ("repair", "screen", "progress"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False; got {getattr(self, name)!r}.")
+        if self.inner == "sqp" and self.objective != "energy":
+            raise ValueError("inner='sqp' needs objective='energy' (its QP and line search "
+                             "use the energy's exact quadratic form).")  # fmt: skip
         if self.separation_starts > 2 * self.separation_samples:
             raise ValueError("separation_starts must be <= 2 * separation_samples.")
         if self.separation_trackers > self.separation_starts**2:

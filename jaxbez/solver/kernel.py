@@ -26,7 +26,7 @@ import numpy as np
 
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import take
-from jaxbez.solver import al, rows
+from jaxbez.solver import al, rows, sqp
 from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.solution import RUNNING
 
@@ -40,6 +40,11 @@ RESTART_CHUNK = 32
 def _strict(state):
     """No weak types: every call sees the same signature (one compilation)."""
     return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
+
+
+def _method(config: SolverConfig):
+    """The module with the instance's ``init`` and ``step``: the AL's, or the SQP's."""
+    return sqp if config.inner == "sqp" else al
 
 
 @functools.lru_cache(maxsize=16)
@@ -92,7 +97,7 @@ def compiled_segment(config: SolverConfig):
     """
 
     def advance(state, x0, scenario, search):
-        new = _strict(al.step(state, x0, scenario, config, search))
+        new = _strict(_method(config).step(state, x0, scenario, config, search))
         running = state.status == RUNNING
         return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
 
@@ -133,7 +138,7 @@ def compiled_check(config: SolverConfig):
 def _init(config: SolverConfig):
     """jit: one instance's :func:`al.init`, shared by :func:`initial_state` and the start
     kernel, so that JAX traces it once (its trace is cached by argument shapes)."""
-    return jax.jit(lambda x, s: al.init(x, s, config))
+    return jax.jit(lambda x, s: _method(config).init(x, s, config))
 
 
 @functools.lru_cache(maxsize=16)
