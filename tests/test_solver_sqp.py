@@ -113,25 +113,55 @@ def test_the_correction_meets_the_active_rows_at_their_new_values(rng):
     ))  # fmt: skip
 
 
+def test_candidate_rows_are_each_vehicles_best_and_every_separation_row(rng):
+    _, _, lin = _problem(rng, offset=0.0, num_vehicles=3, rows_per_vehicle=7)
+    score = jnp.asarray(rng.normal(size=lin.values.shape))
+    chosen, sub = sqp.candidate_rows(lin, score, 3)
+    chosen = np.asarray(chosen)
+    for vehicle in range(3):
+        rows = np.arange(7 * vehicle, 7 * vehicle + 7)
+        best = rows[np.argsort(-np.asarray(score)[rows])[:3]]
+        assert set(chosen[(chosen >= rows[0]) & (chosen <= rows[-1])]) == set(best)
+    np.testing.assert_array_equal(chosen[9:], np.arange(21, 24))  # the separation rows
+    np.testing.assert_array_equal(sub.values, np.asarray(lin.values)[chosen])
+    np.testing.assert_allclose(sub.dense(), np.asarray(lin.dense())[chosen])
+    every, whole = sqp.candidate_rows(lin, score, 100)  # more than there are: all
+    np.testing.assert_allclose(whole.dense()[np.argsort(np.asarray(every))], lin.dense())
+
+
 def test_sqp_solves_paper_scenarios_as_gauss_newton_does_in_fewer_iterations():
-    """The same optima (where both succeed, in the median) as the Gauss-Newton method,
-    every success passes the independent dense check, fewer iterations in all."""
+    """As many successes as the Gauss-Newton method, every one passing the independent
+    dense check, in fewer iterations; started at the Gauss-Newton optima it stays at
+    them in a few iterations (the same KKT points to the tolerances), and where it
+    moves it moves downhill (its l1 merit falls from a feasible start; measured: one of
+    23, to a 0.2 % cheaper point).
+
+    From the 45-degree start the two methods end in different local minima in about
+    40 % of the scenarios (``docs/solver.md``), so the cold runs' costs are not
+    compared here; ``experiments/bench_solver.py`` reports them.
+    """
     scen = scenarios.generate(0, 24, "paper")
     gauss = solve(scen)
-    new = solve(scen, config=SolverConfig(inner="sqp"))
+    config = SolverConfig(inner="sqp")
+    new = solve(scen, config=config)
     dense_check(new, scen)
     attempted = np.asarray(new.status) != int(Status.INFEASIBLE)
     assert int(np.sum(new.success)) >= int(np.sum(gauss.success)) - 1
-    both = np.asarray(gauss.success & new.success)
-    assert both.sum() >= 15
-    rel = (np.asarray(new.cost) - np.asarray(gauss.cost))[both] / np.asarray(gauss.cost)[both]
-    assert float(np.median(np.abs(rel))) <= 1e-5
     assert np.sum(np.asarray(new.inner_iterations)[attempted]) < np.sum(
         np.asarray(gauss.inner_iterations)[attempted]
     )
     assert int(np.max(new.outer_iterations)) == 0  # no multiplier updates: an SQP method
     converged = np.asarray(new.status) == int(Status.CONVERGED)
-    assert np.all(np.asarray(new.stationarity)[converged] <= SolverConfig().stationarity_tol)
+    assert np.all(np.asarray(new.stationarity)[converged] <= config.stationarity_tol)
+
+    warm = solve(scen, config=config, x0=gauss.free)
+    dense_check(warm, scen)
+    both = np.asarray(gauss.success & warm.success)
+    assert both.sum() >= int(np.sum(gauss.success)) - 1
+    rel = (np.asarray(warm.cost) - np.asarray(gauss.cost))[both] / np.asarray(gauss.cost)[both]
+    assert float(np.max(rel)) <= 1e-6  # never dearer than its start
+    assert float(np.median(np.abs(rel))) <= 1e-6
+    assert float(np.median(np.asarray(warm.inner_iterations)[both])) <= 10
 
 
 def test_sqp_needs_the_energy():
@@ -139,3 +169,5 @@ def test_sqp_needs_the_energy():
         SolverConfig(inner="sqp", objective="length")
     with pytest.raises(ValueError, match="qp_iterations"):
         SolverConfig(inner="sqp", qp_iterations=0)
+    with pytest.raises(ValueError, match="candidate_rows"):
+        SolverConfig(inner="sqp", candidate_rows=0)

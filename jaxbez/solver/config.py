@@ -32,6 +32,7 @@ _INTS = dict(
     lbfgs_memory=(1, 1000, "stored pairs per lane"),
     active_set_passes=(0, 50, "linear solves per Newton direction, after the first"),
     qp_iterations=(1, 1000, "interior-point iterations per SQP step"),
+    candidate_rows=(1, 10**6, "kinematic rows per vehicle in the SQP step's QP"),
     bound_depth=(0, 10, "2**depth pieces per curve in every bound"),
     num_samples=(2, 10**4, "samples per path and iteration"),
     separation_samples=(2, 4096, "grid samples per path and pair"),
@@ -96,6 +97,9 @@ class SolverConfig:
             model after the first linear solve (:mod:`jaxbez.solver.newton`).
         qp_iterations: ``inner="sqp"``: interior-point iterations per QP (fewer
             than 15 leaves the QP too inexact: measured, ``docs/solver.md``).
+        candidate_rows: ``inner="sqp"``: kinematic rows per vehicle in the QP (those
+            that matter most, re-chosen from all rows at every iteration; every
+            separation row is in); at least the rows per vehicle: all of them.
         feasibility_tol: KKT tolerance on ``max(g, 0)`` and on complementarity
             ``|min(-g, lambda)|`` (dimensionless; ``g`` includes the margin).
         stationarity_tol: KKT tolerance on the inf-norm of the Lagrangian's gradient
@@ -164,6 +168,7 @@ class SolverConfig:
     lbfgs_memory: int = 10
     active_set_passes: int = 3
     qp_iterations: int = 15
+    candidate_rows: int = 32
     feasibility_tol: float = 1e-6
     stationarity_tol: float = 1e-4
     constraint_margin: float = 1e-4

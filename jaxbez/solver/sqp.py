@@ -1,25 +1,27 @@
 """The SQP method (``SolverConfig.inner="sqp"``): Fletcher's Sl1QP, interior-point QPs.
 
 Each iteration solves one small quadratic program per instance, the *elastic* (l1)
-QP of the problem at the current point ``z``, over **all** rows:
+QP of the problem at the current point ``z``, on candidate rows ``C``:
 
-    min_d  grad_f . d + 1/2 d^T B d + weight * sum_r max(0, g_r + J_r d),
+    min_d  grad_f . d + 1/2 d^T B d + weight * sum_{r in C} max(0, g_r + J_r d),
 
 with ``B = H_f + sum_r lambda_r d^2 g_r + damping I`` (the Lagrangian's exact Hessian
 at the last multipliers, :func:`jaxbez.solver.curvature.row_curvature`; ``H_f`` alone
-where that is not positive definite) and ``weight`` the l1 penalty. The QP is always
+where that is not positive definite), ``weight`` the l1 penalty and ``C`` each
+vehicle's ``candidate_rows`` kinematic rows that matter most (a multiplier, then the
+largest of ``g`` and its linearisation along the last step; chosen from all rows at
+every iteration, :func:`candidate_rows`) and every separation row. The QP is always
 feasible (the elastic terms); its solution is the step ``d`` and the new
 multipliers. It is solved by a fixed number of Mehrotra predictor-corrector
 interior-point iterations (:func:`elastic_qp`), each one ``N x N`` Cholesky of ``B +
 J^T D J``: robust to the duplicate and nearly dependent rows of this problem (the
-obstacle of a Newton step on an identified active set, ``docs/solver.md``), and
-with ``J^T D J`` formed in the Jacobian's blocks (a vehicle's kinematic rows touch
-its own variables only) all rows cost about what 40 dense ones would. The last QP's
-multipliers warm-start the next.
+obstacle of a Newton step on an identified active set, ``docs/solver.md``), with
+``J^T D J`` formed in the Jacobian's blocks (a vehicle's kinematic rows touch its own
+variables only). The last QP's multipliers warm-start the next.
 
-The step is globalised by the l1 merit ``f + weight * sum_r max(0, g_r)`` (Fletcher,
-*Practical Methods of Optimization*, 2nd ed., 1987, ch. 12.4 and 14.4; Han 1977):
-Armijo backtracking on the predicted decrease of the l1 model, all trial steps at
+The step is globalised by the l1 merit ``f + weight * sum_r max(0, g_r)`` over all
+rows (Fletcher, *Practical Methods of Optimization*, 2nd ed., 1987, ch. 12.4 and
+14.4; Han 1977): Armijo backtracking on the predicted decrease of the l1 model, all trial steps at
 once in closed form (:func:`jaxbez.solver.rows.tracked_rows_along`). Where the full
 step is rejected a second-order correction is tried first (the Maratos effect of
 the curved speed-minimum and separation rows; :func:`corrected_direction`). A
@@ -46,7 +48,15 @@ from jaxbez.solver.config import SolverConfig
 from jaxbez.solver.linearization import Linearization
 from jaxbez.solver.solution import RUNNING
 
-__all__ = ["Iterate", "QPSolution", "corrected_direction", "elastic_qp", "init", "step"]
+__all__ = [
+    "Iterate",
+    "QPSolution",
+    "candidate_rows",
+    "corrected_direction",
+    "elastic_qp",
+    "init",
+    "step",
+]
 
 # How far from the boundary a warm start puts the multipliers and slacks.
 WARM_OFFSET = 1e-3
@@ -212,6 +222,39 @@ def init(x0: Array, scenario: Scenario, config: SolverConfig) -> al.State:
     return state._replace(penalty=jnp.asarray(WEIGHT_START, state.penalty.dtype), opt_state=cold)
 
 
+def candidate_rows(lin: Linearization, score: Array, count: int) -> tuple[Array, Linearization]:
+    """The rows of the QP: each vehicle's ``count`` kinematic rows of highest score.
+
+    Args:
+        lin: all ``G`` rows (``m R`` kinematic, vehicle-major, then ``P K``
+            separation) and their block Jacobian.
+        score: ``(G,)`` how much each row matters.
+        count: kinematic rows per vehicle (at least ``R``: all).
+
+    Returns:
+        ``(chosen, sub)``: ``chosen (M,)`` the rows' indices, ``M = m min(count, R) +
+        P K`` (every separation row is in), and ``sub`` the :class:`Linearization` of
+        those rows, still in blocks.
+    """
+    m, per_vehicle, _ = lin.kinematic.shape
+    count = min(count, per_vehicle)
+    best = jax.lax.top_k(score[: m * per_vehicle].reshape(m, per_vehicle), count)[1]  # (m, k)
+    chosen = jnp.concatenate([(best + per_vehicle * jnp.arange(m)[:, None]).reshape(-1),
+                              jnp.arange(m * per_vehicle, score.shape[0])])  # fmt: skip
+    kinematic = jnp.take_along_axis(lin.kinematic, best[..., None], axis=1)
+    return chosen, Linearization(lin.values[chosen], kinematic, lin.separation)
+
+
+def _rows_of(x: Iterate, chosen: Array) -> Iterate:
+    """The interior point on the ``chosen`` rows (the direction as it is)."""
+    return Iterate(x.direction, *(v[chosen] for v in x[1:]))
+
+
+def _on_all_rows(x: Iterate, chosen: Array, num_rows: int) -> Iterate:
+    """An interior point on the ``chosen`` rows put on all ``num_rows`` (zeros elsewhere)."""
+    return Iterate(x.direction, *(jnp.zeros(num_rows, v.dtype).at[chosen].set(v) for v in x[1:]))
+
+
 def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
          search=True) -> al.State:  # fmt: skip
     """One SQP iteration of an instance (the signature of :func:`jaxbez.solver.al.step`).
@@ -245,8 +288,15 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     exact = 0.5 * (exact + exact.T)
     definite = jnp.all(jnp.isfinite(jnp.linalg.cholesky(exact + st.damping * eye)))
     model = jnp.where(definite, exact, hess_f) + st.damping * eye
-    qp = elastic_qp(model, grad_f, lin, weight, iterations=config.qp_iterations,
-                    warm=st.opt_state)  # fmt: skip
+    # The QP's rows: each vehicle's `candidate_rows` kinematic rows that matter most
+    # (a multiplier, then the largest of g and its linearisation along the last
+    # step), and every separation row; chosen from all rows at every iteration.
+    last = st.opt_state
+    score = jnp.maximum(g, g + lin.times(last.direction))
+    score += jnp.where(last.multipliers > 1e-8, 1e3, 0.0)
+    chosen, sub = candidate_rows(lin, score, config.candidate_rows)
+    warm = _rows_of(last, chosen)
+    qp = elastic_qp(model, grad_f, sub, weight, iterations=config.qp_iterations, warm=warm)
     direction = qp.direction
 
     # The l1 merit along the step, all trial rates at once.
@@ -265,8 +315,8 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     # A second-order correction where the full step is rejected (Fletcher 1987, 14.4):
     # the QP again with the rows' values at z + d, which bends the step along the
     # curved active rows (the Maratos effect).
-    corrected = corrected_direction(model, grad_f, lin, weight, qp,
-                                    trial_rows[0] - lin.times(direction))  # fmt: skip
+    corrected = corrected_direction(model, grad_f, sub, weight, qp,
+                                    trial_rows[0][chosen] - sub.times(direction))  # fmt: skip
     soc = corrected.direction
     soc_rows = rows.tracked_rows(st.z + soc, scale, scenario, trackers, config)
     soc_merit = merit(soc_rows, f + grad_f @ soc + 0.5 * soc @ hess_f @ soc)
@@ -282,7 +332,7 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
         jnp.where(full, st.damping / 3.0, st.damping * jnp.where(accepted, 2.0, 10.0)),
         inner.DAMPING_MIN, inner.DAMPING_MAX,
     )  # fmt: skip
-    new_multipliers = qp.multipliers
+    new_multipliers = jnp.zeros_like(multipliers).at[chosen].set(qp.multipliers)
     elastic = jnp.max(qp.violation) > config.feasibility_tol
     new_weight = jnp.where(elastic & accepted, jnp.minimum(10.0 * weight, config.penalty_max),
                            weight)  # fmt: skip
@@ -310,7 +360,11 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
         evaluations=st.evaluations + 2 + rates.shape[0],
         status=status,
         trackers=trackers,
-        opt_state=jax.tree.map(lambda a, b: jnp.where(accepted, a, b), qp.iterate, st.opt_state),
+        opt_state=jax.tree.map(
+            lambda a, b: jnp.where(accepted, a, b),
+            _on_all_rows(qp.iterate, chosen, g.shape[0]),
+            last,
+        ),
         hess_f0=st.hess_f0,
         damping=damping,
     )
