@@ -63,7 +63,7 @@ WARM_OFFSET = 1e-3
 # Fraction to the boundary of the interior-point steps.
 _BOUNDARY = 0.995
 # The l1 weight at the start, in units of the scaled cost.
-WEIGHT_START = 10.0
+WEIGHT_START = 1.0
 
 
 class Iterate(NamedTuple):
