@@ -206,7 +206,7 @@ def main():
     parser.add_argument(
         "--inner", default="gauss-newton",
         help="inner methods, comma-separated: each runs every batch; the first is the "
-        "baseline of the comparison (e.g. gauss-newton,newton)",
+        "baseline of the comparison (e.g. gauss-newton,newton,sqp)",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
