@@ -35,6 +35,7 @@ __all__ = [
     "lbfgs",
     "lbfgs_step",
     "line_search_step",
+    "next_damping",
 ]
 
 # Levenberg-Marquardt damping of the inner model, in units of the scaled cost's
@@ -98,6 +99,15 @@ def damped_newton_direction(hess: Array, grad: Array, damping: Array, objective:
     return -vectors @ ((vectors.T @ grad) / (jnp.abs(eigenvalues) + damping))
 
 
+def next_damping(damping: Array, *, accepted: Array, full_step: Array) -> Array:
+    """The Levenberg-Marquardt damping after a step: a third after a full step, twice
+    after a shortened one, ten times after a rejected one, within its bounds."""
+    return jnp.clip(
+        jnp.where(full_step, damping / 3.0, damping * jnp.where(accepted, 2.0, 10.0)),
+        DAMPING_MIN, DAMPING_MAX,
+    )  # fmt: skip
+
+
 def line_search_step(
     z: Array,
     direction: Array,
@@ -141,10 +151,7 @@ def line_search_step(
         trials = ls_state.info.num_linesearch_steps
     accepted = ls_state.value < value
     full_step = accepted & (ls_state.learning_rate >= 1.0)
-    damping = jnp.clip(
-        jnp.where(full_step, damping / 3.0, damping * jnp.where(accepted, 2.0, 10.0)),
-        DAMPING_MIN, DAMPING_MAX,
-    )  # fmt: skip
+    damping = next_damping(damping, accepted=accepted, full_step=full_step)
     return InnerStep(jnp.where(accepted, z + updates, z), trials, damping, None)
 
 

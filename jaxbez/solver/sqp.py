@@ -255,6 +255,64 @@ def _on_all_rows(x: Iterate, chosen: Array, num_rows: int) -> Iterate:
     return Iterate(x.direction, *(jnp.zeros(num_rows, v.dtype).at[chosen].set(v) for v in x[1:]))
 
 
+def _model_hessian(st: al.State, scale, scenario: Scenario, trackers: Array,
+                   config: SolverConfig) -> Array:  # fmt: skip
+    """``(N, N)`` the QP's ``B``: the Lagrangian's Hessian at the last multipliers (the
+    cost's alone where that is not positive definite), plus the damping."""
+    hess_f = st.hess_f0
+    eye = jnp.eye(hess_f.shape[0], dtype=hess_f.dtype)
+    exact = hess_f + curvature.row_curvature(st.z, scale, scenario, trackers, st.multipliers,
+                                             config)  # fmt: skip
+    exact = 0.5 * (exact + exact.T)
+    definite = jnp.all(jnp.isfinite(jnp.linalg.cholesky(exact + st.damping * eye)))
+    return jnp.where(definite, exact, hess_f) + st.damping * eye
+
+
+class _Accepted(NamedTuple):
+    """The line search's verdict on a QP step."""
+
+    qp: QPSolution  # the QP whose direction is taken (the corrected one where it won)
+    rate: Array  # () the step along qp.direction (0: rejected)
+    accepted: Array
+    full_step: Array  # the full step, or the corrected one, was taken
+
+
+def _line_search(st: al.State, scale, scenario: Scenario, trackers: Array, config: SolverConfig,
+                 *, lin: Linearization, f: Array, grad_f: Array, model: Array, weight: Array,
+                 qp: QPSolution, chosen: Array, sub: Linearization) -> _Accepted:  # fmt: skip
+    """Armijo on the l1 merit over all rows, all trial rates at once; where the full
+    step is rejected, the second-order correction first (Fletcher 1987, 14.4: the QP
+    with the rows' values at ``z + d`` bends the step along curved active rows, the
+    Maratos effect)."""
+    g, hess_f, direction = lin.values, st.hess_f0, qp.direction
+
+    def merit(values, costs):
+        return costs + weight * jnp.sum(jnp.maximum(values, 0.0), -1)
+
+    rates = 0.5 ** jnp.arange(config.max_backtracking + 1, dtype=g.dtype)
+    slope_f, curvature_f = grad_f @ direction, direction @ hess_f @ direction
+    trial_rows = rows.tracked_rows_along(st.z, scale, scenario, trackers, direction, rates, config)
+    trial = merit(trial_rows, f + rates * (slope_f + 0.5 * rates * curvature_f))
+    here = merit(g, f)
+    predicted = here - merit(
+        g + lin.times(direction), f + slope_f + 0.5 * direction @ model @ direction
+    )
+    ok = (here - trial >= 1e-4 * rates * predicted) & (predicted > 0) & jnp.isfinite(trial)
+
+    corrected = corrected_direction(model, grad_f, sub, weight, qp,
+                                    trial_rows[0][chosen] - sub.times(direction))  # fmt: skip
+    soc = corrected.direction
+    soc_rows = rows.tracked_rows(st.z + soc, scale, scenario, trackers, config)
+    soc_merit = merit(soc_rows, f + grad_f @ soc + 0.5 * soc @ hess_f @ soc)
+    soc_ok = ~ok[0] & (here - soc_merit >= 1e-4 * predicted) & (predicted > 0)
+    soc_ok &= jnp.isfinite(soc_merit)
+
+    accepted = jnp.any(ok) | soc_ok
+    rate = jnp.where(soc_ok, 1.0, jnp.where(accepted, rates[jnp.argmax(ok)], 0.0))
+    taken = jax.tree.map(lambda a, b: jnp.where(soc_ok, a, b), corrected, qp)
+    return _Accepted(taken, rate, accepted, ok[0] | soc_ok)
+
+
 def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
          search=True) -> al.State:  # fmt: skip
     """One SQP iteration of an instance (the signature of :func:`jaxbez.solver.al.step`).
@@ -269,8 +327,7 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     lin = rows.tracked_jacobian(st.z, scale, scenario, trackers, config)
     g = lin.values
     f, grad_f = jax.value_and_grad(lambda z: rows.cost(z, scale, scenario, config))(st.z)
-    hess_f = st.hess_f0
-    weight, multipliers = st.penalty, st.multipliers
+    weight, multipliers, last = st.penalty, st.multipliers, st.opt_state
 
     # The KKT test at the current point, with the last QP's multipliers.
     stationarity = jnp.max(jnp.abs(grad_f + lin.transpose_times(multipliers)))
@@ -280,63 +337,23 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
         & (stationarity <= config.stationarity_tol)
     )
 
-    # The QP on all rows (their Jacobian in blocks: a vehicle's kinematic rows touch
-    # its own variables only).
-    size = hess_f.shape[0]
-    eye = jnp.eye(size, dtype=hess_f.dtype)
-    exact = hess_f + curvature.row_curvature(st.z, scale, scenario, trackers, multipliers, config)
-    exact = 0.5 * (exact + exact.T)
-    definite = jnp.all(jnp.isfinite(jnp.linalg.cholesky(exact + st.damping * eye)))
-    model = jnp.where(definite, exact, hess_f) + st.damping * eye
     # The QP's rows: each vehicle's `candidate_rows` kinematic rows that matter most
     # (a multiplier, then the largest of g and its linearisation along the last
     # step), and every separation row; chosen from all rows at every iteration.
-    last = st.opt_state
     score = jnp.maximum(g, g + lin.times(last.direction))
     score += jnp.where(last.multipliers > 1e-8, 1e3, 0.0)
     chosen, sub = candidate_rows(lin, score, config.candidate_rows)
-    warm = _rows_of(last, chosen)
-    qp = elastic_qp(model, grad_f, sub, weight, iterations=config.qp_iterations, warm=warm)
-    direction = qp.direction
-
-    # The l1 merit along the step, all trial rates at once.
-    def merit(values, costs):
-        return costs + weight * jnp.sum(jnp.maximum(values, 0.0), -1)
-
-    rates = 0.5 ** jnp.arange(config.max_backtracking + 1, dtype=g.dtype)
-    slope_f, curvature_f = grad_f @ direction, direction @ hess_f @ direction
-    trial_rows = rows.tracked_rows_along(st.z, scale, scenario, trackers, direction, rates, config)
-    trial = merit(trial_rows, f + rates * (slope_f + 0.5 * rates * curvature_f))
-    here = merit(g, f)
-    predicted = here - merit(
-        g + lin.times(direction), f + slope_f + 0.5 * direction @ model @ direction
-    )
-    ok = (here - trial >= 1e-4 * rates * predicted) & (predicted > 0) & jnp.isfinite(trial)
-    # A second-order correction where the full step is rejected (Fletcher 1987, 14.4):
-    # the QP again with the rows' values at z + d, which bends the step along the
-    # curved active rows (the Maratos effect).
-    corrected = corrected_direction(model, grad_f, sub, weight, qp,
-                                    trial_rows[0][chosen] - sub.times(direction))  # fmt: skip
-    soc = corrected.direction
-    soc_rows = rows.tracked_rows(st.z + soc, scale, scenario, trackers, config)
-    soc_merit = merit(soc_rows, f + grad_f @ soc + 0.5 * soc @ hess_f @ soc)
-    soc_ok = ~ok[0] & (here - soc_merit >= 1e-4 * predicted) & (predicted > 0)
-    soc_ok &= jnp.isfinite(soc_merit)
-    first = jnp.argmax(ok)
-    accepted = jnp.any(ok) | soc_ok
-    rate = jnp.where(soc_ok, 1.0, jnp.where(accepted, rates[first], 0.0))
-    full = ok[0] | soc_ok
-    qp = jax.tree.map(lambda a, b: jnp.where(soc_ok, a, b), corrected, qp)
-    direction = jnp.where(soc_ok, soc, direction)
-    damping = jnp.clip(
-        jnp.where(full, st.damping / 3.0, st.damping * jnp.where(accepted, 2.0, 10.0)),
-        inner.DAMPING_MIN, inner.DAMPING_MAX,
-    )  # fmt: skip
-    new_multipliers = jnp.zeros_like(multipliers).at[chosen].set(qp.multipliers)
-    elastic = jnp.max(qp.violation) > config.feasibility_tol
+    model = _model_hessian(st, scale, scenario, trackers, config)
+    qp = elastic_qp(model, grad_f, sub, weight, iterations=config.qp_iterations,
+                    warm=_rows_of(last, chosen))  # fmt: skip
+    found = _line_search(st, scale, scenario, trackers, config, lin=lin, f=f, grad_f=grad_f,
+                         model=model, weight=weight, qp=qp, chosen=chosen, sub=sub)  # fmt: skip
+    accepted, rate = found.accepted, found.rate
+    z = st.z + rate * found.qp.direction
+    new_multipliers = jnp.zeros_like(multipliers).at[chosen].set(found.qp.multipliers)
+    elastic = jnp.max(found.qp.violation) > config.feasibility_tol
     new_weight = jnp.where(elastic & accepted, jnp.minimum(10.0 * weight, config.penalty_max),
                            weight)  # fmt: skip
-    z = st.z + rate * direction
 
     finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(g)) & jnp.isfinite(f)
     steps = st.steps + 1
@@ -346,25 +363,18 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
         config=config,
     )  # fmt: skip
     keep = status != RUNNING
-    return al.State(
+    return st._replace(
         z=jnp.where(keep, st.z, z),
         multipliers=jnp.where(
             keep | ~accepted, multipliers, multipliers + rate * (new_multipliers - multipliers)
         ),
         penalty=new_weight,
-        measure=st.measure,
         stationarity=stationarity,
-        since_update=st.since_update,
-        outer=st.outer,
         steps=steps,
-        evaluations=st.evaluations + 2 + rates.shape[0],
+        evaluations=st.evaluations + 3 + config.max_backtracking,
         status=status,
         trackers=trackers,
-        opt_state=jax.tree.map(
-            lambda a, b: jnp.where(accepted, a, b),
-            _on_all_rows(qp.iterate, chosen, g.shape[0]),
-            last,
-        ),
-        hess_f0=st.hess_f0,
-        damping=damping,
-    )
+        opt_state=jax.tree.map(lambda a, b: jnp.where(accepted, a, b),
+                               _on_all_rows(found.qp.iterate, chosen, g.shape[0]), last),
+        damping=inner.next_damping(st.damping, accepted=accepted, full_step=found.full_step),
+    )  # fmt: skip
