@@ -1,0 +1,89 @@
+"""Cost of one solver iteration per lane, and of one interior-point iteration of the SQP's QP.
+
+The figures of ``docs/benchmarks.md``, "The SQP method": one ``vmap``-ped ``step`` over 64
+lanes of ``generate(0, 64, "paper")`` (states five iterations in, median of 7 calls) for
+each config, then ``sqp.elastic_qp`` alone on random problems of the paper's shapes
+(3 vehicles, 6 local variables, 9 separation rows) with ``--rows`` kinematic rows per
+vehicle, per lane and interior-point iteration.
+
+Usage:
+    python experiments/profile_sqp_step.py [--rows 102,48,24,12]
+        "{}" "{'inner': 'sqp'}" "{'inner': 'sqp', 'qp_iterations': 1}"
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxbez  # noqa: F401  (float64)
+from jaxbez import scenarios
+from jaxbez.solver import SolverConfig, al, driver, sqp
+from jaxbez.solver.linearization import Linearization
+
+LANES = 64
+
+
+def median_seconds(fn, *args, calls=7):
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def step_cost(config: SolverConfig) -> float:
+    """Microseconds per lane of one ``step`` (``al`` or ``sqp``, by ``config.inner``)."""
+    scen = scenarios.generate(0, LANES, "paper")
+    x0 = jnp.asarray(driver.initial_guesses(scen, config)[:, 0])
+    method = sqp if config.inner == "sqp" else al
+    state = jax.jit(jax.vmap(lambda x, s: method.init(x, s, config)))(x0, scen)
+    step = jax.jit(jax.vmap(lambda st, x, s: method.step(st, x, s, config, False)))
+    for _ in range(5):
+        state = step(state, x0, scen)
+    state = state._replace(status=jnp.full_like(state.status, -1))  # all running
+    return 1e6 * median_seconds(step, state, x0, scen) / LANES
+
+
+def qp_iteration_cost(rows_per_vehicle: int, iterations: int = 15) -> float:
+    """Microseconds per lane and interior-point iteration of ``sqp.elastic_qp``."""
+    rng = np.random.default_rng(0)
+    vehicles, size = 3, 18
+    a = rng.normal(size=(LANES, size, size))
+    hess = jnp.asarray(a @ a.transpose(0, 2, 1) / size + 0.1 * np.eye(size))
+    grad = jnp.asarray(rng.normal(size=(LANES, size)))
+    lin = Linearization(
+        jnp.asarray(rng.normal(size=(LANES, vehicles * rows_per_vehicle + 9)) * 0.5 - 0.3),
+        jnp.asarray(rng.normal(size=(LANES, vehicles, rows_per_vehicle, 6))),
+        jnp.asarray(rng.normal(size=(LANES, 9, size))),
+    )
+    solve = jax.jit(jax.vmap(
+        lambda h, c, lin: sqp.elastic_qp(h, c, lin, jnp.asarray(10.0), iterations=iterations)
+    ))  # fmt: skip
+    return 1e6 * median_seconds(solve, hess, grad, lin) / LANES / iterations
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("configs", nargs="*", default=["{}", "{'inner': 'sqp'}"],
+                        help="dicts of SolverConfig fields")  # fmt: skip
+    parser.add_argument("--rows", default="102,48,24,12", help="kinematic rows per vehicle")
+    args = parser.parse_args()
+    for text in args.configs:
+        config = SolverConfig(**ast.literal_eval(text))
+        print(f"{text}: {step_cost(config):.1f} us per lane-iteration", flush=True)
+    for rows in (int(r) for r in args.rows.split(",") if r):
+        print(f"elastic QP, {rows} kinematic rows per vehicle: "
+              f"{qp_iteration_cost(rows):.1f} us per lane and interior-point iteration",
+              flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
