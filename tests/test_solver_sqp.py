@@ -171,3 +171,44 @@ def test_sqp_needs_the_energy():
         SolverConfig(inner="sqp", qp_iterations=0)
     with pytest.raises(ValueError, match="candidate_rows"):
         SolverConfig(inner="sqp", candidate_rows=0)
+
+
+def test_convexified_takes_the_smallest_rho_that_makes_the_model_definite():
+    """Closed forms: ``diag(1, -1)`` with the second coordinate's row active needs
+    ``rho > 1`` (the first of the list above 1 is 10), ``rho > 0.5`` with a damping
+    of 0.5 (1); a definite matrix is kept as it
+    is; an indefinite one the active rows cannot mend falls back."""
+    exact = jnp.diag(jnp.array([1.0, -1.0]))
+    row = jnp.outer(jnp.array([0.0, 1.0]), jnp.array([0.0, 1.0]))
+    fallback = jnp.diag(jnp.array([2.0, 3.0]))
+    rho = min(r for r in sqp.CONVEX_RHOS if r > 1.0)
+    np.testing.assert_allclose(sqp.convexified(exact, fallback, row, jnp.asarray(0.0)),
+                               np.diag([1.0, -1.0 + rho]))  # fmt: skip
+    # With damping 0.5, rho > 0.5 is enough: 1.
+    np.testing.assert_allclose(sqp.convexified(exact, fallback, row, jnp.asarray(0.5)),
+                               np.diag([1.5, 0.5]))  # fmt: skip
+    definite = jnp.array([[2.0, 0.5], [0.5, 1.0]])
+    np.testing.assert_allclose(sqp.convexified(definite, fallback, row, jnp.asarray(0.1)),
+                               definite + 0.1 * np.eye(2))  # fmt: skip
+    # -exact = diag(-1, 1) is indefinite along the first coordinate, which no row covers.
+    np.testing.assert_allclose(sqp.convexified(-exact, fallback, row, jnp.asarray(0.0)),
+                               np.diag([2.0, 3.0]))  # fmt: skip
+
+
+def test_a_qp_still_elastic_at_the_largest_weight_stalls_the_run():
+    """At the 45-degree start (rows violated) with a large damping the step is short,
+    the linearised rows stay violated: at the weight's cap the run ends ``STALLED``
+    (a local minimum of the violation, no use going on); below it, it goes on."""
+    from jaxbez._chunks import take
+    from jaxbez.solver import driver
+
+    config = SolverConfig(inner="sqp")
+    scen = scenarios.generate(0, 4, "paper")
+    x0 = jnp.asarray(driver.initial_guesses(scen, config)[0, 0])
+    one = take(scen, 0)
+    state = sqp.init(x0, one, config)._replace(damping=jnp.asarray(1e6))
+    capped = sqp.step(state._replace(penalty=jnp.asarray(config.penalty_max)), x0, one, config)
+    below = sqp.step(state, x0, one, config)
+    assert int(capped.status) == int(Status.STALLED)
+    assert int(below.status) == -1  # running
+    assert float(below.penalty) > float(state.penalty)  # the weight grew: the QP was elastic

@@ -16,7 +16,7 @@ class Status(enum.IntEnum):
 
     CONVERGED = 0  # KKT conditions met within the tolerances
     MAX_ITERATIONS = 1  # step or outer-iteration budget spent
-    STALLED = 2  # penalty at its cap, infeasibility no longer falling (SQP: no step accepted)
+    STALLED = 2  # penalty at its cap, infeasibility no longer falling (SQP: or no step accepted)
     NON_FINITE = 3  # a NaN/inf appeared; the last finite iterate is returned
     INVALID_INPUT = 4  # non-finite scenario data or initial guess: not attempted
     INFEASIBLE = 5  # proven infeasible before the solve (clearance bound): not attempted

@@ -5,9 +5,11 @@ QP of the problem at the current point ``z``, on candidate rows ``C``:
 
     min_d  grad_f . d + 1/2 d^T B d + weight * sum_{r in C} max(0, g_r + J_r d),
 
-with ``B = H_f + sum_r lambda_r d^2 g_r + damping I`` (the Lagrangian's exact Hessian
-at the last multipliers, :func:`jaxbez.solver.curvature.row_curvature`; ``H_f`` alone
-where that is not positive definite), ``weight`` the l1 penalty and ``C`` each
+with ``B = H_f + sum_r lambda_r d^2 g_r + rho J_A^T J_A + damping I`` (the
+Lagrangian's exact Hessian at the last multipliers,
+:func:`jaxbez.solver.curvature.row_curvature`, convexified on the active rows ``A``
+by the smallest ``rho`` that makes it positive definite; ``H_f`` alone where none
+does), ``weight`` the l1 penalty and ``C`` each
 vehicle's ``candidate_rows`` kinematic rows that matter most (a multiplier, then the
 largest of ``g`` and its linearisation along the last step; chosen from all rows at
 every iteration, :func:`candidate_rows`) and every separation row. The QP is always
@@ -52,6 +54,7 @@ __all__ = [
     "Iterate",
     "QPSolution",
     "candidate_rows",
+    "convexified",
     "corrected_direction",
     "elastic_qp",
     "init",
@@ -64,6 +67,10 @@ WARM_OFFSET = 1e-3
 _BOUNDARY = 0.995
 # The l1 weight at the start, in units of the scaled cost.
 WEIGHT_START = 1.0
+# The model Hessian's convexification: ``rho`` tried in turn on the active rows'
+# ``J^T J`` (rows whose multiplier is above ACTIVE_FRACTION of the largest).
+CONVEX_RHOS = (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3)
+ACTIVE_FRACTION = 1e-4
 
 
 class Iterate(NamedTuple):
@@ -255,17 +262,46 @@ def _on_all_rows(x: Iterate, chosen: Array, num_rows: int) -> Iterate:
     return Iterate(x.direction, *(jnp.zeros(num_rows, v.dtype).at[chosen].set(v) for v in x[1:]))
 
 
+def convexified(exact: Array, fallback: Array, active: Array, damping: Array) -> Array:
+    """``(N, N)``: ``exact + rho active + damping I`` for the smallest ``rho`` of
+    :data:`CONVEX_RHOS` that makes it positive definite, else ``fallback + damping I``.
+
+    Args:
+        exact: ``(N, N)`` symmetric, possibly indefinite (the Lagrangian's Hessian).
+        fallback: ``(N, N)`` positive semi-definite (the cost's Hessian).
+        active: ``(N, N)`` ``J_A^T J_A`` of the active rows.
+        damping: ``()`` the Levenberg-Marquardt damping (>= 0).
+    """
+    eye = jnp.eye(exact.shape[0], dtype=exact.dtype)
+    model = fallback + damping * eye
+    for rho in reversed(CONVEX_RHOS):  # the smallest that works is the last to win
+        candidate = exact + rho * active + damping * eye
+        definite = jnp.all(jnp.isfinite(jnp.linalg.cholesky(candidate)))
+        model = jnp.where(definite, candidate, model)
+    return model
+
+
 def _model_hessian(st: al.State, scale, scenario: Scenario, trackers: Array,
-                   config: SolverConfig) -> Array:  # fmt: skip
-    """``(N, N)`` the QP's ``B``: the Lagrangian's Hessian at the last multipliers (the
-    cost's alone where that is not positive definite), plus the damping."""
-    hess_f = st.hess_f0
-    eye = jnp.eye(hess_f.shape[0], dtype=hess_f.dtype)
-    exact = hess_f + curvature.row_curvature(st.z, scale, scenario, trackers, st.multipliers,
-                                             config)  # fmt: skip
-    exact = 0.5 * (exact + exact.T)
-    definite = jnp.all(jnp.isfinite(jnp.linalg.cholesky(exact + st.damping * eye)))
-    return jnp.where(definite, exact, hess_f) + st.damping * eye
+                   config: SolverConfig, lin: Linearization) -> Array:  # fmt: skip
+    """``(N, N)`` the QP's ``B``: the Lagrangian's Hessian at the last multipliers,
+    convexified on the active rows (:func:`convexified`), plus the damping.
+
+    The Lagrangian's Hessian ``H_L = H_f + sum_r lambda_r d^2 g_r`` is often
+    indefinite here: a speed-minimum row is concave, its curvature times a positive
+    multiplier is negative. Near a strict local minimum its restriction to the active
+    rows' null space is positive definite all the same, and then so is ``H_L + rho
+    J_A^T J_A`` for ``rho`` large enough (Debreu's lemma; the Hessian of the
+    augmented Lagrangian, Bertsekas 1982, 2.1), where ``J_A`` stacks the rows whose
+    multiplier is above :data:`ACTIVE_FRACTION` of the largest: the added term
+    vanishes on the steps that keep the active rows' linearisation, so the QP's step
+    is that of the exact Hessian once the active set is right. Where no ``rho``
+    works, ``H_f`` alone (first-order convergence along curved rows).
+    """
+    exact = st.hess_f0 + curvature.row_curvature(st.z, scale, scenario, trackers,
+                                                 st.multipliers, config)  # fmt: skip
+    mu = st.multipliers
+    active = lin.gram((mu > ACTIVE_FRACTION * jnp.max(mu)).astype(exact.dtype))
+    return convexified(0.5 * (exact + exact.T), st.hess_f0, active, st.damping)
 
 
 class _Accepted(NamedTuple):
@@ -319,7 +355,9 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
 
     The trackers follow the curves, the KKT test runs at the current point with the
     last QP's multipliers, then one elastic QP and its line search. A step that no
-    damping makes acceptable ends the run :attr:`~jaxbez.solver.solution.Status.STALLED`.
+    damping makes acceptable, or a QP still elastic at the largest weight
+    (``penalty_max``: a local minimum of the violation), ends the run
+    :attr:`~jaxbez.solver.solution.Status.STALLED`.
     """
     x0, _ = al._sanitize(x0, scenario)
     scale = rows.scaling(x0, scenario, config)
@@ -343,7 +381,7 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     score = jnp.maximum(g, g + lin.times(last.direction))
     score += jnp.where(last.multipliers > 1e-8, 1e3, 0.0)
     chosen, sub = candidate_rows(lin, score, config.candidate_rows)
-    model = _model_hessian(st, scale, scenario, trackers, config)
+    model = _model_hessian(st, scale, scenario, trackers, config, lin)
     qp = elastic_qp(model, grad_f, sub, weight, iterations=config.qp_iterations,
                     warm=_rows_of(last, chosen))  # fmt: skip
     found = _line_search(st, scale, scenario, trackers, config, lin=lin, f=f, grad_f=grad_f,
@@ -357,7 +395,10 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
 
     finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(g)) & jnp.isfinite(f)
     steps = st.steps + 1
+    # No acceptable step at the largest damping, or the linearised rows cannot be met
+    # at the largest weight (a local minimum of the violation: no use going on).
     stalled = ~accepted & (st.damping >= inner.DAMPING_MAX)
+    stalled |= elastic & (weight >= config.penalty_max)
     status = al.terminate(
         finite=finite, converged=converged, stalled=stalled, outer=st.outer, steps=steps,
         config=config,
