@@ -212,3 +212,26 @@ def test_a_qp_still_elastic_at_the_largest_weight_stalls_the_run():
     assert int(capped.status) == int(Status.STALLED)
     assert int(below.status) == -1  # running
     assert float(below.penalty) > float(state.penalty)  # the weight grew: the QP was elastic
+
+
+def test_the_weight_falls_by_a_tenth_per_step_towards_twice_the_multipliers():
+    """Started at a Gauss-Newton optimum (feasible, so the QP is not elastic) with a
+    weight of 1e4, one step lowers it to 1e3 (a tenth, the multipliers being ~1e-2);
+    a weight just above twice the largest multiplier falls to that bound."""
+    from jaxbez._chunks import take
+
+    config = SolverConfig(inner="sqp")
+    scen = take(scenarios.generate(0, 4, "paper"), slice(0, 1))
+    optimum = solve(scen)
+    assert bool(optimum.success[0])
+    x0, one = jnp.asarray(optimum.free[0]), take(scen, 0)
+    state = sqp.init(x0, one, config)
+    high = sqp.step(state._replace(penalty=jnp.asarray(1e4)), x0, one, config)
+    assert float(high.penalty) == pytest.approx(1e3)
+    bound = sqp.WEIGHT_MARGIN * float(np.max(high.multipliers))
+    assert 1e-4 < bound < 1.0
+    near = sqp.step(state._replace(penalty=jnp.asarray(1.05 * bound)), x0, one, config)
+    assert float(near.penalty) == pytest.approx(
+        sqp.WEIGHT_MARGIN * float(np.max(near.multipliers)), rel=1e-6
+    )
+    assert float(near.penalty) < 1.05 * bound

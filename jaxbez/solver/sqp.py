@@ -65,8 +65,11 @@ __all__ = [
 WARM_OFFSET = 1e-3
 # Fraction to the boundary of the interior-point steps.
 _BOUNDARY = 0.995
-# The l1 weight at the start, in units of the scaled cost.
+# The l1 weight at the start, in units of the scaled cost; where the QP is not
+# elastic it falls towards WEIGHT_MARGIN times the largest multiplier, by at most a
+# factor WEIGHT_FALL per step, never below WEIGHT_MIN.
 WEIGHT_START = 1.0
+WEIGHT_MARGIN, WEIGHT_FALL, WEIGHT_MIN = 2.0, 0.1, 1e-3
 # The model Hessian's convexification: ``rho`` tried in turn on the active rows'
 # ``J^T J`` (rows whose multiplier is above ACTIVE_FRACTION of the largest).
 CONVEX_RHOS = (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3)
@@ -390,8 +393,16 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     z = st.z + rate * found.qp.direction
     new_multipliers = jnp.zeros_like(multipliers).at[chosen].set(found.qp.multipliers)
     elastic = jnp.max(found.qp.violation) > config.feasibility_tol
-    new_weight = jnp.where(elastic & accepted, jnp.minimum(10.0 * weight, config.penalty_max),
-                           weight)  # fmt: skip
+    # The l1 weight: tenfold while the linearised rows cannot be met; otherwise it
+    # falls (by a tenth at most per step) towards twice the largest multiplier, what
+    # the l1 penalty needs to be exact: a weight far above the multipliers makes the
+    # merit reject the steps along curved rows that it should take.
+    lowered = jnp.maximum(WEIGHT_FALL * weight, WEIGHT_MARGIN * jnp.max(found.qp.multipliers))
+    new_weight = jnp.where(
+        elastic, jnp.minimum(10.0 * weight, config.penalty_max),
+        jnp.minimum(weight, jnp.maximum(lowered, WEIGHT_MIN)),
+    )  # fmt: skip
+    new_weight = jnp.where(accepted, new_weight, weight)
 
     finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(g)) & jnp.isfinite(f)
     steps = st.steps + 1
