@@ -114,18 +114,20 @@ def test_the_correction_meets_the_active_rows_at_their_new_values(rng):
 
 
 def test_candidate_rows_are_each_vehicles_best_and_every_separation_row(rng):
+    """Band by band, in index order within a band (a brute-force stable sort is the
+    reference); every separation row; all rows when there are fewer than asked."""
     _, _, lin = _problem(rng, offset=0.0, num_vehicles=3, rows_per_vehicle=7)
-    score = jnp.asarray(rng.normal(size=lin.values.shape))
-    chosen, sub = sqp.candidate_rows(lin, score, 3)
+    band = jnp.asarray(rng.integers(0, sqp.NUM_BANDS, size=lin.values.shape))
+    chosen, sub = sqp.candidate_rows(lin, band, 3)
     chosen = np.asarray(chosen)
     for vehicle in range(3):
         rows = np.arange(7 * vehicle, 7 * vehicle + 7)
-        best = rows[np.argsort(-np.asarray(score)[rows])[:3]]
-        assert set(chosen[(chosen >= rows[0]) & (chosen <= rows[-1])]) == set(best)
+        best = rows[np.argsort(np.asarray(band)[rows], kind="stable")[:3]]
+        np.testing.assert_array_equal(chosen[3 * vehicle : 3 * vehicle + 3], best)
     np.testing.assert_array_equal(chosen[9:], np.arange(21, 24))  # the separation rows
     np.testing.assert_array_equal(sub.values, np.asarray(lin.values)[chosen])
     np.testing.assert_allclose(sub.dense(), np.asarray(lin.dense())[chosen])
-    every, whole = sqp.candidate_rows(lin, score, 100)  # more than there are: all
+    every, whole = sqp.candidate_rows(lin, band, 100)  # more than there are: all
     np.testing.assert_allclose(whole.dense()[np.argsort(np.asarray(every))], lin.dense())
 
 

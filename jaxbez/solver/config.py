@@ -95,8 +95,8 @@ class SolverConfig:
         lbfgs_memory: L-BFGS memory (``inner="lbfgs"``).
         active_set_passes: ``inner="newton"``: active-set passes on the merit's
             model after the first linear solve (:mod:`jaxbez.solver.newton`).
-        qp_iterations: ``inner="sqp"``: interior-point iterations per QP (fewer
-            than 15 leaves the QP too inexact: measured, ``docs/solver.md``).
+        qp_iterations: ``inner="sqp"``: interior-point iterations per QP (10 or
+            fewer leave it too inexact: measured, ``docs/solver.md``).
         candidate_rows: ``inner="sqp"``: kinematic rows per vehicle in the QP (those
             that matter most, re-chosen from all rows at every iteration; every
             separation row is in); at least the rows per vehicle: all of them.
@@ -167,7 +167,7 @@ class SolverConfig:
     segment_steps: int = 25
     lbfgs_memory: int = 10
     active_set_passes: int = 3
-    qp_iterations: int = 15
+    qp_iterations: int = 12
     candidate_rows: int = 32
     feasibility_tol: float = 1e-6
     stationarity_tol: float = 1e-4

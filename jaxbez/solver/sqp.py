@@ -74,6 +74,10 @@ WEIGHT_MARGIN, WEIGHT_FALL, WEIGHT_MIN = 2.0, 0.1, 1e-3
 # ``J^T J`` (rows whose multiplier is above ACTIVE_FRACTION of the largest).
 CONVEX_RHOS = (0.0, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3)
 ACTIVE_FRACTION = 1e-4
+# The candidate rows' bands: rows with a multiplier, then by max(g, g + J d_last)
+# above each level (the rows are dimensionless; active ones are near 0).
+BAND_LEVELS = (0.0, -1e-4, -1e-3, -1e-2, -1e-1, -1.0)
+NUM_BANDS = len(BAND_LEVELS) + 2
 
 
 class Iterate(NamedTuple):
@@ -232,13 +236,17 @@ def init(x0: Array, scenario: Scenario, config: SolverConfig) -> al.State:
     return state._replace(penalty=jnp.asarray(WEIGHT_START, state.penalty.dtype), opt_state=cold)
 
 
-def candidate_rows(lin: Linearization, score: Array, count: int) -> tuple[Array, Linearization]:
-    """The rows of the QP: each vehicle's ``count`` kinematic rows of highest score.
+def candidate_rows(lin: Linearization, band: Array, count: int) -> tuple[Array, Linearization]:
+    """The rows of the QP: each vehicle's first ``count`` kinematic rows by ``band``.
+
+    Rows are taken band by band (band 0 first), in index order within a band: a
+    counting sort, not a sort (XLA's ``top_k`` on the CPU costs ~35 us per lane here).
 
     Args:
         lin: all ``G`` rows (``m R`` kinematic, vehicle-major, then ``P K``
             separation) and their block Jacobian.
-        score: ``(G,)`` how much each row matters.
+        band: ``(G,)`` integers in ``[0, NUM_BANDS)``, how much each row matters (0:
+            most).
         count: kinematic rows per vehicle (at least ``R``: all).
 
     Returns:
@@ -248,9 +256,18 @@ def candidate_rows(lin: Linearization, score: Array, count: int) -> tuple[Array,
     """
     m, per_vehicle, _ = lin.kinematic.shape
     count = min(count, per_vehicle)
-    best = jax.lax.top_k(score[: m * per_vehicle].reshape(m, per_vehicle), count)[1]  # (m, k)
+    band = band[: m * per_vehicle].reshape(m, per_vehicle)
+    onehot = band[..., None] == jnp.arange(NUM_BANDS)  # (m, R, bands)
+    sizes = jnp.sum(onehot, axis=1)  # (m, bands)
+    first = jnp.cumsum(sizes, axis=-1) - sizes  # each band's first slot
+    within = jnp.sum(jnp.where(onehot, jnp.cumsum(onehot, axis=1) - 1, 0), axis=-1)
+    slot = within + jnp.take_along_axis(first, band, axis=-1)  # (m, R), a permutation
+    rows = jnp.broadcast_to(jnp.arange(per_vehicle, dtype=jnp.int32), (m, per_vehicle))
+    best = (
+        jnp.zeros((m, count), jnp.int32).at[jnp.arange(m)[:, None], slot].set(rows, mode="drop")
+    )  # (m, count): the rows in slots below count
     chosen = jnp.concatenate([(best + per_vehicle * jnp.arange(m)[:, None]).reshape(-1),
-                              jnp.arange(m * per_vehicle, score.shape[0])])  # fmt: skip
+                              jnp.arange(m * per_vehicle, lin.values.shape[0])])  # fmt: skip
     kinematic = jnp.take_along_axis(lin.kinematic, best[..., None], axis=1)
     return chosen, Linearization(lin.values[chosen], kinematic, lin.separation)
 
@@ -382,8 +399,10 @@ def step(st: al.State, x0: Array, scenario: Scenario, config: SolverConfig,
     # (a multiplier, then the largest of g and its linearisation along the last
     # step), and every separation row; chosen from all rows at every iteration.
     score = jnp.maximum(g, g + lin.times(last.direction))
-    score += jnp.where(last.multipliers > 1e-8, 1e3, 0.0)
-    chosen, sub = candidate_rows(lin, score, config.candidate_rows)
+    band = jnp.where(
+        last.multipliers > 1e-8, 0, 1 + jnp.sum(score[:, None] < jnp.asarray(BAND_LEVELS), -1)
+    )
+    chosen, sub = candidate_rows(lin, band, config.candidate_rows)
     model = _model_hessian(st, scale, scenario, trackers, config, lin)
     qp = elastic_qp(model, grad_f, sub, weight, iterations=config.qp_iterations,
                     warm=_rows_of(last, chosen))  # fmt: skip
