@@ -1,5 +1,8 @@
 """Tests of jaxbez.solver.sqp: the elastic QP against scipy, the correction, the solve."""
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -9,6 +12,9 @@ from solver_checks import dense_check
 from jaxbez import scenarios
 from jaxbez.solver import SolverConfig, Status, solve, sqp
 from jaxbez.solver.linearization import Linearization
+
+# One instance's SQP step, compiled once for the tests that take single steps.
+_one_step = jax.jit(sqp.step, static_argnames=("config",))
 
 
 def _problem(rng, *, offset, num_vehicles=2, rows_per_vehicle=6, local=3, separation=3):
@@ -209,8 +215,9 @@ def test_a_qp_still_elastic_at_the_largest_weight_stalls_the_run():
     x0 = jnp.asarray(driver.initial_guesses(scen, config)[0, 0])
     one = take(scen, 0)
     state = sqp.init(x0, one, config)._replace(damping=jnp.asarray(1e6))
-    capped = sqp.step(state._replace(penalty=jnp.asarray(config.penalty_max)), x0, one, config)
-    below = sqp.step(state, x0, one, config)
+    step = functools.partial(_one_step, x0=x0, scenario=one, config=config)
+    capped = step(state._replace(penalty=jnp.asarray(config.penalty_max)))
+    below = step(state)
     assert int(capped.status) == int(Status.STALLED)
     assert int(below.status) == -1  # running
     assert float(below.penalty) > float(state.penalty)  # the weight grew: the QP was elastic
@@ -228,11 +235,12 @@ def test_the_weight_falls_by_a_tenth_per_step_towards_twice_the_multipliers():
     assert bool(optimum.success[0])
     x0, one = jnp.asarray(optimum.free[0]), take(scen, 0)
     state = sqp.init(x0, one, config)
-    high = sqp.step(state._replace(penalty=jnp.asarray(1e4)), x0, one, config)
+    step = functools.partial(_one_step, x0=x0, scenario=one, config=config)
+    high = step(state._replace(penalty=jnp.asarray(1e4)))
     assert float(high.penalty) == pytest.approx(1e3)
     bound = sqp.WEIGHT_MARGIN * float(np.max(high.multipliers))
     assert 1e-4 < bound < 1.0
-    near = sqp.step(state._replace(penalty=jnp.asarray(1.05 * bound)), x0, one, config)
+    near = step(state._replace(penalty=jnp.asarray(1.05 * bound)))
     assert float(near.penalty) == pytest.approx(
         sqp.WEIGHT_MARGIN * float(np.max(near.multipliers)), rel=1e-6
     )
