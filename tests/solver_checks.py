@@ -8,6 +8,7 @@ import numpy as np
 from jaxbez import bezier, distance
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import Solution
+from jaxbez.solver.linearization import Linearization
 
 # Success rate of the default config on the paper preset, measured by
 # experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
@@ -53,3 +54,17 @@ def dense_check(solution: Solution, scen: Scenario, samples=2001):
             i, j = distance.pair_indices(one.num_vehicles)
             lower = distance.min_distance(ctrl[i], ctrl[j], tol=1e-6).lower
             assert float(lower.min()) >= float(one.min_separation) * (1 - 1e-9)
+
+
+def random_block_qp(rng, *, offset, num_vehicles=2, rows_per_vehicle=6, local=3, separation=3):
+    """A random strictly convex QP in blocks, with two duplicate rows (as the paper's are)."""
+    size = num_vehicles * local
+    a = rng.normal(size=(size, size))
+    hess = a @ a.T / size + 0.3 * np.eye(size)
+    kinematic = rng.normal(size=(num_vehicles, rows_per_vehicle, local))
+    kinematic[0, 1] = kinematic[0, 0]  # an exact duplicate
+    values = rng.normal(size=num_vehicles * rows_per_vehicle + separation) * 0.5 + offset
+    values[1] = values[0]
+    lin = Linearization(jnp.asarray(values), jnp.asarray(kinematic),
+                        jnp.asarray(rng.normal(size=(separation, size))))  # fmt: skip
+    return jnp.asarray(hess), jnp.asarray(rng.normal(size=size)), lin

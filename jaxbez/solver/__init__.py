@@ -15,8 +15,8 @@ The algorithm (``docs/solver.md`` has the details and references):
   active (:mod:`~jaxbez.solver.newton`, :mod:`~jaxbez.solver.curvature`; fewer
   iterations, slower per iteration); or ``optax.lbfgs`` (``inner="lbfgs"``);
   ``inner="sqp"`` replaces the augmented Lagrangian by an SQP method on the same lanes
-  (:mod:`~jaxbez.solver.sqp`: an elastic QP per step by an interior point; about half
-  the iterations, several times dearer each);
+  (:mod:`~jaxbez.solver.sqp`: an elastic QP per step, :mod:`~jaxbez.solver.qp`, by an
+  interior point; under a third of the iterations, ~5x dearer each);
 * the inner and outer iterations are one flat loop: every iteration takes one inner
   step, and an instance whose inner problem is solved updates its multipliers and
   penalty in the same iteration.
