@@ -2,9 +2,10 @@
 
 The figures of ``docs/benchmarks.md``, "The SQP method": one ``vmap``-ped ``step`` over 64
 lanes of ``generate(0, 64, "paper")`` (states five iterations in, median of 7 calls) for
-each config, then ``sqp.elastic_qp`` alone on random problems of the paper's shapes
+each config, then ``qp.elastic_qp`` alone on random problems of the paper's shapes
 (3 vehicles, 6 local variables, 9 separation rows) with ``--rows`` kinematic rows per
-vehicle, per lane and interior-point iteration.
+vehicle, per lane and interior-point iteration; then the candidate rows' selection by
+``lax.top_k`` against ``sqp.candidate_rows``.
 
 Usage:
     python experiments/profile_sqp_step.py [--rows 102,48,24,12]
@@ -23,7 +24,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import scenarios
-from jaxbez.solver import SolverConfig, al, driver, sqp
+from jaxbez.solver import SolverConfig, al, driver, qp, sqp
 from jaxbez.solver.linearization import Linearization
 
 LANES = 64
@@ -53,7 +54,7 @@ def step_cost(config: SolverConfig) -> float:
 
 
 def qp_iteration_cost(rows_per_vehicle: int, iterations: int = 15) -> float:
-    """Microseconds per lane and interior-point iteration of ``sqp.elastic_qp``."""
+    """Microseconds per lane and interior-point iteration of ``qp.elastic_qp``."""
     rng = np.random.default_rng(0)
     vehicles, size = 3, 18
     a = rng.normal(size=(LANES, size, size))
@@ -65,9 +66,31 @@ def qp_iteration_cost(rows_per_vehicle: int, iterations: int = 15) -> float:
         jnp.asarray(rng.normal(size=(LANES, 9, size))),
     )
     solve = jax.jit(jax.vmap(
-        lambda h, c, lin: sqp.elastic_qp(h, c, lin, jnp.asarray(10.0), iterations=iterations)
+        lambda h, c, lin: qp.elastic_qp(h, c, lin, jnp.asarray(10.0), iterations=iterations)
     ))  # fmt: skip
     return 1e6 * median_seconds(solve, hess, grad, lin) / LANES / iterations
+
+
+def selection_cost(rows_per_vehicle: int = 102, count: int = 32) -> tuple[float, float]:
+    """Microseconds per lane: ``lax.top_k`` and ``sqp.candidate_rows`` (a counting sort)
+    choosing ``count`` of each vehicle's rows, on random rows of the paper's shapes."""
+    rng = np.random.default_rng(1)
+    vehicles = 3
+    lin = Linearization(
+        jnp.asarray(rng.normal(size=(LANES, vehicles * rows_per_vehicle + 9))),
+        jnp.asarray(rng.normal(size=(LANES, vehicles, rows_per_vehicle, 6))),
+        jnp.asarray(rng.normal(size=(LANES, 9, 18))),
+    )
+    band = jnp.asarray(rng.integers(0, sqp.NUM_BANDS, size=lin.values.shape))
+
+    def by_top_k(lin, score):
+        best = jax.lax.top_k(score[: vehicles * rows_per_vehicle].reshape(vehicles, -1), count)[1]
+        return jnp.take_along_axis(lin.kinematic, best[..., None], axis=1)
+
+    top_k = jax.jit(jax.vmap(by_top_k))
+    counting = jax.jit(jax.vmap(lambda lin, band: sqp.candidate_rows(lin, band, count)[1]))
+    return (1e6 * median_seconds(top_k, lin, lin.values) / LANES,
+            1e6 * median_seconds(counting, lin, band) / LANES)  # fmt: skip
 
 
 def main():
@@ -83,6 +106,9 @@ def main():
         print(f"elastic QP, {rows} kinematic rows per vehicle: "
               f"{qp_iteration_cost(rows):.1f} us per lane and interior-point iteration",
               flush=True)  # fmt: skip
+    top_k, counting = selection_cost()
+    print(f"candidate rows, 32 of 102 per vehicle: top_k {top_k:.1f} us, counting sort "
+          f"{counting:.1f} us per lane", flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
