@@ -1,4 +1,4 @@
-"""Accuracy of jaxbez.bezier against the `bezier` package and tight quadrature (issue 2).
+"""Accuracy of jaxbez.bezier against the `bezier` package and tight quadrature.
 
 Prints the worst error over random curves of degree 1..10 in 2D and 3D, at scales
 1e-3, 1 and 1e4, relative to each curve's scale (max |control point|), and the

@@ -1,4 +1,4 @@
-"""What the derivatives of the optimum cost against the solve itself (issue 16).
+"""What the derivatives of the optimum cost against the solve itself.
 
 For ``--batch`` paper scenarios solved with the default config: the median wall time
 of the solve, of the optimal cost's gradient with respect to every scenario field
@@ -42,10 +42,12 @@ def main() -> None:
     solution = jaxbez.solve(scen)  # compiles
     solve_time = median_time(lambda: jaxbez.solve(scen).cost, args.repeats)
     leaves, treedef = jax.tree.flatten(scen)
-    along = treedef.unflatten([
-        jnp.ones_like(leaf) if name == "min_separation" else jnp.zeros_like(leaf)
-        for name, leaf in zip(scenarios.FIELDS, leaves, strict=True)
-    ])  # fmt: skip
+    along = treedef.unflatten(
+        [
+            jnp.ones_like(leaf) if name == "min_separation" else jnp.zeros_like(leaf)
+            for name, leaf in zip(scenarios.FIELDS, leaves, strict=True)
+        ]
+    )
     calls = {
         "cost gradient, every field (sensitivity)": jax.jit(
             lambda s: jaxbez.sensitivity(s, solution)

@@ -1,4 +1,4 @@
-"""Benchmark of the Bézier core (issue 2).
+"""Benchmark of the Bézier core.
 
 Evaluates 10^5 degree-5 3D curves at 64 parameters and subdivides them to depth 4:
 jaxbez (jit, timed after compilation), plain numpy (vectorized over the batch) and

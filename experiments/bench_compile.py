@@ -78,16 +78,22 @@ def compare_options(batch: int, big: int, repeats: int) -> None:
     print(f"\ncold first call on {batch} scenarios, compiled solve of {big}; medians of {repeats}:")
     for name, runs in rows.items():
         first, solve = (np.median([r[key] for r in runs]) for key in ("first", "solve"))
-        print(f"  {name:15s} ({runs[0]['options']}): first call {first:6.2f} s, solve "
-              f"{solve:6.2f} s ({big / solve:6.1f} scenarios/s), successes "
-              f"{sorted({r['successes'] for r in runs})}")  # fmt: skip
+        print(
+            f"  {name:15s} ({runs[0]['options']}): first call {first:6.2f} s, solve "
+            f"{solve:6.2f} s ({big / solve:6.1f} scenarios/s), successes "
+            f"{sorted({r['successes'] for r in runs})}"
+        )
     ratio = [a["solve"] / b["solve"] for a, b in zip(*rows.values(), strict=True)]
     print(f"  solve time, kernel options / defaults, per repeat: {np.round(ratio, 3).tolist()}")
 
 
 def run(cache: str, batch: int) -> dict:
-    out = subprocess.run([sys.executable, "-c", PROGRAM, cache, str(batch)], check=True,
-                         capture_output=True, text=True).stdout  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", PROGRAM, cache, str(batch)],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -95,14 +101,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--xla-options", type=int, default=0, metavar="B",
-                        help="compare the kernels' XLA options with XLA's defaults")  # fmt: skip
+    parser.add_argument(
+        "--xla-options",
+        type=int,
+        default=0,
+        metavar="B",
+        help="compare the kernels' XLA options with XLA's defaults",
+    )
     args = parser.parse_args()
     if args.xla_options:
         compare_options(args.batch, args.xla_options, args.repeats)
         return
-    rows = {"cold (no cache)": [], "cache, first process": [], "cache, warm process": [],
-            "new batch size, after the first call": [], "solve only (compiled)": []}  # fmt: skip
+    rows = {
+        "cold (no cache)": [],
+        "cache, first process": [],
+        "cache, warm process": [],
+        "new batch size, after the first call": [],
+        "solve only (compiled)": [],
+    }
     for k in range(args.repeats):
         cold = run("none", args.batch)
         with tempfile.TemporaryDirectory() as cache:
@@ -113,8 +129,11 @@ def main() -> None:
         rows["cache, warm process"].append(warm["first"])
         rows["new batch size, after the first call"].append(cold["new_batch"] - cold["new_again"])
         rows["solve only (compiled)"].append(cold["again"])
-        print(f"repeat {k}: cold {cold}, cache first {filling['first']:.1f} s, "
-              f"warm {warm['first']:.1f} s", flush=True)  # fmt: skip
+        print(
+            f"repeat {k}: cold {cold}, cache first {filling['first']:.1f} s, "
+            f"warm {warm['first']:.1f} s",
+            flush=True,
+        )
     print(f"\nbatch {args.batch} (new batch size: {args.batch + 37}); medians of {args.repeats}:")
     for name, values in rows.items():
         print(f"  {name:40s} {np.median(values):6.2f} s  ({', '.join(f'{v:.2f}' for v in values)})")

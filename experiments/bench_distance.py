@@ -1,4 +1,4 @@
-"""Benchmark of jaxbez.distance (issue 3): throughput and error of each method.
+"""Benchmark of jaxbez.distance: throughput and error of each method.
 
 Pair sets (degree-5 curves in 3D, metres):
   random      control points ~ N(0, 1 km), second curve offset by N(0, 1 km)
@@ -75,9 +75,14 @@ def run_set(name, a, b, repeats, paper_pairs):
     def record(method, seconds, estimate, certified=None, num=num):
         err = np.abs(np.asarray(estimate) - ref[: len(estimate)])
         row = dict(
-            set=name, method=method, pairs_per_s=num / seconds, us_per_pair=1e6 * seconds / num,
-            median_err=float(np.median(err)), max_err=float(np.max(err)), certified=certified,
-        )  # fmt: skip
+            set=name,
+            method=method,
+            pairs_per_s=num / seconds,
+            us_per_pair=1e6 * seconds / num,
+            median_err=float(np.median(err)),
+            max_err=float(np.max(err)),
+            certified=certified,
+        )
         rows.append(row)
 
     for tol in (1e-3, 1e-6):
@@ -85,9 +90,11 @@ def run_set(name, a, b, repeats, paper_pairs):
         result = distance.min_distance(a, b, tol=tol)
         width = np.asarray(result.upper - result.lower)
         record(
-            f"min_distance tol={tol:g}", seconds, result.upper,
+            f"min_distance tol={tol:g}",
+            seconds,
+            result.upper,
             f"converged {np.mean(result.converged):.1%}, max width {width.max():.1e} m",
-        )  # fmt: skip
+        )
     for depth in (1, 2, 3, 4):
         fn = jax.jit(lambda a, b, depth=depth: distance.separation(a, b, depth=depth))
         seconds = timed(lambda fn=fn: fn(a, b), repeats)
@@ -95,16 +102,21 @@ def run_set(name, a, b, repeats, paper_pairs):
         margin = np.asarray(distance.separation_margin(a, b, depth=depth))
         ok = np.all(sep - margin <= ref + 1e-6) and np.all(sep + margin >= ref - 1e-6)
         record(
-            f"separation depth={depth}", seconds, sep,
+            f"separation depth={depth}",
+            seconds,
+            sep,
             f"median margin {np.median(margin):.2g} m, bound holds: {bool(ok)}",
-        )  # fmt: skip
+        )
     pa, pb = a[:paper_pairs], b[:paper_pairs]
     seconds = timed(lambda: distance.paper_min_distance(pa, pb, 60.0), repeats)
     value = np.asarray(distance.paper_min_distance(pa, pb, 60.0)[0])
     record(
-        "paper_min_distance e_min=60", seconds, value,
-        f"not a bound; timed on {len(pa)} pairs", num=len(pa),
-    )  # fmt: skip
+        "paper_min_distance e_min=60",
+        seconds,
+        value,
+        f"not a bound; timed on {len(pa)} pairs",
+        num=len(pa),
+    )
     return rows, reference
 
 
@@ -119,8 +131,13 @@ def plot(rows, path):
         for row in (r for r in rows if r["set"] == name):
             err = max(row["max_err"], 1e-12)
             ax.scatter(row["us_per_pair"], err, s=40)
-            ax.annotate(row["method"], (row["us_per_pair"], err), fontsize=7,
-                        xytext=(4, 4), textcoords="offset points")  # fmt: skip
+            ax.annotate(
+                row["method"],
+                (row["us_per_pair"], err),
+                fontsize=7,
+                xytext=(4, 4),
+                textcoords="offset points",
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("time per pair (us, 2-core CPU, batched)")

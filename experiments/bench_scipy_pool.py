@@ -40,8 +40,11 @@ def main(argv=None) -> None:
         finally:
             _batch._single_threaded_children = saved
         minimisation = sum(r.time_s for r in results)
-        print(f"{label}: {wall:.1f} s wall, {minimisation:.1f} s in the minimisations, "
-              f"{sum(r.success for r in results)}/{args.runs} successes", flush=True)  # fmt: skip
+        print(
+            f"{label}: {wall:.1f} s wall, {minimisation:.1f} s in the minimisations, "
+            f"{sum(r.success for r in results)}/{args.runs} successes",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

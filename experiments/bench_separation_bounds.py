@@ -1,4 +1,4 @@
-"""Certified separation bounds on paper-preset paths: tightness and gradient cost (issue 4/5).
+"""Certified separation bounds on paper-preset paths: tightness and gradient cost.
 
 For the line initial guesses of `paper` scenarios (3 vehicle pairs each), compares the
 certified lower bounds of the path-to-path distance that the certified mode can
@@ -38,15 +38,23 @@ def main():
     a, b = ctrl[:, i], ctrl[:, j]
     true = np.asarray(distance.min_distance(a, b, tol=1e-3).upper)
     variants = [
-        ("certified_separation, all pairs, depth 3",
-         lambda a, b: distance.certified_separation(a, b, depth=3)),
-        ("pruned, depth 4, keep 16",
-         lambda a, b: distance.pruned_certified_separation(a, b, depth=4, keep=16)),
-        ("pruned, depth 5, keep 16",
-         lambda a, b: distance.pruned_certified_separation(a, b, depth=5, keep=16)),
-        ("pruned, depth 5, keep 32",
-         lambda a, b: distance.pruned_certified_separation(a, b, depth=5, keep=32)),
-    ]  # fmt: skip
+        (
+            "certified_separation, all pairs, depth 3",
+            lambda a, b: distance.certified_separation(a, b, depth=3),
+        ),
+        (
+            "pruned, depth 4, keep 16",
+            lambda a, b: distance.pruned_certified_separation(a, b, depth=4, keep=16),
+        ),
+        (
+            "pruned, depth 5, keep 16",
+            lambda a, b: distance.pruned_certified_separation(a, b, depth=5, keep=16),
+        ),
+        (
+            "pruned, depth 5, keep 32",
+            lambda a, b: distance.pruned_certified_separation(a, b, depth=5, keep=32),
+        ),
+    ]
     print(f"{args.scenarios} paper scenarios (line guesses), 3 vehicle pairs each\n")
     print("| bound | shortfall median (m) | p95 | max | min | gradient (us/scenario) |")
     print("|---|---|---|---|---|---|")

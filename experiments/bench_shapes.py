@@ -55,8 +55,10 @@ def main():
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
-    print("| shape | preset | compile (s) | solve (s) | ms/scenario | success | verifier "
-          "rejects | statuses |")  # fmt: skip
+    print(
+        "| shape | preset | compile (s) | solve (s) | ms/scenario | success | verifier "
+        "rejects | statuses |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for label, preset, overrides, flat in SHAPES:
         scen = scenarios.generate(args.seed, args.batch, preset, **overrides)

@@ -1,4 +1,4 @@
-"""Benchmark of jaxbez.solve (issue 5): throughput, compile time, memory, success.
+"""Benchmark of jaxbez.solve: throughput, compile time, memory, success.
 
 On the ``paper`` preset (``scenarios.generate(seed, B, "paper")``), for each batch
 size B solved by one ``jaxbez.solve`` call with ``batch_size=B`` (B lanes), and for
@@ -45,7 +45,8 @@ import numpy as np
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios, solver
 from jaxbez.reference import solve_reference
-from jaxbez.solver import SolverConfig, Status, pool
+from jaxbez.solver import SolverConfig, Status
+from jaxbez.solver import _pool as pool
 
 
 def peak_rss_mib() -> float:
@@ -59,9 +60,11 @@ def invalid_batch(scen):
     return jax.tree.unflatten(treedef, leaves)
 
 
-def bench_batch(size: int, lanes: int, repeats: int, seed: int, inner: str = "gauss-newton"):
-    """One batch size (``lanes`` lanes) with one inner method: ``(row, solution)``."""
-    config = SolverConfig(batch_size=lanes, inner=inner)
+def bench_batch(
+    size: int, lanes: int, repeats: int, seed: int, method: str = "augmented-lagrangian"
+):
+    """One batch size (``lanes`` lanes) with one method: ``(row, solution)``."""
+    config = SolverConfig(batch_size=lanes, method=method)
     scen = scenarios.generate(seed, size, "paper")
     # Compile time: a first call on NaN scenarios of the same shapes compiles every
     # function and then stops at once (all INVALID_INPUT).
@@ -80,28 +83,38 @@ def bench_batch(size: int, lanes: int, repeats: int, seed: int, inner: str = "ga
         out = jax.block_until_ready(solver.solve(scen, config=config))
         times.append(time.perf_counter() - start)
     solution = dict(
-        success=np.asarray(out.success), energy=np.asarray(out.energy),
-        status=np.asarray(out.status), inner=np.asarray(out.inner_iterations),
-        outer=np.asarray(out.outer_iterations), evaluations=np.asarray(out.function_evaluations),
+        success=np.asarray(out.success),
+        energy=np.asarray(out.energy),
+        status=np.asarray(out.status),
+        inner=np.asarray(out.inner_iterations),
+        outer=np.asarray(out.outer_iterations),
+        evaluations=np.asarray(out.function_evaluations),
         cost=np.asarray(out.cost),
-    )  # fmt: skip
+    )
     median = statistics.median(times)
     status = collections.Counter(Status(int(s)).name for s in solution["status"])
     success = solution["success"]
     attempted = solution["status"] != int(Status.INFEASIBLE)
     iterations = solution["inner"][attempted]
     row = dict(
-        inner_method=inner, mean_inner_attempted=float(iterations.mean()),
+        method=method,
+        mean_inner_attempted=float(iterations.mean()),
         inner_quartiles=[float(q) for q in np.percentile(iterations, [25, 50, 75])],
         us_per_instance_iteration=1e6 * median / max(int(solution["inner"].sum()), 1),
-        batch=size, lanes=config.lanes, compile_s=compile_s, solve_s=median, runs=len(times),
-        scenarios_per_s=size / median, solved_per_s=success.sum() / median,
-        success_rate=float(success.mean()), peak_rss_mib=peak_rss_mib(),
+        batch=size,
+        lanes=config.lanes,
+        compile_s=compile_s,
+        solve_s=median,
+        runs=len(times),
+        scenarios_per_s=size / median,
+        solved_per_s=success.sum() / median,
+        success_rate=float(success.mean()),
+        peak_rss_mib=peak_rss_mib(),
         median_inner=float(np.median(solution["inner"])),
         median_outer=float(np.median(solution["outer"])),
         median_evaluations=float(np.median(solution["evaluations"])),
         status=dict(status),
-    )  # fmt: skip
+    )
     return row, solution
 
 
@@ -113,8 +126,9 @@ def reference_loop(scen, config: SolverConfig, method: str = "SLSQP"):
     once outside the timing.
     """
     solve_reference(scen[0], method=method, config=config, maxiter=1)
-    results = [solve_reference(scen[k], method=method, config=config)
-               for k in range(scen.batch_shape[0])]  # fmt: skip
+    results = [
+        solve_reference(scen[k], method=method, config=config) for k in range(scen.batch_shape[0])
+    ]
     return dict(
         energy=np.array([r.energy for r in results]),
         success=np.array([r.success for r in results]),
@@ -132,17 +146,19 @@ def compare_ipopt(count: int, seed: int, ours: dict, slsqp: dict, slsqp_rate: fl
     both = ipopt["success"] & jax_ok
     rel = (ours["energy"][:count][both] - ipopt["energy"][both]) / ipopt["energy"][both]
     row = dict(
-        scenarios=count, ipopt_s=float(ipopt["times"].sum()), ipopt_scenarios_per_s=rate,
+        scenarios=count,
+        ipopt_s=float(ipopt["times"].sum()),
+        ipopt_scenarios_per_s=rate,
         ipopt_solved_per_s=float(ipopt["success"].sum() / ipopt["times"].sum()),
         ipopt_success_rate=float(ipopt["success"].mean()),
         slsqp_success_rate_same=float(slsqp_ok.mean()),
         jax_success_rate_same=float(jax_ok.mean()),
         ipopt_median_iterations=float(np.median(ipopt["iterations"])),
-        ipopt_over_slsqp_speed=rate / slsqp_rate, both_jax=int(both.sum()),
+        ipopt_over_slsqp_speed=rate / slsqp_rate,
+        both_jax=int(both.sum()),
         median_rel_objective_jax=float(np.median(rel)) if both.any() else float("nan"),
-        median_abs_rel_objective_jax=float(np.median(np.abs(rel))) if both.any()
-        else float("nan"),
-    )  # fmt: skip
+        median_abs_rel_objective_jax=float(np.median(np.abs(rel))) if both.any() else float("nan"),
+    )
     print(
         f"IPOPT loop on {count}: {row['ipopt_s']:.1f} s, {rate:.2f} scen/s "
         f"({row['ipopt_solved_per_s']:.2f} verified-solved/s), success "
@@ -157,7 +173,7 @@ def compare_ipopt(count: int, seed: int, ours: dict, slsqp: dict, slsqp_rate: fl
 
 
 def compare_methods(by_method: dict, methods: list[str]) -> list[dict]:
-    """Each inner method against the first, batch by batch (the same scenarios)."""
+    """Each method against the first, batch by batch (the same scenarios)."""
     out = []
     for (size, lanes), results in by_method.items():
         base_row, base = results[methods[0]]
@@ -166,14 +182,19 @@ def compare_methods(by_method: dict, methods: list[str]) -> list[dict]:
             both = base["success"] & new["success"]
             rel = (new["cost"][both] - base["cost"][both]) / base["cost"][both]
             item = dict(
-                batch=size, lanes=lanes, method=method, baseline=methods[0],
+                batch=size,
+                lanes=lanes,
+                method=method,
+                baseline=methods[0],
                 throughput_ratio=row["scenarios_per_s"] / base_row["scenarios_per_s"],
                 solved_per_s_ratio=row["solved_per_s"] / base_row["solved_per_s"],
-                successes=int(new["success"].sum()), baseline_successes=int(base["success"].sum()),
-                common=int(both.sum()), median_rel_cost=float(np.median(rel)),
+                successes=int(new["success"].sum()),
+                baseline_successes=int(base["success"].sum()),
+                common=int(both.sum()),
+                median_rel_cost=float(np.median(rel)),
                 p90_rel_cost=float(np.percentile(rel, 90)),
                 median_abs_rel_cost=float(np.median(np.abs(rel))),
-            )  # fmt: skip
+            )
             out.append(item)
             print(
                 f"{method} vs {methods[0]} B={size} lanes={lanes}: throughput x"
@@ -200,28 +221,33 @@ def main():
         "--slsqp", type=int, default=64, help="scenarios for the SLSQP loop (0: none)"
     )
     parser.add_argument(
-        "--ipopt", type=int, default=64,
+        "--ipopt",
+        type=int,
+        default=64,
         help="scenarios for the IPOPT loop (CasADi; the first of the SLSQP ones; 0: none)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--inner", default="gauss-newton",
-        help="inner methods, comma-separated: each runs every batch; the first is the "
-        "baseline of the comparison (e.g. gauss-newton,newton,sqp)",
-    )  # fmt: skip
+        "--method",
+        default="augmented-lagrangian",
+        help="methods, comma-separated: each runs every batch; the first is the "
+        "baseline of the comparison (e.g. augmented-lagrangian,sqp)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default=None)
     args = parser.parse_args()
     sizes = [int(b) for b in args.batches.split(",") if b]
-    print(f"machine: {platform.processor() or platform.machine()}, "
-          f"{jax.device_count()} x {jax.devices()[0].platform}, jax {jax.__version__}")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, "
+        f"{jax.device_count()} x {jax.devices()[0].platform}, jax {jax.__version__}"
+    )
 
     rows, by_size = [], {}
     runs = [(size, size) for size in sizes] + [
-        (int(size), int(lanes)) for size, lanes in
-        (pair.split("@") for pair in args.pooled.split(",") if pair)
-    ]  # fmt: skip
-    methods = args.inner.split(",")
+        (int(size), int(lanes))
+        for size, lanes in (pair.split("@") for pair in args.pooled.split(",") if pair)
+    ]
+    methods = args.method.split(",")
     by_method = collections.defaultdict(dict)
     for (size, lanes), method in itertools.product(runs, methods):
         row, solution = bench_batch(size, lanes, args.repeats, args.seed, method)
@@ -244,7 +270,7 @@ def main():
 
     if args.json and not args.slsqp:  # --slsqp 0: throughput rows only
         with open(args.json, "w") as handle:
-            json.dump(dict(batches=rows, slsqp=None, inner=comparisons), handle, indent=1)
+            json.dump(dict(batches=rows, slsqp=None, methods=comparisons), handle, indent=1)
     if not args.slsqp:
         return
     # SLSQP baseline on the first --slsqp scenarios (the same scenarios as the
@@ -261,18 +287,21 @@ def main():
     slsqp_rate = count / reference["times"].sum()
     best = max(rows, key=lambda r: r["solved_per_s"])
     baseline = dict(
-        scenarios=count, slsqp_s=float(reference["times"].sum()),
+        scenarios=count,
+        slsqp_s=float(reference["times"].sum()),
         slsqp_scenarios_per_s=slsqp_rate,
         slsqp_success_rate=float(reference["success"].mean()),
         jax_success_rate_same=float(ours["success"].mean()),
-        both=int(both.sum()), only_jax=int((ours["success"] & ~reference["success"]).sum()),
+        both=int(both.sum()),
+        only_jax=int((ours["success"] & ~reference["success"]).sum()),
         only_slsqp=int((reference["success"] & ~ours["success"]).sum()),
         median_rel_objective=float(np.median(rel)) if both.any() else float("nan"),
         median_abs_rel_objective=float(np.median(np.abs(rel))) if both.any() else float("nan"),
         slsqp_median_iterations=float(np.median(reference["iterations"])),
-        speedup_best=best["scenarios_per_s"] / slsqp_rate, best_batch=best["batch"],
+        speedup_best=best["scenarios_per_s"] / slsqp_rate,
+        best_batch=best["batch"],
         best_lanes=best["lanes"],
-    )  # fmt: skip
+    )
     print(
         f"SLSQP loop on {count}: {baseline['slsqp_s']:.1f} s, {slsqp_rate:.2f} scen/s, "
         f"success {baseline['slsqp_success_rate']:.3f} (jax {baseline['jax_success_rate_same']:.3f}"
@@ -289,8 +318,11 @@ def main():
         ipopt = compare_ipopt(args.ipopt, args.seed, ours, reference, slsqp_rate)
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump(dict(batches=rows, slsqp=baseline, ipopt=ipopt, inner=comparisons),
-                      handle, indent=1)  # fmt: skip
+            json.dump(
+                dict(batches=rows, slsqp=baseline, ipopt=ipopt, methods=comparisons),
+                handle,
+                indent=1,
+            )
     if args.plot:
         import matplotlib
 
@@ -309,14 +341,29 @@ def main():
         for k, (lanes, group) in enumerate(sorted(pooled.items())):
             group.sort(key=lambda r: r["batch"])
             sizes_on = [r["batch"] for r in group]
-            ax.loglog(sizes_on, [r["scenarios_per_s"] for r in group], "^-", color=f"C{k + 2}",
-                      label=f"on {lanes} lanes (continuous batching)")  # fmt: skip
-            ax.loglog(sizes_on, [r["solved_per_s"] for r in group], "v--", color=f"C{k + 2}",
-                      label=f"on {lanes} lanes, solved")  # fmt: skip
+            ax.loglog(
+                sizes_on,
+                [r["scenarios_per_s"] for r in group],
+                "^-",
+                color=f"C{k + 2}",
+                label=f"on {lanes} lanes (continuous batching)",
+            )
+            ax.loglog(
+                sizes_on,
+                [r["solved_per_s"] for r in group],
+                "v--",
+                color=f"C{k + 2}",
+                label=f"on {lanes} lanes, solved",
+            )
         ax.axhline(slsqp_rate, color="k", ls=":", label="scipy SLSQP loop")
         if ipopt is not None:
-            ax.axhline(ipopt["ipopt_scenarios_per_s"], color="k", ls="--", lw=0.8,
-                       label="CasADi IPOPT loop")  # fmt: skip
+            ax.axhline(
+                ipopt["ipopt_scenarios_per_s"],
+                color="k",
+                ls="--",
+                lw=0.8,
+                label="CasADi IPOPT loop",
+            )
         ax.axhline(1000.0, color="r", ls="-.", lw=0.8, label="target: 1000 solved/s")
         ax.set_xlabel("batch size (paper preset scenarios)")
         ax.set_ylabel("scenarios per second (2-core CPU)")

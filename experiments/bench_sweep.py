@@ -1,4 +1,4 @@
-"""The sweep engine's overhead against a bare ``jaxbez.solve`` (issue 18).
+"""The sweep engine's overhead against a bare ``jaxbez.solve``.
 
 ``--part overhead``: the same ``--scenarios`` scenarios (a 4 x 3 grid of
 ``final_heading`` and ``max_accel`` cells of the ``paper`` preset) solved by one
@@ -41,9 +41,11 @@ def make_spec(total: int, chunk_size: int) -> sweep.SweepSpec:
 def bare(spec: sweep.SweepSpec) -> tuple[float, int]:
     cells = spec.cells()
     scen = scenarios.concatenate(
-        [scenarios.generate(spec.cell_seed(c), spec.per_cell, spec.preset, **p)
-         for c, p in enumerate(cells)]
-    )  # fmt: skip
+        [
+            scenarios.generate(spec.cell_seed(c), spec.per_cell, spec.preset, **p)
+            for c, p in enumerate(cells)
+        ]
+    )
     begin = time.perf_counter()
     solution = jaxbez.solve(scen, config=spec.solver)
     return time.perf_counter() - begin, int(np.asarray(solution.success).sum())
@@ -65,8 +67,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     spec = make_spec(args.scenarios, args.chunk_size)
-    print(f"machine: {platform.machine()}, {spec.total} scenarios in {spec.num_cells} cells, "
-          f"chunks of {spec.chunk_size}", flush=True)  # fmt: skip
+    print(
+        f"machine: {platform.machine()}, {spec.total} scenarios in {spec.num_cells} cells, "
+        f"chunks of {spec.chunk_size}",
+        flush=True,
+    )
     if args.part == "rss":
         seconds, solved = swept(spec)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -81,8 +86,11 @@ def main() -> None:
             seconds, solved = (bare if name == "bare" else swept)(spec)
             times[name].append(seconds)
             counts.add(solved)
-            print(f"repeat {k}: {name:5s} {seconds:7.2f} s, {solved} verified solved, "
-                  f"{solved / seconds:6.1f} solved/s", flush=True)  # fmt: skip
+            print(
+                f"repeat {k}: {name:5s} {seconds:7.2f} s, {solved} verified solved, "
+                f"{solved / seconds:6.1f} solved/s",
+                flush=True,
+            )
     if len(counts) != 1:
         raise SystemExit(f"the sweep and the bare solve disagree on successes: {counts}")
     solved = counts.pop()

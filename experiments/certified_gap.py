@@ -1,4 +1,4 @@
-"""How conservative are the certified constraints on the paper preset? (issue 4)
+"""How conservative are the certified constraints on the paper preset?
 
 For paths of the `paper` preset (the 45-degree and line initial guesses of 252
 scenarios: 756 paths each), compares the certified bounds with the true extremes,

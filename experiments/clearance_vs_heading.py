@@ -2,7 +2,7 @@
 
 In the ``paper`` preset the three vehicles arrive with the same velocity at
 ``pf, pf + 150 m x, pf + 300 m x`` (world x, whatever the heading). The clearance
-bound (:func:`jaxbez.analysis.clearance_bound`) of the end geometry then depends on
+bound (:func:`jaxbez.feasibility.clearance_bound`) of the end geometry then depends on
 the final heading alone. This script sweeps the heading, reports the share of
 headings for which the bound is below ``E_min`` (the scenario is then infeasible
 whatever the start), checks it against a Monte-Carlo draw of the preset (starts
@@ -20,7 +20,7 @@ import pathlib
 import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
-from jaxbez import analysis, scenarios
+from jaxbez import analysis, feasibility, scenarios
 from jaxbez.scenarios import Scenario
 
 
@@ -36,11 +36,18 @@ def end_geometry(headings: np.ndarray) -> Scenario:
         return np.broadcast_to(x, (num, *np.shape(x))).copy()
 
     return Scenario(
-        start=each(start), start_velocity=each(start_velocity), final=each(final),
-        final_velocity=np.repeat(velocity[:, None], 3, axis=1), duration=each(400.0),
-        min_speed=each(10.0), max_speed=each(40.0), max_accel=each(0.8),
-        min_separation=each(60.0), centre=each(np.zeros(3)), radius=each(8000.0),
-    )  # fmt: skip
+        start=each(start),
+        start_velocity=each(start_velocity),
+        final=each(final),
+        final_velocity=np.repeat(velocity[:, None], 3, axis=1),
+        duration=each(400.0),
+        min_speed=each(10.0),
+        max_speed=each(40.0),
+        max_accel=each(0.8),
+        min_separation=each(60.0),
+        centre=each(np.zeros(3)),
+        radius=each(8000.0),
+    )
 
 
 def main(argv=None) -> None:
@@ -52,19 +59,23 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     headings = (np.arange(args.headings) + 0.5) * 2 * np.pi / args.headings
-    bound = analysis.clearance_bound(end_geometry(headings)).bound
+    bound = feasibility.clearance_bound(end_geometry(headings)).bound
     share = float(np.mean(bound < 60.0))
     draws = scenarios.generate(args.seed, args.draws, "paper")
-    drawn = analysis.clearance_bound(draws).bound
+    drawn = feasibility.clearance_bound(draws).bound
     hits = int(np.sum(drawn < 60.0))
     low, high = analysis.wilson_interval(hits, args.draws)
     near = float(np.mean((bound >= 60.0) & (bound < 75.0)))
     summary = dict(
-        headings=args.headings, share_infeasible_by_heading=share,
-        share_nearly_infeasible_by_heading=near, draws=args.draws, seed=args.seed,
-        infeasible_draws=hits, infeasible_share=hits / args.draws,
+        headings=args.headings,
+        share_infeasible_by_heading=share,
+        share_nearly_infeasible_by_heading=near,
+        draws=args.draws,
+        seed=args.seed,
+        infeasible_draws=hits,
+        infeasible_share=hits / args.draws,
         wilson_95=[low, high],
-    )  # fmt: skip
+    )
     print(json.dumps(summary, indent=2))
     (out / "clearance_vs_heading.json").write_text(json.dumps(summary, indent=2) + "\n")
 
@@ -76,8 +87,15 @@ def main(argv=None) -> None:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(np.degrees(headings), bound, lw=1.5, label="clearance bound of the end formation")
     ax.axhline(60.0, color="k", lw=1, label="E_min = 60 m")
-    ax.fill_between(np.degrees(headings), 0, 60, where=bound < 60, color="tab:red", alpha=0.2,
-                    label=f"infeasible: {100 * share:.1f} % of headings")  # fmt: skip
+    ax.fill_between(
+        np.degrees(headings),
+        0,
+        60,
+        where=bound < 60,
+        color="tab:red",
+        alpha=0.2,
+        label=f"infeasible: {100 * share:.1f} % of headings",
+    )
     ax.set_xlabel("final heading (degrees from world x)")
     ax.set_ylabel("bound (m)")
     ax.set_ylim(0, 200)

@@ -9,7 +9,7 @@ who succeeds, and the relative cost on the common successes.
 
 Usage:
     python experiments/compare_configs.py [--batch 8] [--seed 0] [--preset paper]
-        [--overrides "{'num_vehicles': 16}"] [--repeats 1] "{}" "{'inner': 'lbfgs'}"
+        [--overrides "{'num_vehicles': 16}"] [--repeats 1] "{}" "{'method': 'sqp'}"
 """
 
 from __future__ import annotations
@@ -34,13 +34,16 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--preset", default="paper")
     parser.add_argument(
-        "--overrides", default="{}", help="dict of scenarios.generate overrides, e.g. "
-        "\"{'num_vehicles': 16}\"",
-    )  # fmt: skip
+        "--overrides",
+        default="{}",
+        help="dict of scenarios.generate overrides, e.g. \"{'num_vehicles': 16}\"",
+    )
     parser.add_argument(
-        "--repeats", type=int, default=1,
+        "--repeats",
+        type=int,
+        default=1,
         help="timed calls per variant, alternating between the variants",
-    )  # fmt: skip
+    )
     args = parser.parse_args()
     scen = scenarios.generate(
         args.seed, args.batch, args.preset, **ast.literal_eval(args.overrides)

@@ -10,7 +10,7 @@ fmincon then "converges" whenever those samples are satisfied.
 This script runs SLSQP (the stand-in for fmincon's SQP) on that formulation. The
 separation row per pair is ``1 - D_paper / E_min``, with the subdivision depth fixed
 per scenario by the paper's rule at the initial guess. It runs on the scenarios of
-``generate(seed, runs, "paper")`` that :func:`jaxbez.analysis.clearance_bound` proves
+``generate(seed, runs, "paper")`` that :func:`jaxbez.feasibility.clearance_bound` proves
 infeasible, and for contrast on as many that it does not. For each run it records
 whether SLSQP reported convergence, the paper's estimate at the answer, and the
 certified minimum distance (:func:`jaxbez.verify.verify`). It also records whether the
@@ -48,12 +48,13 @@ def _problem(scenario, x0, depth, num_samples):
         return problem.objective(free(z), scenario, "energy") / cost0
 
     def kinematic(z):
-        return problem.constraints(free(z), scenario, "sampled", num_samples=num_samples,
-                                   include_separation=False).flat()  # fmt: skip
+        return problem.constraints(
+            free(z), scenario, "sampled", num_samples=num_samples, include_separation=False
+        ).flat()
 
     def separation(z):
         ctrl = problem.control_points(free(z), scenario)
-        paper = distance.paper.paper_search(ctrl[i], ctrl[j], depth)[0]
+        paper = distance.paper_procedure.paper_search(ctrl[i], ctrl[j], depth)[0]
         return 1.0 - paper / scenario.min_separation
 
     def rows(z):
@@ -104,8 +105,9 @@ def solve_one(args):
             break
         depth += 1
     cost_grad, rows_jac, rows_only = _compiled(depth, num_samples)
-    rows = last_point_rows(lambda z: rows_only(z, x0, scenario),
-                           lambda z: rows_jac(z, x0, scenario))  # fmt: skip
+    rows = last_point_rows(
+        lambda z: rows_only(z, x0, scenario), lambda z: rows_jac(z, x0, scenario)
+    )
 
     def fun(z):
         value, grad = cost_grad(z, x0, scenario)
@@ -113,10 +115,13 @@ def solve_one(args):
 
     start = time.perf_counter()
     result = scipy.optimize.minimize(
-        fun, np.zeros(x0.size), jac=True, method="SLSQP",
+        fun,
+        np.zeros(x0.size),
+        jac=True,
+        method="SLSQP",
         constraints=[dict(type="ineq", fun=lambda z: -rows(z), jac=lambda z: -rows(z, True)[1])],
         options=dict(maxiter=maxiter, ftol=1e-10),
-    )  # fmt: skip
+    )
     elapsed = time.perf_counter() - start
     free = _problem(scenario, x0, depth, num_samples)[0](result.x)
     ctrl = np.asarray(problem.control_points(free, scenario))
@@ -126,12 +131,17 @@ def solve_one(args):
     one = jax.tree.map(lambda x: np.asarray(x)[None], scenario)
     check = verify.verify(one, ctrl[None])
     return dict(
-        index=int(index), depth=depth, converged=bool(result.status == 0),
-        message=str(result.message), iterations=int(result.nit),
-        max_row=float(np.max(final_rows)), paper_separation=float(np.min(paper_sep)),
-        certified_separation=float(check.min_separation[0]), verified=bool(check.passed[0]),
+        index=int(index),
+        depth=depth,
+        converged=bool(result.status == 0),
+        message=str(result.message),
+        iterations=int(result.nit),
+        max_row=float(np.max(final_rows)),
+        paper_separation=float(np.min(paper_sep)),
+        certified_separation=float(check.min_separation[0]),
+        verified=bool(check.passed[0]),
         time_s=elapsed,
-    )  # fmt: skip
+    )
 
 
 def main(argv=None) -> None:
@@ -146,10 +156,10 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
 
     import jaxbez  # noqa: F401
-    from jaxbez import analysis, scenarios
+    from jaxbez import feasibility, scenarios
 
     scen = scenarios.generate(args.seed, args.runs, "paper")
-    bound = analysis.clearance_bound(scen).bound
+    bound = feasibility.clearance_bound(scen).bound
     infeasible = np.flatnonzero(bound < 60.0)[: args.limit]
     others = np.flatnonzero(bound >= 60.0)[: len(infeasible)]
     fields = {k: np.asarray(v) for k, v in scen.as_numpy().items()}
@@ -173,16 +183,25 @@ def main(argv=None) -> None:
         conv = [r for r in rows if r["converged"]]
         accepted = [r for r in conv if r["max_row"] <= 1e-6]
         return dict(
-            runs=len(rows), converged=len(conv), converged_and_paper_feasible=len(accepted),
+            runs=len(rows),
+            converged=len(conv),
+            converged_and_paper_feasible=len(accepted),
             verified=sum(r["verified"] for r in rows),
             certified_separation_of_accepted=sorted(
                 round(r["certified_separation"], 1) for r in accepted
             ),
-        )  # fmt: skip
+        )
 
-    out = dict(seed=args.seed, runs=args.runs, maxiter=args.maxiter, samples=args.samples,
-               wall_s=wall, proven_infeasible=summary(True), others=summary(False),
-               results=results)  # fmt: skip
+    out = dict(
+        seed=args.seed,
+        runs=args.runs,
+        maxiter=args.maxiter,
+        samples=args.samples,
+        wall_s=wall,
+        proven_infeasible=summary(True),
+        others=summary(False),
+        results=results,
+    )
     print(json.dumps({k: v for k, v in out.items() if k != "results"}, indent=2))
     if args.json:
         with open(args.json, "w") as f:

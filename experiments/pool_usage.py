@@ -5,9 +5,9 @@ config and for ``screen=False``: the wall time of the loop's segments, of the re
 cold checks, of the final certified check and of the screen; the lane-iterations the
 segments ran against the iterations the instances used; and the mean inner iterations
 by status. For ``screen=False``, the share of all iterations spent on the scenarios
-that ``analysis.clearance_bound`` proves infeasible.
+that ``feasibility.clearance_bound`` proves infeasible.
 
-The timings wrap the solver's kernels (``jaxbez.solver.kernel.compiled_segment``,
+The timings wrap the solver's kernels (``jaxbez.solver._kernel.compiled_segment``,
 ``compiled_start``, ``compiled_check``, ``certification.finish``, ``driver.screen``);
 they are a diagnostic, not an API.
 
@@ -28,8 +28,11 @@ import jax
 import numpy as np
 
 import jaxbez
-from jaxbez import analysis, scenarios
-from jaxbez.solver import SolverConfig, Status, certification, driver, kernel
+from jaxbez import feasibility, scenarios
+from jaxbez.solver import SolverConfig, Status
+from jaxbez.solver import _certification as certification
+from jaxbez.solver import _driver as driver
+from jaxbez.solver import _kernel as kernel
 
 SECONDS = collections.defaultdict(float)
 LANE_ITERATIONS = [0]
@@ -53,10 +56,10 @@ def instrument():
     def segment_wrapped(key):
         segment = segment_of(key)
 
-        def counted(state, x0, scenario, groups):
-            # An upper bound per call: the groups it ran, each for a whole segment.
-            LANE_ITERATIONS[0] += int(groups) * key.group_size * key.segment_steps
-            return timed("segments", segment)(state, x0, scenario, groups)
+        def counted(state, x0, scenario):
+            # An upper bound per call: one group, for a whole segment.
+            LANE_ITERATIONS[0] += key.group_size * key.segment_steps
+            return timed("segments", segment)(state, x0, scenario)
 
         return counted
 
@@ -73,12 +76,14 @@ def main():
     parser.add_argument("--lanes", type=int, default=256)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "variants", nargs="*", default=["{}", "{'screen': False}"],
+        "variants",
+        nargs="*",
+        default=["{}", "{'screen': False}"],
         help="dicts of SolverConfig fields (default: the default config, then screen=False)",
-    )  # fmt: skip
+    )
     args = parser.parse_args()
     scen = scenarios.generate(args.seed, args.batch, "paper")
-    proven = analysis.clearance_bound(scen).bound < np.asarray(scen.min_separation)
+    proven = feasibility.clearance_bound(scen).bound < np.asarray(scen.min_separation)
     configs = [SolverConfig(batch_size=args.lanes, **ast.literal_eval(v)) for v in args.variants]
     instrument()
     for label, cfg in zip(args.variants, configs, strict=True):
@@ -90,21 +95,29 @@ def main():
         total = time.perf_counter() - start
         used = np.asarray(out.inner_iterations)
         status = np.asarray(out.status)
-        print(f"\n{label}: {total:.1f} s, success {float(np.mean(out.success)):.4f}, "
-              f"mean inner iterations {used.mean():.1f}")  # fmt: skip
+        print(
+            f"\n{label}: {total:.1f} s, success {float(np.mean(out.success)):.4f}, "
+            f"mean inner iterations {used.mean():.1f}"
+        )
         for name, seconds in SECONDS.items():
             print(f"  {name}: {seconds:.1f} s")
         ran = LANE_ITERATIONS[0]
-        print(f"  lane-iterations run (at most) {ran}, used {used.sum()} "
-              f"({100 * (1 - used.sum() / ran):.0f} % idle)")  # fmt: skip
+        print(
+            f"  lane-iterations run (at most) {ran}, used {used.sum()} "
+            f"({100 * (1 - used.sum() / ran):.0f} % idle)"
+        )
         for code in Status:
             mask = status == code
             if mask.any():
-                print(f"  {code.name}: {mask.sum()} runs, mean inner iterations "
-                      f"{used[mask].mean():.1f}")  # fmt: skip
+                print(
+                    f"  {code.name}: {mask.sum()} runs, mean inner iterations "
+                    f"{used[mask].mean():.1f}"
+                )
         if not cfg.screen:
-            print(f"  proven infeasible: {proven.mean():.3f} of the runs, "
-                  f"{used[proven].sum() / used.sum():.3f} of the iterations")  # fmt: skip
+            print(
+                f"  proven infeasible: {proven.mean():.3f} of the runs, "
+                f"{used[proven].sum() / used.sum():.3f} of the iterations"
+            )
 
 
 if __name__ == "__main__":

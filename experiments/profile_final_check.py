@@ -8,8 +8,8 @@ three passes after compilation, per instance):
   bound (:func:`jaxbez.distance.branch_and_bound.search`, the solver's budgets);
 * branch-and-bound iterations per pair, and per chunk (under ``vmap`` a chunk runs as
   long as its slowest pair), three ways: as the solver runs it; with the upper bound
-  seeded by the solution's trackers (the distance at the tracked closest points:
-  issue 17, deliverable 4); seeded and with a cutoff shared by the scenario's pairs
+  seeded by the solution's trackers (the distance at the tracked closest points);
+  seeded and with a cutoff shared by the scenario's pairs
   (a piece pair whose lower bound is above the closest pair's upper bound cannot change
   ``min_separation``, so far pairs stop at once); and the largest change of
   ``min_separation`` the two variants make;
@@ -111,13 +111,16 @@ def main():
     trackers = np.asarray(solution.trackers)[attempted]
     i, j = distance.pair_indices(ctrl.shape[1])
     chunks = [slice(c, c + CHUNK) for c in range(0, count, CHUNK)]
-    print(f"{count} attempted scenarios of generate({args.seed}, {args.batch}, 'paper'), "
-          f"chunks of {CHUNK}")  # fmt: skip
+    print(
+        f"{count} attempted scenarios of generate({args.seed}, {args.batch}, 'paper'), "
+        f"chunks of {CHUNK}"
+    )
 
     def kinematic(x, s):
         blocks = problem.constraints(x, s, "certified", bound_depth=2, include_separation=False)
-        return jnp.max(jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel,
-                                        blocks.airspace]))  # fmt: skip
+        return jnp.max(
+            jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace])
+        )
 
     def separation(x, s):
         c = problem.control_points(x, s)
@@ -131,8 +134,9 @@ def main():
 
     a, b = ctrl[:, i], ctrl[:, j]
     base = None
-    for mode, name in enumerate(("as the solver runs it", "seeded by the trackers",
-                                 "seeded, cutoff shared by the pairs")):  # fmt: skip
+    for mode, name in enumerate(
+        ("as the solver runs it", "seeded by the trackers", "seeded, cutoff shared by the pairs")
+    ):
         runs = [pair_searches(a[c], b[c], trackers[c], mode) for c in chunks]
         lower = np.concatenate([np.asarray(r[0]) for r in runs])
         its = np.concatenate([np.asarray(r[1]) for r in runs])
@@ -141,9 +145,11 @@ def main():
         base = min_sep if base is None else base
         inputs = [(a[c], b[c], trackers[c], mode) for c in chunks]
         time_us = median_us(pair_searches, inputs, count)
-        print(f"  {name}: iterations per pair mean {its.mean():.1f} (max {its.max()}), per chunk "
-              f"mean {per_chunk.mean():.1f}; {time_us:.0f} us per instance; min_separation "
-              f"changed by at most {np.max(np.abs(min_sep - base)):.1e} m")  # fmt: skip
+        print(
+            f"  {name}: iterations per pair mean {its.mean():.1f} (max {its.max()}), per chunk "
+            f"mean {per_chunk.mean():.1f}; {time_us:.0f} us per instance; min_separation "
+            f"changed by at most {np.max(np.abs(min_sep - base)):.1e} m"
+        )
 
     rng = np.random.default_rng(0)
     pa = jnp.asarray(rng.normal(size=(192, 6, 3)) * 1000.0)
@@ -172,9 +178,12 @@ def main():
         return jax.vmap(segments.pair_bounds)(ca, cb)
 
     print("one branch-and-bound iteration (192 pairs of random curves 80 m apart):")
-    for name, fn in (("the whole iteration", iteration), ("splits", splits),
-                     ("splits + children's bounds and candidate points", with_bounds),
-                     ("splits + children's bounds only", with_pair_bounds)):  # fmt: skip
+    for name, fn in (
+        ("the whole iteration", iteration),
+        ("splits", splits),
+        ("splits + children's bounds and candidate points", with_bounds),
+        ("splits + children's bounds only", with_pair_bounds),
+    ):
         compiled = jax.jit(jax.vmap(fn))
         print(
             f"  {name}: {median_us(compiled, [(state, pa, pb)], 192, repeats=15):.1f} us per pair"

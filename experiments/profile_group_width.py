@@ -2,7 +2,7 @@
 
 Starts 64 paper instances (their 45-degree guesses) on one group and runs two segments
 (50 iterations), then times one more segment (``segment_steps`` iterations of
-``vmap(al.step)``, the pool's kernel) for groups of each ``--widths`` lanes (the 64
+the vmapped step, the pool's kernel) for groups of each ``--widths`` lanes (the 64
 lanes tiled; every width its own compilation, with the kernels' XLA options): the
 median of ``--repeats`` calls, per group-iteration and per lane-iteration. If a fixed
 cost per operation dominated (XLA dispatching ~300 fusions per iteration), the cost per
@@ -23,8 +23,10 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import scenarios
-from jaxbez.solver import SolverConfig, driver, kernel
-from jaxbez.solver.solution import RUNNING
+from jaxbez.solver import SolverConfig
+from jaxbez.solver import _driver as driver
+from jaxbez.solver import _kernel as kernel
+from jaxbez.solver._solution import RUNNING
 
 
 def main() -> None:
@@ -41,7 +43,7 @@ def main() -> None:
     for _ in range(2):
         state = kernel.compiled_segment(key)(state, x0, scen)
     state = jax.tree.map(np.asarray, state)
-    running = float(np.mean(state.status == RUNNING))
+    running = float(np.mean(state.lane.status == RUNNING))
     print(f"after 2 segments: {running:.0%} of the 64 lanes running")
     for width in (int(w) for w in args.widths.split(",")):
         config = SolverConfig(num_starts=1, group_size=width, batch_size=max(256, width))
@@ -49,7 +51,7 @@ def main() -> None:
         lanes = np.arange(width) % 64
         inputs = jax.tree.map(lambda x, lanes=lanes: x[lanes], (state, x0, scen))
         out = jax.block_until_ready(segment(*inputs))
-        iterations = int(np.max(np.asarray(out.steps) - inputs[0].steps))
+        iterations = int(np.max(np.asarray(out.lane.steps) - inputs[0].lane.steps))
         times = []
         for _ in range(args.repeats):
             begin = time.perf_counter()
@@ -57,9 +59,12 @@ def main() -> None:
             times.append(time.perf_counter() - begin)
         median = float(np.median(times))
         per_step = median / iterations
-        print(f"width {width:4d}: segment {1e3 * median:7.1f} ms for {iterations} iterations, "
-              f"{1e3 * per_step:6.2f} ms per group-iteration, "
-              f"{1e6 * per_step / width:6.1f} us per lane-iteration", flush=True)  # fmt: skip
+        print(
+            f"width {width:4d}: segment {1e3 * median:7.1f} ms for {iterations} iterations, "
+            f"{1e3 * per_step:6.2f} ms per group-iteration, "
+            f"{1e6 * per_step / width:6.1f} us per lane-iteration",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

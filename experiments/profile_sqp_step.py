@@ -9,7 +9,7 @@ vehicle, per lane and interior-point iteration; then the candidate rows' selecti
 
 Usage:
     python experiments/profile_sqp_step.py [--rows 102,48,24,12]
-        "{}" "{'inner': 'sqp'}" "{'inner': 'sqp', 'qp_iterations': 1}"
+        "{}" "{'method': 'sqp'}"
 """
 
 from __future__ import annotations
@@ -24,8 +24,10 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import scenarios
-from jaxbez.solver import SolverConfig, al, driver, qp, sqp
-from jaxbez.solver.linearization import Linearization
+from jaxbez.solver import SolverConfig, _core, _driver
+from jaxbez.solver import _qp as qp
+from jaxbez.solver import _sqp_rows as sqp
+from jaxbez.solver._linearization import Linearization
 
 LANES = 64
 
@@ -41,15 +43,19 @@ def median_seconds(fn, *args, calls=7):
 
 
 def step_cost(config: SolverConfig) -> float:
-    """Microseconds per lane of one ``step`` (``al`` or ``sqp``, by ``config.inner``)."""
+    """Microseconds per lane of one step of ``config.method``."""
     scen = scenarios.generate(0, LANES, "paper")
-    x0 = jnp.asarray(driver.initial_guesses(scen, config)[:, 0])
-    method = sqp if config.inner == "sqp" else al
-    state = jax.jit(jax.vmap(lambda x, s: method.init(x, s, config)))(x0, scen)
-    step = jax.jit(jax.vmap(lambda st, x, s: method.step(st, x, s, config, False)))
+    x0 = jnp.asarray(_driver.initial_guesses(scen, config)[:, 0])
+    state = jax.jit(jax.vmap(lambda x, s: _core.init(x, s, config)))(x0, scen)
+
+    def one(st, x, s):
+        return config.method.step(st, _core.evaluate(st.lane, x, s, config, False), config)
+
+    step = jax.jit(jax.vmap(one))
     for _ in range(5):
         state = step(state, x0, scen)
-    state = state._replace(status=jnp.full_like(state.status, -1))  # all running
+    lane = state.lane._replace(status=jnp.full_like(state.lane.status, -1))  # all running
+    state = state._replace(lane=lane)
     return 1e6 * median_seconds(step, state, x0, scen) / LANES
 
 
@@ -65,9 +71,11 @@ def qp_iteration_cost(rows_per_vehicle: int, iterations: int = 15) -> float:
         jnp.asarray(rng.normal(size=(LANES, vehicles, rows_per_vehicle, 6))),
         jnp.asarray(rng.normal(size=(LANES, 9, size))),
     )
-    solve = jax.jit(jax.vmap(
-        lambda h, c, lin: qp.elastic_qp(h, c, lin, jnp.asarray(10.0), iterations=iterations)
-    ))  # fmt: skip
+    solve = jax.jit(
+        jax.vmap(
+            lambda h, c, lin: qp.elastic_qp(h, c, lin, jnp.asarray(10.0), iterations=iterations)
+        )
+    )
     return 1e6 * median_seconds(solve, hess, grad, lin) / LANES / iterations
 
 
@@ -89,26 +97,37 @@ def selection_cost(rows_per_vehicle: int = 102, count: int = 32) -> tuple[float,
 
     top_k = jax.jit(jax.vmap(by_top_k))
     counting = jax.jit(jax.vmap(lambda lin, band: sqp.candidate_rows(lin, band, count)[1]))
-    return (1e6 * median_seconds(top_k, lin, lin.values) / LANES,
-            1e6 * median_seconds(counting, lin, band) / LANES)  # fmt: skip
+    return (
+        1e6 * median_seconds(top_k, lin, lin.values) / LANES,
+        1e6 * median_seconds(counting, lin, band) / LANES,
+    )
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("configs", nargs="*", default=["{}", "{'inner': 'sqp'}"],
-                        help="dicts of SolverConfig fields")  # fmt: skip
+    parser.add_argument(
+        "configs",
+        nargs="*",
+        default=["{}", "{'method': 'sqp'}"],
+        help="dicts of SolverConfig fields",
+    )
     parser.add_argument("--rows", default="102,48,24,12", help="kinematic rows per vehicle")
     args = parser.parse_args()
     for text in args.configs:
         config = SolverConfig(**ast.literal_eval(text))
         print(f"{text}: {step_cost(config):.1f} us per lane-iteration", flush=True)
     for rows in (int(r) for r in args.rows.split(",") if r):
-        print(f"elastic QP, {rows} kinematic rows per vehicle: "
-              f"{qp_iteration_cost(rows):.1f} us per lane and interior-point iteration",
-              flush=True)  # fmt: skip
+        print(
+            f"elastic QP, {rows} kinematic rows per vehicle: "
+            f"{qp_iteration_cost(rows):.1f} us per lane and interior-point iteration",
+            flush=True,
+        )
     top_k, counting = selection_cost()
-    print(f"candidate rows, 32 of 102 per vehicle: top_k {top_k:.1f} us, counting sort "
-          f"{counting:.1f} us per lane", flush=True)  # fmt: skip
+    print(
+        f"candidate rows, 32 of 102 per vehicle: top_k {top_k:.1f} us, counting sort "
+        f"{counting:.1f} us per lane",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios
-from jaxbez.solver import SolverConfig, al, rows
+from jaxbez.solver import AugmentedLagrangian, GaussNewton, SolverConfig, _core, _tracked, rows
 
 
 def median_us(fn, args, batch: int, repeats: int = 7) -> float:
@@ -45,18 +45,18 @@ def part(name: str, cfg: SolverConfig):
 
     def run(state, x0, scenario):
         scale = rows.scaling(x0, scenario, cfg)
-        z, trackers = state.z, state.trackers
-        model = state.hess_f0 + jnp.outer(z, z) + jnp.eye(z.size)
+        z, trackers = state.lane.z, state.lane.trackers
+        model = state.own.hess_cost + jnp.outer(z, z) + jnp.eye(z.size)
         if name == "trackers":
-            return rows.update_trackers(z, scale, scenario, trackers, cfg)
+            return _tracked.update_trackers(z, scale, scenario, trackers, cfg)
         if name == "trackers, refinement only":
-            return rows.update_trackers(z, scale, scenario, trackers, cfg, search=False)
+            return _tracked.update_trackers(z, scale, scenario, trackers, cfg, search=False)
         if name == "rows + Jacobian":
-            return rows.tracked_jacobian(z, scale, scenario, trackers, cfg)
+            return _tracked.tracked_jacobian(z, scale, scenario, trackers, cfg)
         if name == "rows":
-            return rows.tracked_rows(z, scale, scenario, trackers, cfg)
+            return _tracked.tracked_rows(z, scale, scenario, trackers, cfg)
         if name == "Gauss-Newton matrix":
-            lin = rows.tracked_jacobian(z, scale, scenario, trackers, cfg)
+            lin = _tracked.tracked_jacobian(z, scale, scenario, trackers, cfg)
             return lin.gram((lin.values > -0.5).astype(lin.values.dtype))
         if name == "Cholesky solve":
             return jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(model), True), z)
@@ -78,10 +78,11 @@ def main():
     x0 = problem.initial_guess(scen, "45deg")
 
     def init(x, sc):
-        return al.init(x, sc, cfg)
+        return _core.init(x, sc, cfg)
 
     def step(st, x, sc, search=True, config=cfg):
-        return al.step(st, x, sc, config, search)
+        here = _core.evaluate(st.lane, x, sc, config, search)
+        return config.method.step(st, here, config)
 
     state = jax.jit(jax.vmap(init))(x0, scen)
     warm = jax.jit(
@@ -94,12 +95,20 @@ def main():
     refine_only = jax.vmap(lambda st, x, sc: step(st, x, sc, search=False))
     print(f"{'step, no grid search':32s} {median_us(refine_only, args_, batch):8.1f}")
     for trials in (0, 2):
-        fewer = functools.partial(step, config=SolverConfig(max_backtracking=trials))
+        method = AugmentedLagrangian(inner=GaussNewton(max_backtracking=trials))
+        fewer = functools.partial(step, config=SolverConfig(method=method))
         label = f"step, max_backtracking={trials}"
         print(f"{label:32s} {median_us(jax.vmap(fewer), args_, batch):8.1f}")
-    for name in ("trackers", "trackers, refinement only", "rows + Jacobian", "rows",
-                 "Gauss-Newton matrix", "Cholesky solve", "eigendecomposition",
-                 "cost + gradient"):  # fmt: skip
+    for name in (
+        "trackers",
+        "trackers, refinement only",
+        "rows + Jacobian",
+        "rows",
+        "Gauss-Newton matrix",
+        "Cholesky solve",
+        "eigendecomposition",
+        "cost + gradient",
+    ):
         print(f"{name:32s} {median_us(jax.vmap(part(name, cfg)), args_, batch):8.1f}")
 
 

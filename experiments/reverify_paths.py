@@ -30,9 +30,11 @@ def main(argv=None) -> None:
         check = verify.verify(scen, ctrl, bound_depth=args.depth, distance_tol=args.tol)
         passed = np.asarray(check.passed)
         smallest = np.min(np.asarray(check.min_separation)[success], initial=np.inf)
-        print(f"{path.name}: {int(success.sum())} successes, "
-              f"{int(np.sum(success & ~passed))} fail the stricter check, "
-              f"smallest certified separation of the successes {smallest:.3f} m")  # fmt: skip
+        print(
+            f"{path.name}: {int(success.sum())} successes, "
+            f"{int(np.sum(success & ~passed))} fail the stricter check, "
+            f"smallest certified separation of the successes {smallest:.3f} m"
+        )
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Sensitivities of the optimal energy, their accuracy, and a gradient-based design (issue 16).
+"""Sensitivities of the optimal energy, their accuracy, and a gradient-based design.
 
 Three parts, each printing a markdown table (and the last two writing figures to
 ``--out``):
@@ -39,7 +39,10 @@ import jaxbez
 from jaxbez import scenarios
 
 TIGHT = jaxbez.SolverConfig(
-    stationarity_tol=1e-8, feasibility_tol=1e-8, max_steps=1000, max_outer=80
+    stationarity_tol=1e-8,
+    feasibility_tol=1e-8,
+    max_steps=1000,
+    method=jaxbez.solver.AugmentedLagrangian(max_outer=80),
 )
 # (name, field, how the field moves with a unit step, step)
 PERTURBATIONS = [
@@ -67,10 +70,12 @@ def _spacing(shape):
 
 def tangent(scen, field, direction):
     leaves, treedef = jax.tree.flatten(scen)
-    return treedef.unflatten([
-        jnp.asarray(direction) if name == field else jnp.zeros_like(leaf)
-        for name, leaf in zip(scenarios.FIELDS, leaves, strict=True)
-    ])  # fmt: skip
+    return treedef.unflatten(
+        [
+            jnp.asarray(direction) if name == field else jnp.zeros_like(leaf)
+            for name, leaf in zip(scenarios.FIELDS, leaves, strict=True)
+        ]
+    )
 
 
 def along(grads, field, direction):
@@ -102,8 +107,9 @@ def accuracy(runs: int) -> None:
         direction = unit(np.shape(getattr(scen, field)))
         directions.append(direction)
         for sign in (1, -1):
-            batch.append(scen.replace(**{field: np.asarray(getattr(scen, field)) + sign * step
-                                         * direction}))  # fmt: skip
+            batch.append(
+                scen.replace(**{field: np.asarray(getattr(scen, field)) + sign * step * direction})
+            )
     stacked = jax.tree.map(lambda *xs: np.concatenate(xs), *batch)
     again = jaxbez.solve(stacked, config=TIGHT, x0=np.tile(sol.free, (len(batch), 1, 1, 1)))
     size = len(keep)
@@ -112,8 +118,9 @@ def accuracy(runs: int) -> None:
     )
     print(f"\n{size} OK scenarios | cost gradient: median, p90, worst | d x*: median, p90, worst")
     print("|---|---|---|")
-    for k, ((name, field, _, step), direction) in enumerate(zip(PERTURBATIONS, directions,
-                                                                 strict=True)):  # fmt: skip
+    for k, ((name, field, _, step), direction) in enumerate(
+        zip(PERTURBATIONS, directions, strict=True)
+    ):
         plus, minus = (
             take(again, slice(2 * k * size, (2 * k + 1) * size)),
             take(again, slice((2 * k + 1) * size, (2 * k + 2) * size)),
@@ -124,9 +131,13 @@ def accuracy(runs: int) -> None:
         point = point_derivative(scen, tangent(scen, field, direction))
         cost_error = relative_error(along(grads, field, direction), fd_cost)[both]
         free_error = relative_error(point, fd_free)[both]
-        print(f"| {name} | " + ", ".join(f"{q:.1e}" for q in np.quantile(cost_error, [.5, .9, 1]))
-              + " | " + ", ".join(f"{q:.1e}" for q in np.quantile(free_error, [.5, .9, 1]))
-              + f" | n={both.sum()} |")  # fmt: skip
+        print(
+            f"| {name} | "
+            + ", ".join(f"{q:.1e}" for q in np.quantile(cost_error, [0.5, 0.9, 1]))
+            + " | "
+            + ", ".join(f"{q:.1e}" for q in np.quantile(free_error, [0.5, 0.9, 1]))
+            + f" | n={both.sum()} |"
+        )
 
 
 def sensitivities(scen, config=None):
@@ -217,8 +228,9 @@ def design(runs: int, steps: int, out: str) -> None:
     grid = [scen.replace(duration=found + off) for off in offsets]
     stacked = jax.tree.map(lambda *xs: np.concatenate(xs), *grid)
     checked = jaxbez.solve(stacked, config=TIGHT, x0=np.tile(sol.free, (len(offsets), 1, 1, 1)))
-    values = (np.asarray(checked.cost) + np.tile(weight, len(offsets)) * np.asarray(
-        stacked.duration)).reshape(len(offsets), -1)  # fmt: skip
+    values = (
+        np.asarray(checked.cost) + np.tile(weight, len(offsets)) * np.asarray(stacked.duration)
+    ).reshape(len(offsets), -1)
     ok = np.asarray(checked.success).reshape(len(offsets), -1).all(axis=0)
     best = offsets[np.argmin(values, axis=0)]
     print(f"\ndesign: {len(keep)} scenarios, {steps} Adam steps on T (20 s, then cosine-decayed)")
@@ -227,8 +239,10 @@ def design(runs: int, steps: int, out: str) -> None:
     for b in range(len(keep)):
         lower = values[3, b] - values[:, b].min()
         status = "certified" if ok[b] else "a re-solve failed"
-        print(f"| {keep[b]} | {found[b]:.1f} | {float(grad[b]):.3g} | {values[3, b]:.7g} | "
-              f"{best[b]:+.0f} s ({lower:.3g} lower) | {status} |")  # fmt: skip
+        print(
+            f"| {keep[b]} | {found[b]:.1f} | {float(grad[b]):.3g} | {values[3, b]:.7g} | "
+            f"{best[b]:+.0f} s ({lower:.3g} lower) | {status} |"
+        )
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
     history = np.array(history)
     axes[0].plot((history - history[-1]) / np.abs(history[-1]), alpha=0.7)

@@ -1,4 +1,4 @@
-"""A 10^5-scenario sweep over the final heading and ``max_accel`` of the paper preset (issue 18).
+"""A 10^5-scenario sweep over the final heading and ``max_accel`` of the paper preset.
 
 12 final headings (0, 30, ..., 330 degrees) x 4 acceleration bounds (0.4, 0.6, 0.8,
 1.0 m/s^2) x 2084 scenarios = 100,032 scenarios, common random numbers (every cell
@@ -47,20 +47,40 @@ def figure(summary, path: pathlib.Path) -> None:
         low = rows["success_rate"] - rows["success_low"]
         high = rows["success_high"] - rows["success_rate"]
         error = 100 * np.maximum(0.0, np.stack([low, high]))
-        line = ax.errorbar(x + (k - 1.5) * 1.5, rate, yerr=error, fmt="o-", ms=3, capsize=2,
-                           label=f"max_accel {accel:g} m/s^2: verified success")  # fmt: skip
-        ax.plot(x, 100 * (1 - rows["proven_infeasible"].to_numpy()), ":",
-                color=line[0].get_color(), lw=1)  # fmt: skip
-    ax.axhline(100 * (1 - analysis.PAPER_FAILURE_RATE), color="k", lw=0.8, ls="--",
-               label="the paper: 87.6 % (heading uniform, 0.8 m/s^2)")  # fmt: skip
+        line = ax.errorbar(
+            x + (k - 1.5) * 1.5,
+            rate,
+            yerr=error,
+            fmt="o-",
+            ms=3,
+            capsize=2,
+            label=f"max_accel {accel:g} m/s^2: verified success",
+        )
+        ax.plot(
+            x,
+            100 * (1 - rows["proven_infeasible"].to_numpy()),
+            ":",
+            color=line[0].get_color(),
+            lw=1,
+        )
+    ax.axhline(
+        100 * (1 - analysis.PAPER_FAILURE_RATE),
+        color="k",
+        lw=0.8,
+        ls="--",
+        label="the paper: 87.6 % (heading uniform, 0.8 m/s^2)",
+    )
     ax.set_xlabel("final heading (deg; the formation offsets are +x: 0 and 180 = in trail)")
     ax.set_ylabel("scenarios (%)")
     ax.set_xticks(HEADINGS)
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower center", ncol=2)
-    ax.set_title(f"{SPEC.total} paper scenarios: success against the final heading "
-                 "(dotted: not proven infeasible)", fontsize=10)  # fmt: skip
+    ax.set_title(
+        f"{SPEC.total} paper scenarios: success against the final heading "
+        "(dotted: not proven infeasible)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -77,16 +97,20 @@ def main() -> None:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     summary = result.summary
     solved = int(summary["successes"].sum())
-    print(f"{SPEC.total} scenarios, {solved} verified solved; this call ran "
-          f"{result.chunks_run} chunks in {seconds:.0f} s ({solved / seconds:.1f} solved/s "
-          f"if it ran them all); peak RSS {peak:.0f} MiB")  # fmt: skip
+    print(
+        f"{SPEC.total} scenarios, {solved} verified solved; this call ran "
+        f"{result.chunks_run} chunks in {seconds:.0f} s ({solved / seconds:.1f} solved/s "
+        f"if it ran them all); peak RSS {peak:.0f} MiB"
+    )
     for accel in ACCELS:
         rows = summary[summary["max_accel"] == accel].sort_values("final_heading")
         pooled = rows["successes"].sum() / rows["scenarios"].sum()
         infeasible = rows["proven_infeasible"].mean()
         cells = " ".join(f"{100 * r:5.1f}" for r in rows["success_rate"])
-        print(f"max_accel {accel:.1f}: pooled {100 * pooled:5.1f} %, proven infeasible "
-              f"{100 * infeasible:5.1f} %; by heading {cells}")  # fmt: skip
+        print(
+            f"max_accel {accel:.1f}: pooled {100 * pooled:5.1f} %, proven infeasible "
+            f"{100 * infeasible:5.1f} %; by heading {cells}"
+        )
     out = pathlib.Path(args.out)
     figure(summary, out / "success_vs_heading_by_accel.png")
     if args.docs:

@@ -242,8 +242,17 @@ class StoredProgram:
     def _load(self, args, signature, directory):
         import jaxlib
 
-        text = repr((self._name, self._key, signature, _source_digest(), jax.__version__,
-                     jaxlib.__version__, jax.default_backend()))  # fmt: skip
+        text = repr(
+            (
+                self._name,
+                self._key,
+                signature,
+                _source_digest(),
+                jax.__version__,
+                jaxlib.__version__,
+                jax.default_backend(),
+            )
+        )
         digest = hashlib.sha256(text.encode()).hexdigest()[:32]
         path = pathlib.Path(directory) / _PROGRAMS / f"{self._name}-{digest}.bin"
         if path.exists():
@@ -255,8 +264,9 @@ class StoredProgram:
                 pass  # pruned by another process meanwhile: export it again
             except Exception as error:  # a damaged entry must not stop a solve
                 message = f"jaxbez: ignoring the unreadable stored program {path}"
-                warnings.warn(f"{message} ({type(error).__name__}); tracing it again.",
-                              stacklevel=3)  # fmt: skip
+                warnings.warn(
+                    f"{message} ({type(error).__name__}); tracing it again.", stacklevel=3
+                )
         try:
             program = jax.export.export(self._jitted)(*args)
             blob = program.serialize()

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator
-from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import numpy as np
+
+from jaxbez._threads import Executor, worker_count
 
 
 def padded_chunks(total: int, size: int) -> Iterator[tuple[int, np.ndarray]]:
@@ -26,21 +26,22 @@ def take(tree, index):
     return jax.tree.map(lambda x: x[index], tree)
 
 
-def cpu_threads() -> int:
-    """The CPUs this process may use (threads for independent compiled calls)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def map_padded(fn: Callable, total: int, size: int, *trees):
-    """``fn`` on every padded chunk of ``size`` rows of ``trees``, on ``cpu_threads()`` threads.
+def map_padded(
+    fn: Callable,
+    total: int,
+    size: int,
+    *trees,
+    executor: Executor | None = None,
+    kernel: str = "chunk",
+):
+    """``fn`` on every padded chunk of ``size`` rows of ``trees``, at once on threads.
 
     ``fn`` (a jitted function: one compilation for the chunk shape) gets each tree at
     the chunk's rows (:func:`padded_chunks`) and returns a pytree of arrays with
     leading axis ``size``. XLA runs one call on about one core, so independent chunks
-    run at once on threads; the results are the same as in a loop.
+    run at once on the ``executor``'s threads (a solve's; a new one if ``None``), the
+    wait watched (:func:`jaxbez._threads.wait_all`, ``kernel`` names it); the results
+    are the same as in a loop.
 
     Returns:
         The pytree of numpy arrays with leading axis ``total``: every chunk's real rows,
@@ -55,6 +56,9 @@ def map_padded(fn: Callable, total: int, size: int, *trees):
     if total < 1:
         raise ValueError("map_padded needs at least one row.")
     chunks = list(padded_chunks(total, size))
-    with ThreadPoolExecutor(max_workers=min(cpu_threads(), len(chunks))) as executor:
-        parts = list(executor.map(run, chunks))
+    if executor is None:
+        with Executor(min(len(chunks), worker_count())) as own:
+            parts = own.map(run, chunks, kernel=kernel)
+    else:
+        parts = executor.map(run, chunks, kernel=kernel)
     return jax.tree.map(lambda *xs: np.concatenate(xs), *parts)

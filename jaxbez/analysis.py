@@ -1,30 +1,25 @@
 """Why scenarios fail, and statistics for comparing solvers on the same scenarios.
 
-* :func:`clearance_bound` and :func:`kinematic_bound` prove scenarios infeasible by
-  construction (the end-of-path geometry against the acceleration bound; the speed
-  and acceleration budget of each vehicle alone), with the measured quantity;
-* :func:`failure_causes` gives every failure a cause from those proofs and from
-  what other solvers and restarts found;
+* :func:`failure_causes` gives every failure a cause from the proofs of
+  :mod:`jaxbez.feasibility` (:func:`~jaxbez.feasibility.clearance_bound`,
+  :func:`~jaxbez.feasibility.kinematic_bound`) and from what other solvers and restarts
+  found;
 * :func:`wilson_interval`, :func:`agreement`, :func:`objective_differences` and
   :func:`distribution` are the statistics of the paper's experiment.
 
-The two proofs live in :mod:`jaxbez.feasibility` (the solver's screen uses the
-clearance bound too) and are re-exported here. numpy on host arrays.
+The proofs live in :mod:`jaxbez.feasibility` (the solver's screen uses the clearance
+bound too); their names here are deprecated aliases. numpy on host arrays.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import numpy as np
 
-from jaxbez.feasibility import (
-    KINEMATIC_SLACK,
-    Clearance,
-    clearance_bound,
-    kinematic_bound,
-    proven_infeasible,
-)
+from jaxbez import feasibility
+from jaxbez.feasibility import KINEMATIC_SLACK
 
 __all__ = [
     "CAUSES",
@@ -32,17 +27,28 @@ __all__ = [
     "PAPER_ITERATIONS",
     "PAPER_RUNS",
     "Agreement",
-    "Clearance",
     "Distribution",
     "agreement",
-    "clearance_bound",
     "distribution",
     "failure_causes",
-    "kinematic_bound",
     "objective_differences",
-    "proven_infeasible",
     "wilson_interval",
 ]
+
+_MOVED = ("Clearance", "clearance_bound", "kinematic_bound", "proven_infeasible")
+
+
+def __getattr__(name: str):
+    """The proofs' former names here: deprecated aliases of :mod:`jaxbez.feasibility`'s."""
+    if name in _MOVED:
+        warnings.warn(
+            f"jaxbez.analysis.{name} is deprecated; use jaxbez.feasibility.{name}.",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(feasibility, name)
+    raise AttributeError(f"module 'jaxbez.analysis' has no attribute {name!r}")
+
 
 # The paper's Section V: 252 random runs, 12.4 % of them did not converge, and the
 # converged ones took 150-300 iterations.
@@ -98,9 +104,11 @@ def agreement(first, second) -> Agreement:
     if first.shape != second.shape or first.ndim != 1:
         raise ValueError(f"need two (B,) arrays; got {first.shape} and {second.shape}.")
     return Agreement(
-        int(np.sum(first & second)), int(np.sum(first & ~second)),
-        int(np.sum(~first & second)), int(np.sum(~first & ~second)),
-    )  # fmt: skip
+        int(np.sum(first & second)),
+        int(np.sum(first & ~second)),
+        int(np.sum(~first & second)),
+        int(np.sum(~first & ~second)),
+    )
 
 
 def objective_differences(cost, reference, common) -> np.ndarray:
@@ -135,8 +143,8 @@ def failure_causes(
 
     Tested in the order of :data:`CAUSES`; the first that holds is the cause:
 
-    * ``infeasible-clearance``: :func:`clearance_bound` ``< E_min`` (proof);
-    * ``infeasible-kinematics``: :func:`kinematic_bound` ``> 1`` (proof);
+    * ``infeasible-clearance``: :func:`~jaxbez.feasibility.clearance_bound` ``< E_min`` (proof);
+    * ``infeasible-kinematics``: :func:`~jaxbez.feasibility.kinematic_bound` ``> 1`` (proof);
     * ``solver``: another solver or a restart found verified paths;
     * ``nearly-infeasible``: clearance bound below ``(1 + near_band) E_min``;
     * ``unexplained``: none of these.
@@ -147,9 +155,9 @@ def failure_causes(
 
     Args:
         success: ``(B,)`` bool, this solver's verified successes.
-        clearance: ``(B,)`` :func:`clearance_bound` (m).
+        clearance: ``(B,)`` :func:`~jaxbez.feasibility.clearance_bound` (m).
         min_separation: ``(B,)`` or scalar ``E_min`` (m).
-        kinematic: ``(B,)`` :func:`kinematic_bound`.
+        kinematic: ``(B,)`` :func:`~jaxbez.feasibility.kinematic_bound`.
         found_elsewhere: ``(B,)`` bool, any other solver or restart succeeded
             (verified).
         near_band: relative band above ``E_min`` that counts as nearly infeasible.
@@ -194,5 +202,6 @@ def distribution(values, *, low: float = 150, high: float = 300) -> Distribution
         return Distribution(*([np.nan] * 6))
     q1, median, q3 = np.percentile(values, [25, 50, 75])
     inside = float(np.mean((values >= low) & (values <= high)))
-    return Distribution(float(median), float(q1), float(q3), float(values.min()),
-                        float(values.max()), inside)  # fmt: skip
+    return Distribution(
+        float(median), float(q1), float(q3), float(values.min()), float(values.max()), inside
+    )

@@ -66,16 +66,22 @@ def _paper(args: argparse.Namespace) -> int:
     chosen = [] if args.reference.lower() == "none" else args.reference.lower().split(",")
     unknown = [m for m in chosen if m not in names]
     if unknown:
-        print(f"jaxbez paper: unknown reference {unknown}; choose from "
-              f"{', '.join(names)} or none.", file=sys.stderr)  # fmt: skip
+        print(
+            f"jaxbez paper: unknown reference {unknown}; choose from {', '.join(names)} or none.",
+            file=sys.stderr,
+        )
         return 2
     try:
         config = PaperConfig(
-            runs=args.runs, seed=args.seed, preset=args.preset,
-            references=tuple(names[m] for m in chosen), starts=args.starts,
-            restart_starts=args.restart_starts, processes=args.processes,
+            runs=args.runs,
+            seed=args.seed,
+            preset=args.preset,
+            references=tuple(names[m] for m in chosen),
+            starts=args.starts,
+            restart_starts=args.restart_starts,
+            processes=args.processes,
             progress=not args.quiet,
-        )  # fmt: skip
+        )
     except ValueError as error:
         print(f"jaxbez paper: {error}", file=sys.stderr)
         return 2
@@ -121,14 +127,26 @@ def _sweep_spec(args: argparse.Namespace):
     from jaxbez.solver import SolverConfig
     from jaxbez.sweep import SweepSpec, load_spec
 
-    defining = [args.grid, args.range, args.set, args.solver, args.points, args.per_cell,
-                args.seed, args.seeds, args.sampling, args.chunk_size]  # fmt: skip
+    defining = [
+        args.grid,
+        args.range,
+        args.set,
+        args.solver,
+        args.points,
+        args.per_cell,
+        args.seed,
+        args.seeds,
+        args.sampling,
+        args.chunk_size,
+    ]
     if args.spec is not None:
         if any(x is not None for x in defining) or args.preset != "paper":
             raise ValueError("--spec gives the whole sweep; drop the other sweep options.")
         return load_spec(args.spec)
-    grid = {k: [_literal(x) for x in v.split(",")] if v else []
-            for k, v in _pairs(args.grid, "--grid").items()}  # fmt: skip
+    grid = {
+        k: [_literal(x) for x in v.split(",")] if v else []
+        for k, v in _pairs(args.grid, "--grid").items()
+    }
     ranges = {}
     for name, value in _pairs(args.range, "--range").items():
         low, sep, high = value.partition(":")
@@ -138,13 +156,21 @@ def _sweep_spec(args: argparse.Namespace):
     overrides = {k: _literal(v) for k, v in _pairs(args.set, "--set").items()}
     solver = {k: _literal(v) for k, v in _pairs(args.solver, "--solver").items()}
     options = dict(
-        per_cell=args.per_cell, seed=args.seed, seeds=args.seeds, sampling=args.sampling,
-        num_points=args.points, chunk_size=args.chunk_size,
-    )  # fmt: skip
+        per_cell=args.per_cell,
+        seed=args.seed,
+        seeds=args.seeds,
+        sampling=args.sampling,
+        num_points=args.points,
+        chunk_size=args.chunk_size,
+    )
     return SweepSpec(
-        preset=args.preset, grid=grid, ranges=ranges, overrides=overrides,
-        solver=SolverConfig(**solver), **{k: v for k, v in options.items() if v is not None},
-    )  # fmt: skip
+        preset=args.preset,
+        grid=grid,
+        ranges=ranges,
+        overrides=overrides,
+        solver=SolverConfig.from_document(solver),
+        **{k: v for k, v in options.items() if v is not None},
+    )
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -157,13 +183,21 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"jaxbez sweep: {error}", file=sys.stderr)
         return 2
     if not args.quiet:
-        print(f"[jaxbez sweep] {spec.num_cells} cells x {spec.per_cell} scenarios = "
-              f"{spec.total} in {spec.num_chunks} chunks -> {args.out}", flush=True)  # fmt: skip
+        print(
+            f"[jaxbez sweep] {spec.num_cells} cells x {spec.per_cell} scenarios = "
+            f"{spec.total} in {spec.num_chunks} chunks -> {args.out}",
+            flush=True,
+        )
     try:
         result = sweep.run(
-            spec, args.out, executor=args.executor, workers=args.workers,
-            address=args.address, progress=not args.quiet, figures=not args.no_figures,
-        )  # fmt: skip
+            spec,
+            args.out,
+            executor=args.executor,
+            workers=args.workers,
+            address=args.address,
+            progress=not args.quiet,
+            figures=not args.no_figures,
+        )
     except ValueError as error:
         print(f"jaxbez sweep: {error}", file=sys.stderr)
         return 2
@@ -171,9 +205,12 @@ def _sweep(args: argparse.Namespace) -> int:
         return 130
     if not args.quiet:
         solved = int(result.summary["successes"].sum())
-        print(f"[jaxbez sweep] done: {solved} of {spec.total} verified solved; "
-              f"{result.chunks_run} chunks run in {result.seconds:.0f} s; "
-              f"{pathlib.Path(args.out) / 'summary.csv'}", flush=True)  # fmt: skip
+        print(
+            f"[jaxbez sweep] done: {solved} of {spec.total} verified solved; "
+            f"{result.chunks_run} chunks run in {result.seconds:.0f} s; "
+            f"{pathlib.Path(args.out) / 'summary.csv'}",
+            flush=True,
+        )
     return 0
 
 
@@ -190,18 +227,22 @@ def _add_paper(commands) -> None:
     paper.add_argument("--seed", type=int, default=0, help="scenario seed (default: 0)")
     paper.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
     paper.add_argument(
-        "--reference", default="slsqp",
+        "--reference",
+        default="slsqp",
         help="comma-separated references: slsqp, trust-constr, ipopt (CasADi: pip install "
         "'jaxbez[ipopt]'), or none (default: slsqp)",
-    )  # fmt: skip
+    )
     paper.add_argument("--starts", type=int, default=1, help="JAX starts per run (default: 1)")
     paper.add_argument(
-        "--restart-starts", type=int, default=8,
+        "--restart-starts",
+        type=int,
+        default=8,
         help="starts of the restart of failed runs, 0 for none (default: 8)",
-    )  # fmt: skip
+    )
     paper.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
-    paper.add_argument("--processes", type=int, default=None,
-                       help="scipy worker processes (default: all cores)")  # fmt: skip
+    paper.add_argument(
+        "--processes", type=int, default=None, help="scipy worker processes (default: all cores)"
+    )
     paper.add_argument("--quiet", action="store_true", help="no progress bars")
     paper.set_defaults(run=_paper)
 
@@ -251,7 +292,8 @@ def _add_sweep(commands) -> None:
         "--solver",
         action="append",
         metavar="KEY=VALUE",
-        help="a jaxbez.SolverConfig option, e.g. num_starts=2 (repeatable)",
+        help="a jaxbez.SolverConfig option, e.g. num_starts=2, method=sqp or "
+        "method.qp_iterations=8 (repeatable; docs/generated/options.md lists them)",
     )
     sweep.add_argument("--chunk-size", type=int, help="scenarios per chunk (default: 4096)")
     sweep.add_argument("--out", required=True, help="output directory (resumed if it exists)")

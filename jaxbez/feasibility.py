@@ -92,8 +92,18 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         raise ValueError("clearance_bound needs at least two vehicles.")
     if isinstance(num_times, bool) or not isinstance(num_times, int) or num_times < 2:
         raise ValueError(f"num_times must be an int >= 2; got {num_times!r}.")
-    fields = [s[k] for k in ("start", "final", "start_velocity", "final_velocity", "max_accel",
-                             "min_separation", "duration")]  # fmt: skip
+    fields = [
+        s[k]
+        for k in (
+            "start",
+            "final",
+            "start_velocity",
+            "final_velocity",
+            "max_accel",
+            "min_separation",
+            "duration",
+        )
+    ]
     # Padded chunks of a size set by num_times alone (_CLEARANCE_CHUNK scenarios on the
     # screen's 33 x 33 grid, fewer on finer ones): one compilation for every batch size,
     # a scenario's bound does not depend on its batch (XLA rounds a vmap of another
@@ -109,8 +119,9 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
 
 
 @functools.partial(jax.jit, static_argnames="num_times")
-def _clearance_grid(start, final, start_velocity, final_velocity, max_accel, min_separation,
-                    duration, *, num_times):  # fmt: skip
+def _clearance_grid(
+    start, final, start_velocity, final_velocity, max_accel, min_separation, duration, *, num_times
+):
     """:func:`clearance_bound`'s minimum over the grid, every pair and end: ``(B,)``, ``(B, 4)``."""
     anchors = jnp.stack([start, final], axis=2)  # (B, m, 2, d)
     tangents = jnp.stack([start_velocity, -final_velocity], axis=2)
@@ -118,8 +129,13 @@ def _clearance_grid(start, final, start_velocity, final_velocity, max_accel, min
     times = jnp.linspace(0.0, 1.0, num_times)[None, :] * horizon[:, None]  # (B, K)
     growth = 0.5 * max_accel[:, None, None] * (times[:, :, None] ** 2 + times[:, None, :] ** 2)
     m = anchors.shape[1]
-    combos = np.array([(i, j, a, b) for i, j, a, b in itertools.product(range(m), range(m),
-                       range(2), range(2)) if j > i])  # fmt: skip
+    combos = np.array(
+        [
+            (i, j, a, b)
+            for i, j, a, b in itertools.product(range(m), range(m), range(2), range(2))
+            if j > i
+        ]
+    )
     values = []
     for i, j, end_i, end_j in combos:  # a dozen or so: unrolled, one fused pass each
         point_i = anchors[:, i, end_i, None] + tangents[:, i, end_i, None] * times[..., None]
@@ -172,8 +188,10 @@ def kinematic_bound(scenarios: Scenario, *, num_samples: int = 33) -> np.ndarray
     for b, k in itertools.product(range(num), range(m)):
         duration = s["duration"][b]
         rows, rhs = [], []
-        blocks = ((w2, duration**2, s["max_accel"][b], True),
-                  (w1, duration, s["max_speed"][b], False))  # fmt: skip
+        blocks = (
+            (w2, duration**2, s["max_accel"][b], True),
+            (w1, duration, s["max_speed"][b], False),
+        )
         for weights, scale, bound, epigraph in blocks:
             known = weights[:, fixed_cols] @ fixed[b, k] / scale  # (K, d)
             # u . (W_free P_free / scale + known) <= bound (t).
@@ -190,8 +208,9 @@ def kinematic_bound(scenarios: Scenario, *, num_samples: int = 33) -> np.ndarray
         cost = np.zeros(n_free * d + 1)
         cost[-1] = 1.0
         bounds = [(None, None)] * (n_free * d) + [(0.0, None)]
-        lp = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=bounds,
-                     method="highs")  # fmt: skip
+        lp = linprog(
+            cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=bounds, method="highs"
+        )
         result[b] = max(result[b], lp.fun if lp.status == 0 else np.inf)
     return result
 
@@ -215,5 +234,4 @@ def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:
     check_batch(scenarios)
-    return {k: np.asarray(v, np.float64) for k, v in scenarios.as_numpy().items()
-            if k != "degree"}  # fmt: skip
+    return {k: np.asarray(v, np.float64) for k, v in scenarios.as_numpy().items() if k != "degree"}

@@ -81,11 +81,13 @@ def scale_by_parallel_backtracking(
     Examples:
         >>> import jax.numpy as jnp
         >>> import optax
-        >>> def fn(w): return jnp.sum(w**2)
+        >>> def fn(w):
+        ...     return jnp.sum(w**2)
         >>> w = jnp.array([1.0, 2.0])
         >>> search = scale_by_parallel_backtracking(10, decrease_factor=0.5)
         >>> updates, state = search.update(
-        ...     -4.0 * w, search.init(w), w, value=fn(w), grad=2.0 * w, value_fn=fn)
+        ...     -4.0 * w, search.init(w), w, value=fn(w), grad=2.0 * w, value_fn=fn
+        ... )
         >>> float(state.learning_rate)
         0.25
     """

@@ -284,9 +284,11 @@ def constraints(
         else:
             i, j = distance.pair_indices(scenario.num_vehicles)
             sep = distance.pruned_certified_separation(
-                ctrl[..., i, :, :], ctrl[..., j, :, :], depth=separation_depth,
+                ctrl[..., i, :, :],
+                ctrl[..., j, :, :],
+                depth=separation_depth,
                 keep=separation_keep,
-            )  # fmt: skip
+            )
         rows["separation"] = 1.0 - sep / scenario.min_separation[..., None]
     else:
         rows["separation"] = jnp.zeros((*ctrl.shape[:batch_ndim], 0))

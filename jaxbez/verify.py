@@ -100,8 +100,7 @@ def verify(
     """
     check_batch(scenarios)
     ctrl = jnp.asarray(ctrl, jnp.float64)
-    expected = (*scenarios.batch_shape, scenarios.num_vehicles, scenarios.degree + 1,
-                scenarios.dim)  # fmt: skip
+    expected = (*scenarios.batch_shape, scenarios.num_vehicles, scenarios.degree + 1, scenarios.dim)
     if ctrl.shape != expected:
         raise ValueError(f"ctrl must have shape (B, m, n+1, d) = {expected}; got {ctrl.shape}.")
     for name, value in dict(tol=tol, boundary_tol=boundary_tol, distance_tol=distance_tol).items():
@@ -142,14 +141,16 @@ def _margins(ctrl, s: Scenario, depth: int):
     ends = jnp.array([0.0, 1.0])
     position, end_velocity = bezier.evaluate(ctrl, ends), bezier.evaluate(velocity, ends)
     boundary_error = jnp.max(
-        jnp.stack([
-            jnp.linalg.norm(position[..., 0, :] - s.start, axis=-1),
-            jnp.linalg.norm(position[..., 1, :] - s.final, axis=-1),
-            jnp.linalg.norm(end_velocity[..., 0, :] - s.start_velocity, axis=-1),
-            jnp.linalg.norm(end_velocity[..., 1, :] - s.final_velocity, axis=-1),
-        ]),
+        jnp.stack(
+            [
+                jnp.linalg.norm(position[..., 0, :] - s.start, axis=-1),
+                jnp.linalg.norm(position[..., 1, :] - s.final, axis=-1),
+                jnp.linalg.norm(end_velocity[..., 0, :] - s.start_velocity, axis=-1),
+                jnp.linalg.norm(end_velocity[..., 1, :] - s.final_velocity, axis=-1),
+            ]
+        ),
         axis=(0, 2),
-    )  # fmt: skip
+    )
     speed_lo, speed_hi = bezier.bounds(bezier.product(velocity, velocity), depth)  # (B, m)
     _, accel_hi = bezier.bounds(bezier.product(accel, accel), depth)
     speed_min = jnp.min(speed_lo, axis=-1) / s.min_speed**2 - 1.0

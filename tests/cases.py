@@ -5,11 +5,18 @@ from jaxbez.scenarios import Scenario
 
 def single_vehicle():
     return Scenario(
-        start=[[[0.0, 0.0, 0.0]]], start_velocity=[[[20.0, 0.0, 0.0]]],
-        final=[[[6000.0, 1500.0, 50.0]]], final_velocity=[[[16.0, 12.0, 0.0]]],
-        duration=[400.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
-        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
-    )  # fmt: skip
+        start=[[[0.0, 0.0, 0.0]]],
+        start_velocity=[[[20.0, 0.0, 0.0]]],
+        final=[[[6000.0, 1500.0, 50.0]]],
+        final_velocity=[[[16.0, 12.0, 0.0]]],
+        duration=[400.0],
+        min_speed=[10.0],
+        max_speed=[40.0],
+        max_accel=[0.8],
+        min_separation=[60.0],
+        centre=[[0.0, 0.0, 0.0]],
+        radius=[8000.0],
+    )
 
 
 def crossing_pair():
@@ -19,6 +26,11 @@ def crossing_pair():
         start_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
         final=[[[3000.0, 150.0, 0.0], [3000.0, -150.0, 0.0]]],
         final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
-        duration=[300.0], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
-        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
-    )  # fmt: skip
+        duration=[300.0],
+        min_speed=[10.0],
+        max_speed=[40.0],
+        max_accel=[0.8],
+        min_separation=[60.0],
+        centre=[[0.0, 0.0, 0.0]],
+        radius=[8000.0],
+    )

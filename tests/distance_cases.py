@@ -50,9 +50,13 @@ def brute_force(a, b, grid=201):
     for flat in np.argsort(dist2, axis=None)[:3]:
         i, j = np.unravel_index(flat, dist2.shape)
         res = scipy.optimize.minimize(
-            fun, [s[i], s[j]], jac=True, method="L-BFGS-B", bounds=[(0, 1), (0, 1)],
+            fun,
+            [s[i], s[j]],
+            jac=True,
+            method="L-BFGS-B",
+            bounds=[(0, 1), (0, 1)],
             options={"ftol": 1e-15, "gtol": 1e-14, "maxiter": 200},
-        )  # fmt: skip
+        )
         best = min(best, res.fun)
     return np.sqrt(max(best, 0.0))
 

@@ -8,7 +8,7 @@ import numpy as np
 from jaxbez import bezier, distance
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import Solution
-from jaxbez.solver.linearization import Linearization
+from jaxbez.solver._linearization import Linearization
 
 # Success rate of the default config on the paper preset, measured by
 # experiments/bench_solver.py on 4096 scenarios (docs/benchmarks.md).
@@ -21,9 +21,14 @@ def energy_hessian(n: int) -> np.ndarray:
     diff = np.zeros((n, n + 1))
     diff[np.arange(n), np.arange(n)], diff[np.arange(n), np.arange(1, n + 1)] = -n, n
     gram = np.array(
-        [[comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
-          for j in range(n)] for i in range(n)]
-    )  # fmt: skip
+        [
+            [
+                comb(n - 1, i) * comb(n - 1, j) / (comb(2 * n - 2, i + j) * (2 * n - 1))
+                for j in range(n)
+            ]
+            for i in range(n)
+        ]
+    )
     return diff.T @ gram @ diff
 
 
@@ -65,6 +70,9 @@ def random_block_qp(rng, *, offset, num_vehicles=2, rows_per_vehicle=6, local=3,
     kinematic[0, 1] = kinematic[0, 0]  # an exact duplicate
     values = rng.normal(size=num_vehicles * rows_per_vehicle + separation) * 0.5 + offset
     values[1] = values[0]
-    lin = Linearization(jnp.asarray(values), jnp.asarray(kinematic),
-                        jnp.asarray(rng.normal(size=(separation, size))))  # fmt: skip
+    lin = Linearization(
+        jnp.asarray(values),
+        jnp.asarray(kinematic),
+        jnp.asarray(rng.normal(size=(separation, size))),
+    )
     return jnp.asarray(hess), jnp.asarray(rng.normal(size=size)), lin

@@ -18,8 +18,12 @@ from jaxbez.analysis import (
 @pytest.mark.parametrize("confidence", [0.9, 0.95])
 def test_wilson_interval_matches_scipy(k, n, confidence):
     expected = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
-    np.testing.assert_allclose(wilson_interval(k, n, confidence=confidence),
-                               (expected.low, expected.high), rtol=1e-9, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        wilson_interval(k, n, confidence=confidence),
+        (expected.low, expected.high),
+        rtol=1e-9,
+        atol=1e-12,
+    )
 
 
 def test_agreement_and_objective_differences():
@@ -27,8 +31,9 @@ def test_agreement_and_objective_differences():
     second = np.array([1, 0, 1, 0, 1], bool)
     counts = agreement(first, second)
     assert tuple(counts) == (2, 1, 1, 1)
-    rel = objective_differences([2.0, 5.0, 1.0, 1.0, 3.0], [1.0, 1.0, 1.0, 1.0, 4.0],
-                                first & second)  # fmt: skip
+    rel = objective_differences(
+        [2.0, 5.0, 1.0, 1.0, 3.0], [1.0, 1.0, 1.0, 1.0, 4.0], first & second
+    )
     np.testing.assert_allclose(rel, [1.0, -0.25])
 
 
@@ -47,14 +52,31 @@ def test_failure_causes_order_and_contradictions():
     clearance = np.array([100.0, 30.0, 100.0, 100.0, 70.0, 100.0, 30.0])
     kinematic = np.array([0.5, 2.0, 2.0, 0.5, 0.5, 0.5, 0.5])
     found = np.array([0, 0, 0, 1, 0, 0, 0], bool)
-    causes = failure_causes(success, clearance=clearance, min_separation=60.0,
-                            kinematic=kinematic, found_elsewhere=found)  # fmt: skip
-    assert list(causes) == ["", "infeasible-clearance", "infeasible-kinematics", "solver",
-                            "nearly-infeasible", "unexplained", "contradiction"]  # fmt: skip
+    causes = failure_causes(
+        success,
+        clearance=clearance,
+        min_separation=60.0,
+        kinematic=kinematic,
+        found_elsewhere=found,
+    )
+    assert list(causes) == [
+        "",
+        "infeasible-clearance",
+        "infeasible-kinematics",
+        "solver",
+        "nearly-infeasible",
+        "unexplained",
+        "contradiction",
+    ]
     assert set(causes) - {""} <= set(CAUSES)
     with pytest.raises(ValueError, match="share"):
-        failure_causes(success[:3], clearance=clearance, min_separation=60.0,
-                       kinematic=kinematic, found_elsewhere=found)  # fmt: skip
+        failure_causes(
+            success[:3],
+            clearance=clearance,
+            min_separation=60.0,
+            kinematic=kinematic,
+            found_elsewhere=found,
+        )
 
 
 def test_distribution():
@@ -62,3 +84,12 @@ def test_distribution():
     assert (d.median, d.minimum, d.maximum) == (200, 100, 400)
     assert d.in_range == pytest.approx(0.6)
     assert np.isnan(distribution([]).median)
+
+
+def test_the_proofs_former_names_here_are_deprecated_aliases():
+    from jaxbez import analysis, feasibility
+
+    with pytest.warns(DeprecationWarning, match="jaxbez.feasibility.clearance_bound"):
+        assert analysis.clearance_bound is feasibility.clearance_bound
+    with pytest.raises(AttributeError):
+        analysis.no_such_name  # noqa: B018

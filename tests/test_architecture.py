@@ -12,7 +12,14 @@ ROOT = pathlib.Path(jaxbez.__file__).parent
 
 # Bottom to top; a module may import only from its own layer's package or lower layers.
 LAYERS = [
-    ["jaxbez._types", "jaxbez._numerics", "jaxbez._checks", "jaxbez._chunks", "jaxbez._cache"],
+    [
+        "jaxbez._types",
+        "jaxbez._numerics",
+        "jaxbez._checks",
+        "jaxbez._threads",
+        "jaxbez._chunks",
+        "jaxbez._cache",
+    ],
     ["jaxbez.bezier", "jaxbez.scenarios"],
     ["jaxbez.distance"],
     ["jaxbez.problem", "jaxbez.feasibility", "jaxbez.verify", "jaxbez.linesearch"],
@@ -71,7 +78,10 @@ def test_imports_go_down_and_private_names_stay_in_their_package(module):
 
 
 def test_no_import_cycle():
-    graph = {m: {t for t, _ in imports(m) if t in MODULES and t != m} for m in MODULES}
+    # Imports for annotations only (under ``if TYPE_CHECKING``) do not run: no cycle.
+    graph = {
+        m: {t for t in runtime_imports(MODULES[m]) if t in MODULES and t != m} for m in MODULES
+    }
     state = {}
 
     def visit(node, path):
@@ -106,3 +116,61 @@ def test_no_module_reads_another_modules_underscore_attributes():
                 assert not any(package(m) != package(module) for m in others), (
                     f"{module} uses {node.value.id}.{node.attr}"
                 )
+
+
+# Inside the solver package, bottom to top (runtime imports; annotations aside): the
+# problem's rows, then the shared lane core, the methods, the config that names them,
+# the kernels and the pool's bookkeeping, and the entry points.
+SOLVER_LAYERS = [
+    ["_options", "_solution", "_linearization"],
+    ["_scaling"],
+    ["_kinematic"],
+    ["rows"],
+    ["_tracked", "_curvature", "_qp"],
+    ["_core", "_lagrangian"],
+    ["_gauss_newton", "_sqp_rows"],
+    ["_al", "_sqp"],
+    ["_config"],
+    ["_certification", "_kernel", "_lanes"],
+    ["_pool", "_adjoint"],
+    ["_driver"],
+    ["__init__"],
+]
+
+
+def runtime_imports(path: pathlib.Path):
+    """The jaxbez modules a file imports when it runs (not under ``if TYPE_CHECKING``)."""
+
+    def walk(nodes):
+        for node in nodes:
+            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING":
+                yield from walk(node.orelse)
+                continue
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("jaxbez"):
+                for alias in node.names:
+                    full = f"{node.module}.{alias.name}"
+                    yield full if full in MODULES else node.module
+            for child in ast.iter_child_nodes(node):
+                yield from walk([child])
+
+    yield from walk(ast.parse(path.read_text()).body)
+
+
+def test_the_solver_packages_modules_are_layered_and_private():
+    solver = ROOT / "solver"
+    files = sorted(p.stem for p in solver.glob("*.py"))
+    listed = [name for names in SOLVER_LAYERS for name in names]
+    assert sorted(listed) == files, "every solver module in SOLVER_LAYERS"
+    level = {name: k for k, names in enumerate(SOLVER_LAYERS) for name in names}
+    for name in files:
+        for target in runtime_imports(solver / f"{name}.py"):
+            if target.startswith("jaxbez.solver.") or target == "jaxbez.solver":
+                other = "__init__" if target == "jaxbez.solver" else target.split(".")[2]
+                assert level[other] <= level[name], f"solver.{name} imports solver.{other}"
+    # Public by name: the package and the rows the reference solvers share; the rest is
+    # reached through jaxbez.solver's namespace.
+    assert [name for name in files if not name.startswith("_")] == ["rows"]
+    import jaxbez.solver
+
+    for name in jaxbez.solver.__all__:
+        assert not name.startswith("_") and hasattr(jaxbez.solver, name), name

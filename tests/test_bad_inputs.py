@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxbez
-from jaxbez import analysis, scenarios
+from jaxbez import feasibility, scenarios
 from jaxbez.scenarios import Scenario
 
 BASE = scenarios.generate(0, 4, "paper")
@@ -37,8 +37,9 @@ def test_centre_error_names_the_scenario_not_a_vehicle():
         build(centre=centre)
 
 
-@pytest.mark.parametrize("name", ["duration", "min_speed", "max_speed", "max_accel",
-                                  "min_separation", "radius"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name", ["duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius"]
+)
 def test_non_positive_limits_name_the_field(name):
     bad = FIELDS[name].copy()
     bad[3] = -1.0
@@ -100,12 +101,11 @@ def test_empty_batch_gives_an_empty_solution_and_bounds():
     solution = jaxbez.solve(empty)
     # m = 3 vehicles, degree 5, d = 3; 315 rows (300 kinematic, 6 airspace, 3 pairs x 3
     # trackers) as in a solve of the paper preset.
-    shapes = dict(ctrl=(0, 3, 6, 3), free=(0, 3, 2, 3), multipliers=(0, 315),
-                  trackers=(0, 3, 3, 2))  # fmt: skip
-    for name, field in solution._asdict().items():
+    shapes = dict(ctrl=(0, 3, 6, 3), free=(0, 3, 2, 3), multipliers=(0, 315), trackers=(0, 3, 3, 2))
+    for name, field in solution.as_dict().items():
         assert field.shape == shapes.get(name, (0,)), name
     assert solution.success.dtype == bool and solution.cost.dtype == np.float64
-    assert solution.num_scenarios == 0 and analysis.clearance_bound(empty).bound.shape == (0,)
+    assert solution.num_scenarios == 0 and feasibility.clearance_bound(empty).bound.shape == (0,)
     assert jaxbez.to_dataframe(empty, solution).shape[0] == 0
     with pytest.raises(IndexError, match="Solution index 0 is out of range for 0 rows"):
         solution[0]
@@ -115,19 +115,19 @@ def test_empty_batch_gives_an_empty_solution_and_bounds():
     ("changes", "message"),
     [
         (dict(seed=1.5), "seed must be an int"),
-        (dict(seed=-1), "seed must be an int >= 0"),
+        (dict(seed=-1), r"seed must be in \[0, 2\*\*63 - 1\] \(a jax.random seed\); got -1"),
         (dict(screen="no"), "screen must be True or False"),
         (dict(repair=None), "repair must be True or False"),
         (dict(progress=1), "progress must be True or False"),
-        (dict(num_starts=2**40), r"num_starts must be <= 1024 \(each start"),
+        (dict(num_starts=2**40), r"num_starts must be in \[1, 1024\] \(each start"),
         (dict(num_starts=True), "num_starts must be an int"),
-        (dict(batch_size=2**30), "batch_size must be <= "),
+        (dict(batch_size=2**30), r"batch_size must be in \[1, 2\*\*20\]"),
         (dict(length_scale=1e-300), r"length_scale must be a number in \(0.001, 1e\+09\]"),
         (dict(certify_tol=1e30), r"certify_tol must be a number in \(0, 10\]"),
         (dict(certify_tol=0.0), "certify_tol"),
         (dict(mode=1), "mode must be one of"),
         (dict(max_steps=3.0), "max_steps must be an int"),
-        (dict(decrease_ratio=1.0), "decrease_ratio"),
+        (dict(method="newton"), "method must be one of"),
         (dict(random_spread=float("inf")), "random_spread"),
         (dict(constraint_margin=True), "constraint_margin"),
     ],
@@ -135,6 +135,21 @@ def test_empty_batch_gives_an_empty_solution_and_bounds():
 def test_solver_config_checks_types_and_ranges(changes, message):
     with pytest.raises(ValueError, match=message):
         jaxbez.SolverConfig(**changes)
+
+
+@pytest.mark.parametrize(
+    ("method", "changes", "message"),
+    [
+        ("AugmentedLagrangian", dict(decrease_ratio=1.0), r"decrease_ratio must be a number"),
+        ("AugmentedLagrangian", dict(penalty_growth=1.0), "penalty_growth"),
+        ("AugmentedLagrangian", dict(inner="gauss-newton"), "inner must be a GaussNewton"),
+        ("GaussNewton", dict(max_backtracking=61), "max_backtracking"),
+        ("SQP", dict(qp_iterations=1.5), "qp_iterations must be an int"),
+    ],
+)
+def test_the_methods_check_their_options(method, changes, message):
+    with pytest.raises(ValueError, match=message):
+        getattr(jaxbez.solver, method)(**changes)
 
 
 @pytest.mark.parametrize(

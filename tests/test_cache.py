@@ -128,8 +128,9 @@ def test_a_failed_preparation_raises_at_the_call():
 
 
 def test_kernels_compile_with_the_cpu_options_and_agree_with_plain_jit():
-    assert kernel_compiler_options() == ({"xla_cpu_use_fusion_emitters": False}
-                                         if jax.default_backend() == "cpu" else {})  # fmt: skip
+    assert kernel_compiler_options() == (
+        {"xla_cpu_use_fusion_emitters": False} if jax.default_backend() == "cpu" else {}
+    )
 
     def f(x):
         return jnp.exp(jnp.sin(x) * x[::-1]) @ x

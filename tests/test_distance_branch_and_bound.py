@@ -155,15 +155,19 @@ def test_retry_converges_side_by_side_paths_and_stays_certified():
         (lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 3))), "same dimension"),
         (lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 2)), tol=0.0), "tol"),
         (lambda: distance.min_distance(np.zeros((2, 3, 2)), np.zeros((3, 3, 2))), "broadcast"),
-        (lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 2)), capacity=8),
-         "do not fit capacity"),
-        (lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 2)), batch=100),
-         "batch must be"),
+        (
+            lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 2)), capacity=8),
+            "do not fit capacity",
+        ),
+        (
+            lambda: distance.min_distance(np.zeros((3, 2)), np.zeros((3, 2)), batch=100),
+            "batch must be",
+        ),
         (lambda: distance.pairwise_min_distance(np.zeros((1, 3, 2))), "m >= 2"),
         (lambda: distance.separation(np.zeros((3, 2)), np.zeros((3, 2)), depth=13), "depth"),
         (lambda: distance.paper_min_distance(np.zeros((3, 2)), np.zeros((3, 2)), -1.0), "e_min"),
     ],
-)  # fmt: skip
+)
 def test_bad_input_raises_value_error(call, message):
     with pytest.raises(ValueError, match=message):
         call()

@@ -29,9 +29,13 @@ def test_segment_lower_bound_is_certified_and_tight(rng):
             return diff @ diff, np.array([2 * diff @ (p1 - p0), -2 * diff @ d])
 
         exact2 = scipy.optimize.minimize(
-            fun, [u[k0], t[k0]], jac=True, method="L-BFGS-B", bounds=[(0, 1), (0, 1)],
+            fun,
+            [u[k0], t[k0]],
+            jac=True,
+            method="L-BFGS-B",
+            bounds=[(0, 1), (0, 1)],
             options={"ftol": 1e-16, "gtol": 1e-14},
-        ).fun  # fmt: skip
+        ).fun
         assert lower2 <= exact2 + 1e-12
         assert squared <= exact2 + 1e-12  # the candidate is optimal
         assert squared - lower2 <= 1e-12  # so the bound is tight

@@ -130,6 +130,10 @@ def test_pruned_certified_separation_is_certified_and_matches_full_search(rng):
     assert float(jnp.median(fine - coarse)) > 0.0
     check_grads(
         jax.jit(lambda x, y: distance.pruned_certified_separation(x, y, depth=4, keep=8)),
-        (a[0] / scale[0], b[0] / scale[0]), order=1, modes=("rev",), eps=1e-7, atol=1e-5,
+        (a[0] / scale[0], b[0] / scale[0]),
+        order=1,
+        modes=("rev",),
+        eps=1e-7,
+        atol=1e-5,
         rtol=1e-5,
-    )  # fmt: skip
+    )

@@ -17,9 +17,14 @@ def test_local_min_distance_is_an_upper_bound_and_usually_exact(rng):
     certified = distance.min_distance(a, b, tol=TOL)
     # The distance of two actual curve points, never below the certified lower bound ...
     on_curves = np.linalg.norm(
-        np.stack([np_evaluate(pa, float(si))[0] - np_evaluate(pb, float(ti))[0]
-                  for (pa, pb), si, ti in zip(pairs, s, t, strict=True)]), axis=-1,
-    )  # fmt: skip
+        np.stack(
+            [
+                np_evaluate(pa, float(si))[0] - np_evaluate(pb, float(ti))[0]
+                for (pa, pb), si, ti in zip(pairs, s, t, strict=True)
+            ]
+        ),
+        axis=-1,
+    )
     np.testing.assert_allclose(local, on_curves, rtol=1e-12, atol=1e-12)
     assert bool(jnp.all(local >= certified.lower - 1e-12))
     # ... and on ordinary pairs it finds the global minimum (within TOL) nearly always.
@@ -79,5 +84,6 @@ def test_local_min_pair_is_the_batched_function_pair_by_pair(rng):
     batched = distance.local_min_distance(a, b, num_samples=16, num_starts=2, refine_steps=3)
     for k in range(4):
         one = tracking.local_min_pair(jnp.asarray(a[k]), jnp.asarray(b[k]), 16, 2, 3)
-        np.testing.assert_allclose([float(x) for x in one], [float(x[k]) for x in batched],
-                                   rtol=1e-12, atol=1e-14)  # fmt: skip
+        np.testing.assert_allclose(
+            [float(x) for x in one], [float(x[k]) for x in batched], rtol=1e-12, atol=1e-14
+        )

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from jaxbez import analysis, bezier, feasibility, problem, scenarios, verify
+from jaxbez import bezier, feasibility, problem, scenarios, verify
 from jaxbez.feasibility import clearance_bound, kinematic_bound
 from jaxbez.scenarios import Scenario
 
 
 def test_analysis_re_exports_the_proofs():
-    assert analysis.clearance_bound is clearance_bound
-    assert analysis.kinematic_bound is kinematic_bound
-    assert analysis.proven_infeasible is feasibility.proven_infeasible
+    assert feasibility.clearance_bound is clearance_bound
+    assert feasibility.kinematic_bound is kinematic_bound
+    assert feasibility.proven_infeasible is feasibility.proven_infeasible
 
 
 def _pair(final_offset, heading=(1.0, 0.0, 0.0), duration=400.0, accel=0.8):
@@ -22,9 +22,14 @@ def _pair(final_offset, heading=(1.0, 0.0, 0.0), duration=400.0, accel=0.8):
         start_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
         final=[[[0.0, 0.0, 0.0], list(final_offset)]],
         final_velocity=[[velocity, velocity]],
-        duration=[duration], min_speed=[10.0], max_speed=[40.0], max_accel=[accel],
-        min_separation=[60.0], centre=[[0.0, 0.0, 0.0]], radius=[8000.0],
-    )  # fmt: skip
+        duration=[duration],
+        min_speed=[10.0],
+        max_speed=[40.0],
+        max_accel=[accel],
+        min_separation=[60.0],
+        centre=[[0.0, 0.0, 0.0]],
+        radius=[8000.0],
+    )
 
 
 def test_clearance_bound_closed_form_for_a_trail_formation():

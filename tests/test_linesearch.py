@@ -82,9 +82,14 @@ def test_line_value_fn_replaces_the_trials():
         direction, search.init(w), w, value=value, grad=grad, value_fn=rosenbrock
     )
     updates, state = search.update(
-        direction, search.init(w), w, value=value, grad=grad, value_fn=None,
+        direction,
+        search.init(w),
+        w,
+        value=value,
+        grad=grad,
+        value_fn=None,
         line_value_fn=line_value_fn,
-    )  # fmt: skip
+    )
     assert calls == [(11,)]
     np.testing.assert_allclose(updates, expected, rtol=1e-15)
     assert 0 < float(state.learning_rate) < 1

@@ -18,8 +18,22 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
     # Seed 9: runs 0 and 1 are solvable, run 2 is infeasible by construction (its
     # clearance bound is 34 m < E_min = 60 m).
     # Both references: SLSQP (the default) and IPOPT (CasADi, in the test extra).
-    argv = ["paper", "--runs", "3", "--seed", "9", "--out", str(tmp_path), "--processes", "1",
-            "--restart-starts", "3", "--reference", "slsqp,ipopt", "--quiet"]  # fmt: skip
+    argv = [
+        "paper",
+        "--runs",
+        "3",
+        "--seed",
+        "9",
+        "--out",
+        str(tmp_path),
+        "--processes",
+        "1",
+        "--restart-starts",
+        "3",
+        "--reference",
+        "slsqp,ipopt",
+        "--quiet",
+    ]
     assert cli.main(argv) == 0
 
     for name in FIGURES:
@@ -61,8 +75,9 @@ def test_paper_command_writes_every_file_with_its_schema(tmp_path):
             for key in ("p0", "v0", "pf", "vf"):
                 assert data[key].shape == (3, 3, 3)
             assert data["T"].shape == (3,) and data["centre"].shape == (3,)
-            assert all(data[key].shape == () for key in ("f_min", "f_max", "s_max", "e_min",
-                                                          "radius"))  # fmt: skip
+            assert all(
+                data[key].shape == () for key in ("f_min", "f_max", "s_max", "e_min", "radius")
+            )
             # No success in the file fails an independent check, redone from the file alone.
             scen, ctrl, success = load_paths(tmp_path / f"paths_{solver}.npz")
             np.testing.assert_array_equal(success, data["success"])
@@ -95,10 +110,14 @@ def test_paper_command_rejects_bad_arguments(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     ("changes", "message"),
-    [(dict(preset="nope"), "preset"), (dict(references=("SLSQP", "SLSQP")), "distinct"),
-     (dict(references=("fmincon",)), "references"), (dict(starts=0), "starts"),
-     (dict(processes=0), "processes")],
-)  # fmt: skip
+    [
+        (dict(preset="nope"), "preset"),
+        (dict(references=("SLSQP", "SLSQP")), "distinct"),
+        (dict(references=("fmincon",)), "references"),
+        (dict(starts=0), "starts"),
+        (dict(processes=0), "processes"),
+    ],
+)
 def test_paper_config_validates(changes, message):
     with pytest.raises(ValueError, match=message):
         PaperConfig(**changes)

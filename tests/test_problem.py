@@ -63,8 +63,9 @@ def test_45deg_guess_construction(paper):
     unit = chord / length
 
     def angle(x, y):
-        return np.degrees(np.arccos(np.sum(x * y, -1) / np.linalg.norm(x, axis=-1)
-                                    / np.linalg.norm(y, axis=-1)))  # fmt: skip
+        return np.degrees(
+            np.arccos(np.sum(x * y, -1) / np.linalg.norm(x, axis=-1) / np.linalg.norm(y, axis=-1))
+        )
 
     np.testing.assert_allclose(angle(p2 - p1, chord), 45.0, atol=1e-9)
     np.testing.assert_allclose(angle(p4 - p3, chord), 45.0, atol=1e-9)
@@ -106,8 +107,15 @@ def test_objective_matches_bezier_and_gradient(paper):
     )
     one = paper[3]
     scale = 1000.0
-    check_grads(lambda x: problem.objective(scale * x, one) / 1e5, (free[3] / scale,), order=2,
-                modes=("rev",), eps=1e-4, atol=1e-6, rtol=1e-6)  # fmt: skip
+    check_grads(
+        lambda x: problem.objective(scale * x, one) / 1e5,
+        (free[3] / scale,),
+        order=2,
+        modes=("rev",),
+        eps=1e-4,
+        atol=1e-6,
+        rtol=1e-6,
+    )
     with pytest.raises(ValueError, match="kind must be"):
         problem.objective(free, paper, "time")
 
@@ -116,11 +124,18 @@ def test_energy_minimum_is_the_uniform_straight_line():
     # One vehicle, start and end velocities along the line at the mean speed: the
     # minimum-energy path is the straight line flown at constant speed.
     s = scenarios.Scenario(
-        start=[[0.0, 0.0, 0.0]], start_velocity=[[20.0, 0.0, 0.0]],
-        final=[[8000.0, 0.0, 0.0]], final_velocity=[[20.0, 0.0, 0.0]],
-        duration=400.0, min_speed=10.0, max_speed=40.0, max_accel=0.8, min_separation=60.0,
-        centre=[0.0, 0.0, 0.0], radius=9000.0,
-    )  # fmt: skip
+        start=[[0.0, 0.0, 0.0]],
+        start_velocity=[[20.0, 0.0, 0.0]],
+        final=[[8000.0, 0.0, 0.0]],
+        final_velocity=[[20.0, 0.0, 0.0]],
+        duration=400.0,
+        min_speed=10.0,
+        max_speed=40.0,
+        max_accel=0.8,
+        min_separation=60.0,
+        centre=[0.0, 0.0, 0.0],
+        radius=9000.0,
+    )
     line = problem.initial_guess(s, "line")
     grad = jax.grad(lambda x: problem.objective(x, s))(line)
     np.testing.assert_allclose(grad, 0.0, atol=1e-9)

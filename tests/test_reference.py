@@ -57,9 +57,11 @@ def test_batch_on_two_processes_returns_each_scenario_its_own_result():
         np.testing.assert_array_equal(pooled[k].ctrl, backwards[k].ctrl)
         assert pooled[k].status == backwards[k].status
         assert pooled[k].success == backwards[k].success
-        np.testing.assert_allclose(pooled[k].ctrl[:, [0, 1, -2, -1]],
-                                   np.asarray(scenarios.fixed_control_points(scen[k])),
-                                   atol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(
+            pooled[k].ctrl[:, [0, 1, -2, -1]],
+            np.asarray(scenarios.fixed_control_points(scen[k])),
+            atol=1e-9,
+        )
     assert len({float(r.cost) for r in pooled}) == 3  # three different scenarios
 
 

@@ -88,10 +88,15 @@ def test_a_shifted_anchor_still_gives_the_minimum_to_second_order(paper, rng):
     ctrl = np.asarray(problem.control_points(scale.free(z), scen)) / float(scen.min_separation)
     pair_i, pair_j = jaxbez.distance.pair_indices(scen.num_vehicles)
     fixed = [
-        np.sum((jaxbez.bezier.evaluate(ctrl[i], np.array([a + SHIFT]))
-                - jaxbez.bezier.evaluate(ctrl[j], np.array([b - SHIFT]))) ** 2)
+        np.sum(
+            (
+                jaxbez.bezier.evaluate(ctrl[i], np.array([a + SHIFT]))
+                - jaxbez.bezier.evaluate(ctrl[j], np.array([b - SHIFT]))
+            )
+            ** 2
+        )
         for i, j, a, b in zip(pair_i, pair_j, s, t, strict=True)
-    ]  # fmt: skip
+    ]
     at_anchor = (1 + config.constraint_margin) ** 2 - np.array(fixed)
     model_error = np.abs(model - truth)[interior]
     fixed_error = np.abs(at_anchor - truth)[interior]
@@ -122,9 +127,11 @@ def test_batch_runs_ipopt_in_scenario_order(paper):
     for k, result in enumerate(results):
         alone = solve_reference(two[k], method="ipopt")
         np.testing.assert_array_equal(result.ctrl, alone.ctrl)
-        np.testing.assert_allclose(result.ctrl[:, [0, 1, -2, -1]],
-                                   np.asarray(scenarios.fixed_control_points(two[k])),
-                                   atol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(
+            result.ctrl[:, [0, 1, -2, -1]],
+            np.asarray(scenarios.fixed_control_points(two[k])),
+            atol=1e-9,
+        )
     assert "ipopt" in METHODS
 
 
@@ -155,6 +162,7 @@ def test_single_vehicle_needs_no_exchange():
     # The minimum-speed rows make even one vehicle non-convex: the two solvers may end in
     # different local minima (seen here: 0.2 % apart), which the polish tells apart.
     batch = jax.tree.map(lambda x: x[None], scen)
-    comparison = assert_matches_reference(batch, jaxbez.solve(batch), [result], rtol=1e-6,
-                                          method="ipopt")  # fmt: skip
+    comparison = assert_matches_reference(
+        batch, jaxbez.solve(batch), [result], rtol=1e-6, method="ipopt"
+    )
     assert comparison.common.all() and (comparison.same | comparison.other_minimum).all()

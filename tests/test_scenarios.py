@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from jaxbez import analysis, scenarios
+from jaxbez import feasibility, scenarios
 from jaxbez.scenarios import Scenario
 
 NUM = 3000  # draws for the statistical checks (seeded: deterministic)
@@ -31,7 +31,7 @@ def test_paper_preset_constants(paper):
         ("min_separation", 60.0),
         ("radius", 8000.0),
     ]:
-        np.testing.assert_array_equal(getattr(paper, name), value)  # fmt: skip
+        np.testing.assert_array_equal(getattr(paper, name), value)
     np.testing.assert_array_equal(paper.centre, 0.0)
 
 
@@ -117,7 +117,7 @@ def test_swarm_is_not_infeasible_by_construction():
     # clearance bound proved all draws infeasible; stepped rows leave a few proven so
     # by their random starts only.
     for m in (8, 16):
-        bound = analysis.clearance_bound(scenarios.generate(1, 256, "swarm", num_vehicles=m))
+        bound = feasibility.clearance_bound(scenarios.generate(1, 256, "swarm", num_vehicles=m))
         assert np.mean(bound.bound < 60.0) < 0.05, m
         # The end formation alone is never the cause: the bound comes from a start.
         ends = (bound.first_end == 1) & (bound.second_end == 1) & (bound.bound < 60.0)
@@ -162,8 +162,9 @@ def test_to_arrays_renames_and_shares_fields_and_from_arrays_inverts_it():
         np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
     assert back.degree == s.degree
     with pytest.raises(ValueError, match=r"somewhere lacks scenario field\(s\) \['p0'\]"):
-        scenarios.from_arrays({k: v for k, v in arrays.items() if k != "p0"}, names,
-                              source="somewhere")  # fmt: skip
+        scenarios.from_arrays(
+            {k: v for k, v in arrays.items() if k != "p0"}, names, source="somewhere"
+        )
 
 
 def test_scenario_is_a_pytree_through_jit_and_vmap():
@@ -237,9 +238,14 @@ def test_unbatched_scenario_and_broadcast_scalars():
         start_velocity=[[20.0, 0.0, 0.0]] * 2,
         final=[[4000.0, 0.0, 0.0], [4000.0, 500.0, 0.0]],
         final_velocity=[[20.0, 0.0, 0.0]] * 2,
-        duration=300.0, min_speed=10.0, max_speed=40.0, max_accel=0.8,
-        min_separation=60.0, centre=[0.0, 0.0, 0.0], radius=8000.0,
-    )  # fmt: skip
+        duration=300.0,
+        min_speed=10.0,
+        max_speed=40.0,
+        max_accel=0.8,
+        min_separation=60.0,
+        centre=[0.0, 0.0, 0.0],
+        radius=8000.0,
+    )
     assert s.batch_shape == ()
     assert s.num_vehicles == 2
     with pytest.raises(ValueError, match="not finite in the scenario"):
@@ -289,16 +295,22 @@ def test_array_overrides_give_one_value_per_scenario():
     accel = np.linspace(0.4, 1.2, 6)
     heading = np.array([0.0, 45.0, 90.0, 135.0, 180.0, 270.0])
     spacing = np.array([100.0, 150.0, 200.0, 250.0, 300.0, 350.0])
-    s = scenarios.generate(2, 6, "paper", max_accel=accel, final_heading=heading,
-                           formation_spacing=spacing)  # fmt: skip
+    s = scenarios.generate(
+        2, 6, "paper", max_accel=accel, final_heading=heading, formation_spacing=spacing
+    )
     np.testing.assert_array_equal(s.max_accel, accel)
     np.testing.assert_allclose(_headings(np.asarray(s.final_velocity)[:, 0]), heading, atol=1e-9)
     gaps = np.asarray(s.final[:, 1, 0] - s.final[:, 0, 0])
     np.testing.assert_allclose(gaps, spacing, rtol=1e-12)
     for k in (0, 3, 5):  # each scenario as if drawn with its scalar values
-        one = scenarios.generate(2, 6, "paper", max_accel=float(accel[k]),
-                                 final_heading=float(heading[k]),
-                                 formation_spacing=float(spacing[k]))  # fmt: skip
+        one = scenarios.generate(
+            2,
+            6,
+            "paper",
+            max_accel=float(accel[k]),
+            final_heading=float(heading[k]),
+            formation_spacing=float(spacing[k]),
+        )
         for name in scenarios.FIELDS:
             np.testing.assert_allclose(getattr(s, name)[k], getattr(one, name)[k], rtol=1e-15)
 
@@ -324,9 +336,14 @@ def test_bad_overrides_name_the_parameter(preset, overrides, message):
         scenarios.generate(0, 4, preset, **overrides)
 
 
-@pytest.mark.parametrize(("seed", "message"), [(0.5, "seed must be an int"),
-                                               (2**70, r"seed must be an int in \[0, 2\*\*63\)"),
-                                               (True, "seed must be an int")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("seed", "message"),
+    [
+        (0.5, "seed must be an int"),
+        (2**70, r"seed must be an int in \[0, 2\*\*63\)"),
+        (True, "seed must be an int"),
+    ],
+)
 def test_bad_seeds_name_the_seed(seed, message):
     with pytest.raises(ValueError, match=message):
         scenarios.generate(seed, 4, "paper")

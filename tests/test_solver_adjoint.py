@@ -1,4 +1,4 @@
-"""Tests of the differentiable optimum (jaxbez.solver.adjoint and .lagrangian):
+"""Tests of the differentiable optimum (jaxbez.solver._adjoint and ._lagrangian):
 a closed-form optimum, finite differences of warm-started re-solves, jit/vmap
 consistency, forward against reverse mode, the NaN policy and its codes."""
 
@@ -14,10 +14,16 @@ from solver_checks import energy_hessian
 import jaxbez
 from jaxbez import problem, scenarios
 from jaxbez.scenarios import FIELDS
-from jaxbez.solver import Derivative, SolverConfig, Status, lagrangian
+from jaxbez.solver import AugmentedLagrangian, Derivative, SolverConfig, Status
+from jaxbez.solver import _lagrangian as lagrangian
 
 # Tight tolerances: a finite difference of re-solves is only as good as the solves.
-TIGHT = SolverConfig(stationarity_tol=1e-8, feasibility_tol=1e-8, max_steps=1000, max_outer=80)
+TIGHT = SolverConfig(
+    stationarity_tol=1e-8,
+    feasibility_tol=1e-8,
+    max_steps=1000,
+    method=AugmentedLagrangian(max_outer=80),
+)
 
 
 def unit_tangent(scen, name, index=None):
@@ -48,8 +54,15 @@ def closed_form_cost(scen):
     hess = energy_hessian(n)
     free, fixed = np.arange(2, n - 1), np.array([0, 1, n - 1, n])
     step = (scen.duration / n)[:, None, None]
-    ends = jnp.stack([scen.start, scen.start + step * scen.start_velocity,
-                      scen.final - step * scen.final_velocity, scen.final], axis=-2)  # fmt: skip
+    ends = jnp.stack(
+        [
+            scen.start,
+            scen.start + step * scen.start_velocity,
+            scen.final - step * scen.final_velocity,
+            scen.final,
+        ],
+        axis=-2,
+    )
     inner = -jnp.einsum(
         "fg,bvgd->bvfd", np.linalg.solve(hess[np.ix_(free, free)], hess[np.ix_(free, fixed)]), ends
     )
@@ -73,12 +86,12 @@ def _closed_form_checks(scen, sol, rtol):
         np.testing.assert_allclose(got, want, rtol=rtol, atol=rtol * np.abs(want).max())
     # d x*/d final by forward and by reverse mode, against the closed form's Jacobian.
     jac_exact = jax.jacfwd(lambda f: closed_form_cost(scen.replace(final=f))[1])(scen.final)
-    forward = jax.jacfwd(
-        lambda f: jaxbez.optimal_free(scen.replace(final=f), sol, config=TIGHT)
-    )(scen.final)  # fmt: skip
-    reverse = jax.jacrev(
-        lambda f: jaxbez.optimal_free(scen.replace(final=f), sol, config=TIGHT)
-    )(scen.final)  # fmt: skip
+    forward = jax.jacfwd(lambda f: jaxbez.optimal_free(scen.replace(final=f), sol, config=TIGHT))(
+        scen.final
+    )
+    reverse = jax.jacrev(lambda f: jaxbez.optimal_free(scen.replace(final=f), sol, config=TIGHT))(
+        scen.final
+    )
     np.testing.assert_allclose(forward, jac_exact, atol=rtol * np.abs(jac_exact).max())
     np.testing.assert_allclose(reverse, forward, atol=1e-12)
     assert np.abs(jac_exact).max() > 0.1  # the derivative is not trivially zero
@@ -89,9 +102,7 @@ def test_derivatives_at_a_known_optimum_match_the_closed_form(lone):
     # the implicit derivatives are those of the closed form to round-off.
     scen, sol = lone
     energy, inner = closed_form_cost(scen)
-    exact = sol._replace(
-        free=inner, cost=energy, multipliers=jnp.zeros_like(sol.multipliers)
-    )  # fmt: skip
+    exact = sol.replace(free=inner, cost=energy, multipliers=jnp.zeros_like(sol.multipliers))
     _closed_form_checks(scen, exact, rtol=1e-8)
 
 
@@ -133,8 +144,11 @@ def paper_solved():
     keep = np.flatnonzero(codes == Derivative.OK)[:6]
     assert len(keep) >= 5
     scen, sol = scen[keep], jax.tree.map(lambda x: x[keep], sol)
-    batch = [bumped(scen, name, index, sign * step)
-             for name, index, step in PERTURBATIONS for sign in (1, -1)]  # fmt: skip
+    batch = [
+        bumped(scen, name, index, sign * step)
+        for name, index, step in PERTURBATIONS
+        for sign in (1, -1)
+    ]
     stacked = jax.tree.map(lambda *xs: np.concatenate(xs), *batch)
     warm = np.tile(np.asarray(sol.free), (len(batch), 1, 1, 1))
     again = jaxbez.solve(stacked, config=TIGHT, x0=warm)
@@ -220,12 +234,14 @@ def test_gradients_are_batch_independent_and_jit_consistent(paper_solved):
         one_scen, one_sol = scen[k : k + 1], jax.tree.map(lambda x, k=k: x[k : k + 1], sol)
         alone = jaxbez.sensitivity(one_scen, one_sol, config=TIGHT)
         for name in FIELDS:
-            np.testing.assert_allclose(getattr(alone, name)[0], getattr(batched, name)[k],
-                                       rtol=1e-10, atol=1e-12)  # fmt: skip
+            np.testing.assert_allclose(
+                getattr(alone, name)[0], getattr(batched, name)[k], rtol=1e-10, atol=1e-12
+            )
         one_point = jax.jvp(
             lambda s, one_sol=one_sol: jaxbez.optimal_free(s, one_sol, config=TIGHT),
-            (one_scen,), (unit_tangent(one_scen, "max_accel"),),
-        )[1]  # fmt: skip
+            (one_scen,),
+            (unit_tangent(one_scen, "max_accel"),),
+        )[1]
         np.testing.assert_allclose(one_point[0], point[k], rtol=1e-9, atol=1e-9)
     for name in FIELDS:
         np.testing.assert_allclose(getattr(jitted, name), getattr(batched, name), rtol=1e-12)

@@ -1,104 +1,106 @@
-"""Tests of jaxbez.solver.al: one instance's init, step and terminate, without the pool."""
+"""Tests of the augmented Lagrangian's own rules (jaxbez.solver._al): its options, the
+initial penalty, and ALGENCAN's outer update."""
 
-import functools
-
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from cases import crossing_pair, single_vehicle
+from cases import crossing_pair
 
 from jaxbez import problem
-from jaxbez.solver import SolverConfig, Status, al, rows
-from jaxbez.solver.solution import RUNNING
-
-CONFIG = SolverConfig(stationarity_tol=1e-6)
+from jaxbez.solver import AugmentedLagrangian, GaussNewton, SolverConfig, _al, _core
+from jaxbez.solver._linearization import Linearization
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
-def run(x0, scenario, config, steps):
-    """``steps`` AL iterations of one instance (the trackers' search every 4th)."""
-    state = al.init(x0, scenario, config)
-
-    def body(k, st):
-        new = al.step(st, x0, scenario, config, k % config.separation_search_every == 0)
-        return jax.tree.map(lambda a, b: jnp.where(st.status == RUNNING, a, b), new, st)
-
-    return state, jax.lax.fori_loop(0, steps, body, state)
-
-
-def test_init_gives_a_running_state_at_the_start():
+def test_initial_penalty_balances_the_cost_against_the_infeasibility():
+    config = SolverConfig()
     scen = crossing_pair()[0]
     x0 = problem.initial_guess(scen, "45deg")
-    state, _ = run(x0, scen, CONFIG, 0)
-    assert int(state.status) == RUNNING
-    assert state.z.shape == (x0.size,) and not np.any(state.z)
-    assert state.trackers.shape == (1, CONFIG.separation_trackers, 2)
-    assert state.multipliers.shape == (
-        len(rows.kinematic_order(2, 5, CONFIG)) + CONFIG.separation_trackers,
+    state = _core.init(x0, scen, config)
+    start = _core.Start(rows=jnp.array([0.5, -1.0, 2.0]), cost=jnp.asarray(3.0), hess_cost=None)
+    own = config.method.init(state.lane, start, config)
+    # ALGENCAN: 10 max(1, |f|) / max(1, sum(max(g, 0)^2) / 2) = 30 / max(1, 2.125).
+    assert float(own.penalty) == pytest.approx(30.0 / 2.125)
+    assert float(own.measure) == np.inf and int(own.since_update) == 0
+    tiny = config.method.init(state.lane, start._replace(rows=jnp.zeros(3)), config)
+    assert float(tiny.penalty) == pytest.approx(30.0)
+
+
+def _evaluation(values, grad):
+    lin = Linearization(
+        values=jnp.asarray(values), kinematic=jnp.eye(2)[None], separation=jnp.zeros((0, 2))
     )
-    assert not np.any(state.multipliers) and float(state.penalty) > 0
-    # The cost's Hessian at the start: the energy is quadratic, so it is exact.
-    scale = rows.scaling(x0, scen, CONFIG)
-    expected = jax.hessian(lambda z: rows.cost(z, scale, scen, CONFIG))(state.z)
-    np.testing.assert_allclose(state.hess_f0, expected, rtol=1e-12)
+    return _core.Evaluation(None, None, lin, jnp.asarray(1.0), jnp.asarray(grad), None, None)
 
 
-def test_steps_reach_the_closed_form_optimum_of_an_unconstrained_case():
-    # One vehicle, no active constraint: the AL iteration is Newton on the energy.
-    scen = single_vehicle()[0]
-    x0 = problem.initial_guess(scen, "45deg")
-    _, state = run(x0, scen, CONFIG, 60)
-    assert int(state.status) == Status.CONVERGED
-    assert 1 <= int(state.steps) < 60 and int(state.outer) >= 1
-    assert int(state.evaluations) == 12 * int(state.steps)  # 11 trials + the rows
-    # Unconstrained minimum of the (scaled) quadratic energy, by a linear solve.
-    scale = rows.scaling(x0, scen, CONFIG)
-    grad0 = jax.grad(lambda z: rows.cost(z, scale, scen, CONFIG))(jnp.zeros(x0.size))
-    hess = np.asarray(state.hess_f0)
-    exact = -np.linalg.solve(hess, np.asarray(grad0))
-    # The KKT stop (|grad| <= stationarity_tol) leaves z within tol / (smallest
-    # curvature) of the minimum, per coordinate of the gradient.
-    assert float(state.stationarity) <= CONFIG.stationarity_tol
-    bound = CONFIG.stationarity_tol / np.linalg.eigvalsh(hess)[0] * np.sqrt(x0.size)
-    assert float(np.linalg.norm(np.asarray(state.z) - exact)) <= bound
-    assert bound < 1e-3  # kilometres: the test is not vacuous
+def _state(*, multipliers, penalty, measure, since_update):
+    lane = _core.Lane(
+        z=jnp.zeros(2),
+        multipliers=jnp.asarray(multipliers),
+        stationarity=jnp.asarray(1.0),
+        status=jnp.asarray(-1),
+        outer=jnp.asarray(0),
+        steps=jnp.asarray(0),
+        evaluations=jnp.asarray(0),
+        trackers=jnp.zeros((0, 3, 2)),
+    )
+    own = _al.AugmentedLagrangianState(
+        penalty=jnp.asarray(penalty),
+        measure=jnp.asarray(measure),
+        since_update=jnp.asarray(since_update),
+        hess_cost=jnp.eye(2),
+        damping=jnp.asarray(1e-2),
+    )
+    return lane, own
 
 
-def test_crossing_pair_converges_onto_its_separation_constraint():
-    scen = crossing_pair()[0]
-    x0 = problem.initial_guess(scen, "45deg")
-    _, state = run(x0, scen, SolverConfig(), 300)
-    assert int(state.status) == Status.CONVERGED
-    scale = rows.scaling(x0, scen, SolverConfig())
-    g = rows.tracked_rows(state.z, scale, scen, state.trackers, SolverConfig())
-    kinematic = len(rows.kinematic_order(2, 5, SolverConfig()))
-    # KKT at the returned point: feasible, complementary, the separation active.
-    assert float(jnp.max(g)) <= SolverConfig().feasibility_tol
-    assert float(jnp.max(jnp.abs(jnp.minimum(-g, state.multipliers)))) <= 1e-6
-    assert float(jnp.max(state.multipliers[kinematic:])) > 0
-
-
-def test_invalid_input_is_marked_and_not_stepped():
-    scen = single_vehicle()[0]
-    x0 = problem.initial_guess(scen, "45deg").at[0, 0, 0].set(jnp.nan)
-    first, last = run(x0, scen, CONFIG, 5)
-    assert int(first.status) == Status.INVALID_INPUT
-    assert int(last.steps) == 0 and not np.any(np.isnan(last.z))
+def test_outer_update_raises_the_penalty_only_when_the_measure_stalls():
+    method, config = AugmentedLagrangian(inner_steps=5), SolverConfig()
+    here = _evaluation([0.2, -0.5], [1.0, 1.0])
+    # The inner problem has had its steps: multipliers are updated, and the penalty
+    # grows tenfold because the measure (0.2) did not fall below half the last (0.3).
+    lane, own = _state(multipliers=[0.0, 0.0], penalty=2.0, measure=0.3, since_update=5)
+    out = _al._outer(method, lane, own, here, config)
+    assert bool(out.inner_done) and not bool(out.converged)
+    np.testing.assert_allclose(out.multipliers, [0.4, 0.0])  # max(0, lambda + rho g)
+    assert float(out.measure) == pytest.approx(0.2)
+    assert float(out.penalty) == pytest.approx(20.0)
+    # A measure that fell enough keeps the penalty.
+    lane, own = _state(multipliers=[0.0, 0.0], penalty=2.0, measure=1.0, since_update=5)
+    assert float(_al._outer(method, lane, own, here, config).penalty) == pytest.approx(2.0)
+    # Mid-subproblem: the multipliers and the penalty stay.
+    lane, own = _state(multipliers=[0.1, 0.0], penalty=2.0, measure=0.3, since_update=1)
+    out = _al._outer(method, lane, own, here, config)
+    assert not bool(out.inner_done)
+    np.testing.assert_allclose(out.multipliers, [0.1, 0.0])
+    assert float(out.penalty) == pytest.approx(2.0)
+    # At the penalty's cap with a measure that does not fall, the run has stalled.
+    lane, own = _state(
+        multipliers=[0.0, 0.0], penalty=method.penalty_max, measure=0.1, since_update=5
+    )
+    assert bool(_al._outer(method, lane, own, here, config).stalled)
 
 
 @pytest.mark.parametrize(
-    ("flags", "expected"),
+    ("changes", "message"),
     [
-        (dict(finite=False, converged=True, stalled=True), Status.NON_FINITE),
-        (dict(finite=True, converged=True, stalled=True), Status.CONVERGED),
-        (dict(finite=True, converged=False, stalled=True), Status.STALLED),
-        (dict(finite=True, converged=False, stalled=False, outer=40), Status.MAX_ITERATIONS),
-        (dict(finite=True, converged=False, stalled=False, steps=300), Status.MAX_ITERATIONS),
-        (dict(finite=True, converged=False, stalled=False), RUNNING),
+        (dict(max_outer=0), "max_outer"),
+        (dict(inner_steps=10**6), "inner_steps"),
+        (dict(penalty_growth=1.0), "penalty_growth"),
+        (dict(decrease_ratio=1.0), "decrease_ratio"),
+        (dict(penalty_max=float("inf")), "penalty_max"),
+        (dict(multiplier_max=-1.0), "multiplier_max"),
+        (dict(inner="newton"), "inner"),
     ],
 )
-def test_terminate_gives_the_first_reason_in_priority_order(flags, expected):
-    arguments = dict(outer=3, steps=10) | flags
-    arguments = {k: jnp.asarray(v) for k, v in arguments.items()}
-    assert int(al.terminate(**arguments, config=SolverConfig())) == int(expected)
+def test_bad_options_raise_value_error(changes, message):
+    with pytest.raises(ValueError, match=message):
+        AugmentedLagrangian(**changes)
+
+
+def test_the_method_is_hashable_and_keyword_only():
+    assert hash(AugmentedLagrangian()) == hash(AugmentedLagrangian(inner=GaussNewton()))
+    assert AugmentedLagrangian(max_outer=3) != AugmentedLagrangian()
+    with pytest.raises(TypeError):
+        AugmentedLagrangian(GaussNewton())
+    with pytest.raises(ValueError, match="max_backtracking"):
+        GaussNewton(max_backtracking=61)

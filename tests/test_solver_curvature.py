@@ -1,4 +1,4 @@
-"""Tests of jaxbez.solver.curvature: the rows' weighted second derivatives against autodiff."""
+"""Tests of jaxbez.solver._curvature: the rows' weighted second derivatives against autodiff."""
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +7,8 @@ import pytest
 
 from jaxbez import bezier, distance, problem, scenarios
 from jaxbez.distance import tracking
-from jaxbez.solver import SolverConfig, curvature, rows
+from jaxbez.solver import SolverConfig, _tracked, rows
+from jaxbez.solver import _curvature as curvature
 
 CONFIG = SolverConfig()
 
@@ -24,7 +25,7 @@ def _stationary_trackers(z, scale, scen):
     """Trackers refined to stationary points (where the following curvature is exact)."""
     ctrl = problem.control_points(scale.free(z), scen)
     pair_i, pair_j = distance.pair_indices(scen.num_vehicles)
-    start = rows.initial_trackers(z, scale, scen, CONFIG)
+    start = _tracked.initial_trackers(z, scale, scen, CONFIG)
     return jax.vmap(lambda a, b, t: tracking.refine_pairs(a, b, t, 30)[0])(
         ctrl[pair_i], ctrl[pair_j], start
     )
@@ -33,13 +34,13 @@ def _stationary_trackers(z, scale, scen):
 @pytest.mark.parametrize("degree", [7])
 def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
     scen, scale, z = _instance(degree=degree)
-    trackers = rows.initial_trackers(z, scale, scen, CONFIG)
-    values = rows.tracked_rows(z, scale, scen, trackers, CONFIG)
+    trackers = _tracked.initial_trackers(z, scale, scen, CONFIG)
+    values = _tracked.tracked_rows(z, scale, scen, trackers, CONFIG)
     count = values.shape[0] - trackers.shape[0] * trackers.shape[1]
     weights = jax.random.uniform(jax.random.key(5), values.shape).at[count:].set(0.0)
 
     def weighted(v):
-        return weights @ rows.tracked_rows(v, scale, scen, trackers, CONFIG)
+        return weights @ _tracked.tracked_rows(v, scale, scen, trackers, CONFIG)
 
     expected = jax.jit(jax.hessian(weighted))(z)
     got = jax.jit(curvature.row_curvature, static_argnums=5)(
@@ -56,7 +57,7 @@ def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
     stationary pair), the curvature is that of the local minimum of the distance."""
     scen, scale, z = _instance()
     trackers = _stationary_trackers(z, scale, scen)
-    values = rows.tracked_rows(z, scale, scen, trackers, CONFIG)
+    values = _tracked.tracked_rows(z, scale, scen, trackers, CONFIG)
     count = values.shape[0] - trackers.shape[0] * trackers.shape[1]
     pair_i, pair_j = distance.pair_indices(scen.num_vehicles)
     ctrl = problem.control_points(scale.free(z), scen)
@@ -68,7 +69,7 @@ def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
     def followed(v, weights):
         ctrl = problem.control_points(scale.free(v), scen)
         moved, _ = jax.vmap(tracking.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
-        return weights @ rows.tracked_rows(v, scale, scen, moved, CONFIG)
+        return weights @ _tracked.tracked_rows(v, scale, scen, moved, CONFIG)
 
     @jax.jit
     def both(v, weights):  # one compilation for every row
@@ -98,10 +99,10 @@ def test_one_vehicle_has_only_kinematic_rows():
     scale = rows.scaling(x0, alone, CONFIG)
     no_pairs = jnp.zeros((0, CONFIG.separation_trackers, 2))
     z = jnp.zeros(x0.size)
-    count = rows.tracked_rows(z, scale, alone, no_pairs, CONFIG).shape[0]
+    count = _tracked.tracked_rows(z, scale, alone, no_pairs, CONFIG).shape[0]
     weights = jnp.linspace(0.0, 1.0, count)
     expected = jax.jit(
-        jax.hessian(lambda v: weights @ rows.tracked_rows(v, scale, alone, no_pairs, CONFIG))
+        jax.hessian(lambda v: weights @ _tracked.tracked_rows(v, scale, alone, no_pairs, CONFIG))
     )(z)
     got = jax.jit(curvature.row_curvature, static_argnums=5)(
         z, scale, alone, no_pairs, weights, CONFIG

@@ -1,4 +1,4 @@
-"""Tests of jaxbez.solve (jaxbez.solver.driver): known optima, multi-start, bad input."""
+"""Tests of jaxbez.solve (jaxbez.solver._driver): known optima, multi-start, bad input."""
 
 import jax
 import jax.numpy as jnp
@@ -8,7 +8,7 @@ from cases import crossing_pair, single_vehicle
 from solver_checks import closed_form_minimum_energy, dense_check
 
 from jaxbez import distance, problem, scenarios
-from jaxbez.solver import SolverConfig, Status, rows, solve
+from jaxbez.solver import SolverConfig, Status, _tracked, rows, solve
 
 
 def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
@@ -83,7 +83,9 @@ def test_multipliers_are_in_the_true_costs_units_and_the_trackers_give_their_row
     scale = rows.scaling(free, one, config)  # z = 0 at the solution
 
     def flat_rows(x):  # (G,) in the Solution's row order, in terms of metres
-        tracked = rows.tracked_rows(scale.variables(x), scale, one, solution.trackers[0], config)
+        tracked = _tracked.tracked_rows(
+            scale.variables(x), scale, one, solution.trackers[0], config
+        )
         return jnp.concatenate([tracked[order], tracked[len(order) :]])
 
     grad_f = jax.grad(lambda x: problem.objective(x, one))(free)  # m^2/s per m

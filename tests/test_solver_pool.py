@@ -1,4 +1,4 @@
-"""Tests of jaxbez.solver.pool through jaxbez.solve: lanes, refill, packing, repair,
+"""Tests of jaxbez.solver._pool through jaxbez.solve: lanes, refill, packing, repair,
 statuses, results independent of the batch, and the paper preset's success rate (no
 false success)."""
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from solver_checks import BENCHMARK_SUCCESS, dense_check
 
-import jaxbez.solver.pool as pool_module
-from jaxbez import analysis, scenarios
+import jaxbez.solver._pool as pool_module
+from jaxbez import feasibility, scenarios
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, Status, certify, solve
 
@@ -22,7 +22,7 @@ def test_batched_solve_equals_solving_each_alone(monkeypatch):
     run_groups = pool_module.run_groups
 
     def spy(segment, state, lane_x0, lane_scenario, active, width, executor):
-        assert state.z.shape[0] == 2 and width == 1  # the pool's lanes, whatever the batch
+        assert state.lane.z.shape[0] == 2 and width == 1  # the pool's lanes, whatever the batch
         groups.append(active)
         return run_groups(segment, state, lane_x0, lane_scenario, active, width, executor)
 
@@ -51,8 +51,9 @@ def test_results_do_not_depend_on_the_batch_or_its_order():
         np.testing.assert_array_equal(
             np.concatenate([np.asarray(getattr(p, field)) for p in parts]), reference
         )
-        np.testing.assert_array_equal(np.asarray(getattr(shuffled, field))[np.argsort(order)],
-                                      reference)  # fmt: skip
+        np.testing.assert_array_equal(
+            np.asarray(getattr(shuffled, field))[np.argsort(order)], reference
+        )
     assert 0.7 <= float(np.mean(whole.success)) <= 0.9  # a real sample of the preset
 
 
@@ -110,7 +111,7 @@ def test_paper_preset_success_rate_and_no_false_success(paper64):
     # The screen: what it skips, the default (finer) clearance grid proves infeasible.
     screened = np.asarray(solution.status) == Status.INFEASIBLE
     assert screened.sum() >= 4  # about 1 in 6 paper scenarios
-    bound = analysis.clearance_bound(scen).bound
+    bound = feasibility.clearance_bound(scen).bound
     assert np.all(bound[screened] < np.asarray(scen.min_separation)[screened])
     assert not np.any(np.asarray(solution.success)[screened])
     assert np.all(np.asarray(solution.inner_iterations)[screened] == 0)
@@ -128,8 +129,10 @@ def test_repair_solves_converged_but_uncertified_runs_again(paper64):
     assert fooled.sum() >= 2  # the in-loop distance tracked the wrong minima
     # Only those instances change; their counts are the sums of both passes.
     for field in ("ctrl", "status", "success", "inner_iterations", "multipliers"):
-        np.testing.assert_array_equal(np.asarray(getattr(repaired, field))[~fooled],
-                                      np.asarray(getattr(plain, field))[~fooled])  # fmt: skip
+        np.testing.assert_array_equal(
+            np.asarray(getattr(repaired, field))[~fooled],
+            np.asarray(getattr(plain, field))[~fooled],
+        )
     assert np.all(repaired.inner_iterations[fooled] > plain.inner_iterations[fooled])
     assert np.all(repaired.outer_iterations[fooled] > plain.outer_iterations[fooled])
     # Most of them are then certified successes (measured: both of them on this sample).

@@ -1,4 +1,4 @@
-"""Tests of jaxbez.solver.qp: the elastic QP against scipy and its KKT conditions."""
+"""Tests of jaxbez.solver._qp: the elastic QP against scipy and its KKT conditions."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 import scipy.optimize
 from solver_checks import random_block_qp
 
-from jaxbez.solver import qp as elastic
+from jaxbez.solver import _qp as elastic
 
 
 def _elastic_objective(d, hess, grad, lin, weight):
@@ -29,10 +29,14 @@ def _scipy_elastic(hess, grad, lin, weight):
     )
     start = np.concatenate([np.zeros(num), np.maximum(values, 0.0) + 1.0])
     out = scipy.optimize.minimize(
-        lambda x: linear @ x + 0.5 * x @ big @ x, start, jac=lambda x: linear + big @ x,
-        hess=lambda x: big, constraints=[constraint], method="trust-constr",
+        lambda x: linear @ x + 0.5 * x @ big @ x,
+        start,
+        jac=lambda x: linear + big @ x,
+        hess=lambda x: big,
+        constraints=[constraint],
+        method="trust-constr",
         options=dict(gtol=1e-12, xtol=1e-14, maxiter=5000),
-    )  # fmt: skip
+    )
     return out.fun
 
 
@@ -47,8 +51,9 @@ def test_elastic_qp_matches_scipy_and_its_kkt_conditions(rng, feasible):
         weight = 1e3 if feasible else 3.0
         got = elastic.elastic_qp(hess, grad, lin, jnp.asarray(weight), iterations=20)
         best = _scipy_elastic(np.asarray(hess), np.asarray(grad), lin, weight)
-        value = _elastic_objective(np.asarray(got.direction), np.asarray(hess), np.asarray(grad),
-                                   lin, weight)  # fmt: skip
+        value = _elastic_objective(
+            np.asarray(got.direction), np.asarray(hess), np.asarray(grad), lin, weight
+        )
         assert value <= best + 1e-9 * (1.0 + abs(best))
         mu = np.asarray(got.multipliers)
         assert np.all((mu >= 0.0) & (mu <= weight))
@@ -92,6 +97,6 @@ def test_the_correction_meets_the_active_rows_at_their_new_values(rng):
     corrected = elastic.corrected_direction(hess, grad, lin, weight, qp, shifted)
     rows = np.asarray(shifted + lin.times(corrected.direction))
     assert np.max(np.abs(rows[active])) <= 1e-6  # still on the active rows
-    assert np.max(np.abs(rows[active])) < np.max(np.abs(
-        np.asarray(shifted + lin.times(qp.direction))[active]
-    ))  # fmt: skip
+    assert np.max(np.abs(rows[active])) < np.max(
+        np.abs(np.asarray(shifted + lin.times(qp.direction))[active])
+    )

@@ -8,7 +8,7 @@ import pytest
 from jaxbez import distance, problem, scenarios
 from jaxbez.distance import tracking
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import SolverConfig, rows
+from jaxbez.solver import SolverConfig, _tracked, rows
 
 
 def _planar(scen):
@@ -44,12 +44,12 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     x0 = problem.initial_guess(scen, "random", key=jax.random.key(1), spread=500.0)
     scale = rows.scaling(x0, scen, config)
     z = 0.1 * jax.random.normal(jax.random.key(2), (x0.size,))
-    trackers = rows.initial_trackers(z, scale, scen, config)
+    trackers = _tracked.initial_trackers(z, scale, scen, config)
 
     def tracked(z, trackers):
-        return rows.tracked_rows(z, scale, scen, trackers, config)
+        return _tracked.tracked_rows(z, scale, scen, trackers, config)
 
-    lin = jax.jit(lambda z, t: rows.tracked_jacobian(z, scale, scen, t, config))(z, trackers)
+    lin = jax.jit(lambda z, t: _tracked.tracked_jacobian(z, scale, scen, t, config))(z, trackers)
     dense = jax.jit(jax.jacfwd(tracked))(z, trackers)
     values = jax.jit(tracked)(z, trackers)
     np.testing.assert_allclose(lin.values, values, rtol=1e-12, atol=1e-14)
@@ -76,9 +76,9 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     # Along a line (the line search's trials) the closed form is the rows at each point.
     direction = 0.05 * jax.random.normal(jax.random.key(4), z.shape)
     rates = 0.5 ** jnp.arange(11.0)
-    along = jax.jit(lambda z, t, d, r: rows.tracked_rows_along(z, scale, scen, t, d, r, config))(
-        z, trackers, direction, rates
-    )
+    along = jax.jit(
+        lambda z, t, d, r: _tracked.tracked_rows_along(z, scale, scen, t, d, r, config)
+    )(z, trackers, direction, rates)
     points = z + rates[:, None] * direction
     at_each = jax.jit(jax.vmap(tracked, in_axes=(0, None)))(points, trackers)
     np.testing.assert_allclose(along, at_each, rtol=1e-12, atol=1e-13)
@@ -116,13 +116,13 @@ def test_scaling_maps_free_points_and_back_and_normalises_the_cost():
 def test_separating_normal_is_a_unit_normal_of_both_tangents():
     rng = np.random.default_rng(5)
     a, b = rng.normal(size=(2, 8, 3))
-    normal = np.asarray(rows.separating_normal(jnp.asarray(a), jnp.asarray(b)))
+    normal = np.asarray(_tracked.separating_normal(jnp.asarray(a), jnp.asarray(b)))
     np.testing.assert_allclose(np.linalg.norm(normal, axis=-1), 1.0, rtol=1e-12)
     np.testing.assert_allclose(np.sum(normal * a, -1), 0.0, atol=1e-12)
     np.testing.assert_allclose(np.sum(normal * b, -1), 0.0, atol=1e-12)
     # Parallel tangents: still a unit normal of the tangent; 2-D: the tangent's normal.
-    parallel = np.asarray(rows.separating_normal(jnp.asarray(a), jnp.asarray(2.0 * a)))
+    parallel = np.asarray(_tracked.separating_normal(jnp.asarray(a), jnp.asarray(2.0 * a)))
     np.testing.assert_allclose(np.sum(parallel * a, -1), 0.0, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(parallel, axis=-1), 1.0, rtol=1e-12)
-    flat = np.asarray(rows.separating_normal(jnp.asarray(a[:, :2]), jnp.asarray(b[:, :2])))
+    flat = np.asarray(_tracked.separating_normal(jnp.asarray(a[:, :2]), jnp.asarray(b[:, :2])))
     np.testing.assert_allclose(np.sum(flat * a[:, :2], -1), 0.0, atol=1e-12)

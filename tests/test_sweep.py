@@ -19,8 +19,9 @@ from jaxbez.sweep import SweepSpec
 # A small sweep: 4 cells of 4 scenarios, chunks of 3 (the last one short, chunks that
 # straddle cells); heading 0 puts the paper's +x formation in trail (mostly proven
 # infeasible), 90 line abreast.
-SMALL = dict(grid={"final_heading": [0.0, 90.0], "max_accel": [0.5, 0.8]}, per_cell=4,
-             seed=3, chunk_size=3)  # fmt: skip
+SMALL = dict(
+    grid={"final_heading": [0.0, 90.0], "max_accel": [0.5, 0.8]}, per_cell=4, seed=3, chunk_size=3
+)
 MEASURED = ["time_s"]
 # One worker runs this module (pyproject's --dist loadgroup): the fixture sweep once.
 pytestmark = pytest.mark.xdist_group("sweep")  # the one column that a rerun may change
@@ -92,8 +93,11 @@ def test_cells_seeds_and_chunks():
 
 
 def test_latin_hypercube_design_over_ranges():
-    spec = SweepSpec(grid={"max_accel": [0.4, 0.8]}, ranges={"final_heading": [0.0, 180.0],
-                     "formation_spacing": [100.0, 300.0]}, num_points=10)  # fmt: skip
+    spec = SweepSpec(
+        grid={"max_accel": [0.4, 0.8]},
+        ranges={"final_heading": [0.0, 180.0], "formation_spacing": [100.0, 300.0]},
+        num_points=10,
+    )
     cells = spec.cells()
     assert len(cells) == spec.num_cells == 20
     headings = np.array([c["final_heading"] for c in cells[:10]])
@@ -108,15 +112,29 @@ def test_latin_hypercube_design_over_ranges():
 
 
 def test_spec_toml_round_trip_and_differences(tmp_path):
-    spec = SweepSpec(**SMALL, overrides={"duration": 450.0},
-                     solver=jaxbez.SolverConfig(num_starts=2))  # fmt: skip
+    spec = SweepSpec(
+        **SMALL, overrides={"duration": 450.0}, solver=jaxbez.SolverConfig(num_starts=2)
+    )
     (tmp_path / "s.toml").write_text(spec.to_toml())
     back = sweep.load_spec(tmp_path / "s.toml")
     assert back == spec and not back.differences(spec)
     other = SweepSpec(**{**SMALL, "per_cell": 8}, solver=jaxbez.SolverConfig(num_starts=3))
     assert back.differences(other) == [
-        "overrides.duration: 450.0 -> '(absent)'", "per_cell: 4 -> 8", "solver.num_starts: 2 -> 3"
-    ]  # fmt: skip
+        "overrides.duration: 450.0 -> '(absent)'",
+        "per_cell: 4 -> 8",
+        "solver.num_starts: 2 -> 3",
+    ]
+    # The method and its options are a nested table: [solver.method].
+    sqp = SweepSpec(**SMALL, solver=jaxbez.SolverConfig(method=jaxbez.solver.SQP(qp_iterations=9)))
+    text = sqp.to_toml()
+    assert '[solver.method]\nname = "sqp"\nqp_iterations = 9' in text
+    (tmp_path / "sqp.toml").write_text(text)
+    assert sweep.load_spec(tmp_path / "sqp.toml") == sqp
+    assert "solver.method.name: 'augmented-lagrangian' -> 'sqp'" in back.differences(sqp)
+    # A spec file of an earlier version (flat solver keys) still reads, with a warning.
+    (tmp_path / "old.toml").write_text('preset = "paper"\n[solver]\ninner = "sqp"\n')
+    with pytest.warns(DeprecationWarning):
+        assert sweep.load_spec(tmp_path / "old.toml").solver.method == jaxbez.solver.SQP()
     (tmp_path / "bad.toml").write_text('preset = "paper"\nper_cel = 4\n')
     with pytest.raises(ValueError, match=r"unknown sweep spec key\(s\) \['per_cel'\]"):
         sweep.load_spec(tmp_path / "bad.toml")
@@ -128,8 +146,19 @@ def test_the_dataset_has_one_checked_row_per_scenario(uninterrupted):
     data = frame(out)
     assert len(data) == 16 and not data.duplicated(["cell", "index"]).any()
     assert result.chunks_run == 6 and len(list((out / "results.parquet").iterdir())) == 6
-    for name in ("final_heading", "max_accel", "min_separation", "achieved_separation",
-                 "seed", "status", "success", "cost", "energy", "length", "time_s"):  # fmt: skip
+    for name in (
+        "final_heading",
+        "max_accel",
+        "min_separation",
+        "achieved_separation",
+        "seed",
+        "status",
+        "success",
+        "cost",
+        "energy",
+        "length",
+        "time_s",
+    ):
         assert name in data.columns, name
     np.testing.assert_array_equal(data["min_separation"], 60.0)  # the required E_min
     assert set(data["status"]) <= {s.name for s in Status}
@@ -153,8 +182,10 @@ def test_the_dataset_has_one_checked_row_per_scenario(uninterrupted):
     assert (summary["success_low"] <= summary["success_rate"]).all()
     assert (summary["success_rate"] <= summary["success_high"]).all()
     assert {p.name for p in result.figures} == {
-        "success_vs_final_heading.png", "success_vs_max_accel.png", "success_heatmap.png"
-    }  # fmt: skip
+        "success_vs_final_heading.png",
+        "success_vs_max_accel.png",
+        "success_heatmap.png",
+    }
 
 
 def test_resume_runs_only_the_missing_chunks_and_a_changed_spec_is_an_error(
@@ -168,8 +199,9 @@ def test_resume_runs_only_the_missing_chunks_and_a_changed_spec_is_an_error(
     again = sweep.run(SweepSpec(**SMALL), copy, progress=False, figures=False)
     assert again.chunks_run == 1
     assert not list((copy / "results.parquet").glob(".*"))
-    pd.testing.assert_frame_equal(frame(copy).drop(columns=MEASURED),
-                                  frame(out).drop(columns=MEASURED))  # fmt: skip
+    pd.testing.assert_frame_equal(
+        frame(copy).drop(columns=MEASURED), frame(out).drop(columns=MEASURED)
+    )
     assert sweep.run(SweepSpec(**SMALL), copy, progress=False, figures=False).chunks_run == 0
     changed = SweepSpec(**{**SMALL, "grid": {"final_heading": [0.0, 90.0], "max_accel": [0.5]}})
     with pytest.raises(
@@ -181,9 +213,25 @@ def test_resume_runs_only_the_missing_chunks_and_a_changed_spec_is_an_error(
 def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupted, tmp_path):
     out, _ = uninterrupted
     target = tmp_path / "killed"
-    command = [sys.executable, "-m", "jaxbez.cli", "sweep", "--grid", "final_heading=0,90",
-               "--grid", "max_accel=0.5,0.8", "--per-cell", "4", "--seed", "3",
-               "--chunk-size", "3", "--out", str(target), "--quiet"]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "jaxbez.cli",
+        "sweep",
+        "--grid",
+        "final_heading=0,90",
+        "--grid",
+        "max_accel=0.5,0.8",
+        "--per-cell",
+        "4",
+        "--seed",
+        "3",
+        "--chunk-size",
+        "3",
+        "--out",
+        str(target),
+        "--quiet",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     parts = target / "results.parquet"
     deadline = time.monotonic() + 300
@@ -196,8 +244,9 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupt
     assert 1 <= written < 6, written  # killed mid-run
     result = sweep.run(SweepSpec(**SMALL), target, progress=False, figures=False)
     assert result.chunks_run == 6 - written
-    pd.testing.assert_frame_equal(frame(target).drop(columns=MEASURED),
-                                  frame(out).drop(columns=MEASURED))  # fmt: skip
+    pd.testing.assert_frame_equal(
+        frame(target).drop(columns=MEASURED), frame(out).drop(columns=MEASURED)
+    )
 
 
 def test_cli_spec_file_and_errors(uninterrupted, tmp_path, capsys):
@@ -233,21 +282,25 @@ def test_dask_local_cluster_gives_the_same_dataset_and_survives_a_dead_worker(
     out, _ = uninterrupted
     target = tmp_path / "dask"
     # A cluster started and stopped by the test, reached by its address as a remote one.
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)  # fmt: skip
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     with cluster, sweep.DaskExecutor(address=cluster.scheduler_address) as executor:
         assert len(executor.client.scheduler_info()["workers"]) == 2
-        result = sweep.run(SweepSpec(**SMALL), target, executor=executor, progress=False,
-                           figures=False)  # fmt: skip
+        result = sweep.run(
+            SweepSpec(**SMALL), target, executor=executor, progress=False, figures=False
+        )
         cloudpickle.register_pickle_by_value(sys.modules[__name__])
         marker = tmp_path / "marker"
         spec = SweepSpec(**SMALL)
-        futures = [executor.client.submit(_dies_once, spec, c, str(marker), pure=False)
-                   for c in range(3)]  # fmt: skip
+        futures = [
+            executor.client.submit(_dies_once, spec, c, str(marker), pure=False) for c in range(3)
+        ]
         rows = executor.client.gather(futures)
     assert result.chunks_run == 6
-    pd.testing.assert_frame_equal(frame(target).drop(columns=MEASURED),
-                                  frame(out).drop(columns=MEASURED))  # fmt: skip
+    pd.testing.assert_frame_equal(
+        frame(target).drop(columns=MEASURED), frame(out).drop(columns=MEASURED)
+    )
     assert marker.exists()  # a worker died on chunk 1, and its chunk ran again
     data = frame(out)
     for chunk, columns in enumerate(rows):

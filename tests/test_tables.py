@@ -46,27 +46,32 @@ def test_columns_check_their_input(solved):
     with pytest.raises(ValueError, match="10 scenarios but a solution of 3"):
         tables.columns(scen, sol[:3])
     with pytest.raises(TypeError, match="solution must be a jaxbez Solution"):
-        tables.columns(scen, sol._asdict())
+        tables.columns(scen, sol.as_dict())
 
 
 def test_solution_indexes_by_scenario(solved):
     _, sol = solved
-    assert sol.num_scenarios == 10 and len(sol) == 16  # len: the NamedTuple's fields
+    assert sol.num_scenarios == len(sol) == 10  # a batch, as Scenario
     mask = np.asarray(sol.success)
     for index in (3, -1, slice(2, 5), mask, np.array([0, 7])):
         part = sol[index]
         assert isinstance(part, jaxbez.Solution)
-        for name, field in part._asdict().items():
+        for name, field in part.as_dict().items():
             np.testing.assert_array_equal(field, np.asarray(getattr(sol, name))[index])
     with pytest.raises(IndexError, match="Solution index 10 is out of range for 10 rows"):
         sol[10]
     with pytest.raises(IndexError, match="Solution index -11"):
         sol[-11]
-    # Still a NamedTuple pytree: fields, unpacking, tree maps.
-    ctrl, *_ = sol
-    np.testing.assert_array_equal(ctrl, sol.ctrl)
+    # Iteration goes over the scenarios, as indexing does.
+    rows = list(sol)
+    assert len(rows) == 10 and all(isinstance(r, jaxbez.Solution) for r in rows)
+    np.testing.assert_array_equal(rows[4].cost, np.asarray(sol.cost)[4])
+    with pytest.raises(TypeError, match="no length"):
+        len(sol[0])
+    # A pytree of its fields: tree maps keep the type.
     doubled = jax.tree.map(lambda x: x, sol)
     assert isinstance(doubled, jaxbez.Solution) and len(jax.tree.leaves(sol)) == 16
-    replaced = sol._replace(cost=sol.cost + 1.0)
+    assert len(jaxbez.Solution.fields) == 16
+    replaced = sol.replace(cost=sol.cost + 1.0)
     np.testing.assert_array_equal(replaced.cost, np.asarray(sol.cost) + 1.0)
-    assert replaced._asdict().keys() == sol._asdict().keys()
+    assert replaced.as_dict().keys() == sol.as_dict().keys()

@@ -48,8 +48,9 @@ def test_assert_paths_verified_names_scenarios_and_constraints(solved):
 
 def test_matching_answers_pass(solved):
     scen, sol = solved
-    same = testing.References(np.asarray(sol.free), np.asarray(sol.cost) * (1 + 1e-5),
-                                       np.asarray(sol.success))  # fmt: skip
+    same = testing.References(
+        np.asarray(sol.free), np.asarray(sol.cost) * (1 + 1e-5), np.asarray(sol.success)
+    )
     comparison = assert_matches_reference(scen, sol, same, rtol=1e-3)
     np.testing.assert_array_equal(comparison.common, np.asarray(sol.success))
     assert comparison.same.sum() == comparison.common.sum() and not comparison.not_a_minimum.any()
@@ -73,8 +74,9 @@ def test_different_local_minima_are_told_apart(solved):
     worse = both & (np.asarray(line.cost) > np.asarray(sol.cost) * (1 + 1e-3))
     assert worse.any(), "no scenario with two minima in this batch"
     keep = np.flatnonzero(worse | (both & np.isclose(line.cost, sol.cost, rtol=1e-6)))
-    other = testing.References(np.asarray(line.free)[keep], np.asarray(line.cost)[keep],
-                                        np.asarray(line.success)[keep])  # fmt: skip
+    other = testing.References(
+        np.asarray(line.free)[keep], np.asarray(line.cost)[keep], np.asarray(line.success)[keep]
+    )
     comparison = assert_matches_reference(scen[keep], sol[keep], other, config=CONFIG)
     assert comparison.other_minimum.sum() == worse.sum() and not comparison.not_a_minimum.any()
 

@@ -29,12 +29,18 @@ def pair_and_scenario(middle=(2700.0, 5600.0), **limits):
     x = np.array([0.0, 1600.0, *middle, 6400.0, 8000.0])
     ctrl = np.stack([along_x(x), along_x(x, 100.0)])[None]  # (1, 2, 6, 3)
     fields = dict(
-        start=ctrl[:, :, 0], final=ctrl[:, :, -1],
+        start=ctrl[:, :, 0],
+        final=ctrl[:, :, -1],
         start_velocity=np.tile([20.0, 0.0, 0.0], (1, 2, 1)),
         final_velocity=np.tile([20.0, 0.0, 0.0], (1, 2, 1)),
-        duration=[DURATION], min_speed=[10.0], max_speed=[40.0], max_accel=[0.8],
-        min_separation=[60.0], centre=[[4000.0, 0.0, 0.0]], radius=[4500.0],
-    )  # fmt: skip
+        duration=[DURATION],
+        min_speed=[10.0],
+        max_speed=[40.0],
+        max_accel=[0.8],
+        min_separation=[60.0],
+        centre=[[4000.0, 0.0, 0.0]],
+        radius=[4500.0],
+    )
     fields.update({name: [value] for name, value in limits.items()})
     return Scenario(**fields), jnp.asarray(ctrl)
 

@@ -27,12 +27,12 @@ The package's modules, from the bottom: :mod:`~jaxbez.distance.segments` (segmen
 geometry), :mod:`~jaxbez.distance.pairs` (vehicle pairs),
 :mod:`~jaxbez.distance.branch_and_bound`, :mod:`~jaxbez.distance.separation`,
 :mod:`~jaxbez.distance.tracking` (local minima and the solver's trackers) and
-:mod:`~jaxbez.distance.paper`. The names below are re-exported from them.
+:mod:`~jaxbez.distance.paper_procedure`. The names below are re-exported from them.
 """
 
 from jaxbez.distance.branch_and_bound import DistanceResult, min_distance, pairwise_min_distance
 from jaxbez.distance.pairs import pair_indices
-from jaxbez.distance.paper import paper_min_distance
+from jaxbez.distance.paper_procedure import paper_min_distance
 from jaxbez.distance.separation import (
     certified_separation,
     pairwise_certified_separation,

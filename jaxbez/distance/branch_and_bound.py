@@ -137,9 +137,13 @@ def _initial_state(a, b, scale, *, capacity, initial_depth) -> SearchState:
     # `batch` slots are the most promising ones.
     order = jnp.argsort(lower)
     frontier = Frontier(
-        pad(pa[order], 0.0), pad(pb[order], 0.0), pad(s0[order], 0.0), pad(t0[order], 0.0),
-        pad(depth[order], 0), pad(lower[order], jnp.inf),
-    )  # fmt: skip
+        pad(pa[order], 0.0),
+        pad(pb[order], 0.0),
+        pad(s0[order], 0.0),
+        pad(t0[order], 0.0),
+        pad(depth[order], 0),
+        pad(lower[order], jnp.inf),
+    )
     return SearchState(
         frontier, upper[best], s[best], t[best], jnp.array(jnp.inf), jnp.array(0, jnp.int32)
     )
@@ -158,10 +162,12 @@ def _sorted_merge(pool_lower, *, capacity, batch):
     child_order = jnp.argsort(child_lower)
     child_sorted = child_lower[child_order]
     count = functools.partial(jnp.searchsorted, method="compare_all")
-    position = jnp.concatenate([
-        jnp.arange(rest) + count(child_sorted, rest_lower, "left"),  # children below
-        jnp.arange(4 * batch) + count(rest_lower, child_sorted, "right"),  # rest at or below
-    ])  # fmt: skip
+    position = jnp.concatenate(
+        [
+            jnp.arange(rest) + count(child_sorted, rest_lower, "left"),  # children below
+            jnp.arange(4 * batch) + count(rest_lower, child_sorted, "right"),  # rest at or below
+        ]
+    )
     source = jnp.concatenate([jnp.arange(rest), rest + child_order])
     return jnp.zeros_like(source).at[position].set(source)
 
@@ -200,9 +206,13 @@ def _branch(st: SearchState, a, b, scale, tol, *, capacity, batch) -> SearchStat
     retired = jnp.minimum(retired, pool_lower[order[capacity]])  # pool: capacity + 3 batch
     keep = order[:capacity]
     frontier = Frontier(
-        pool.a[keep], pool.b[keep], pool.s0[keep], pool.t0[keep], pool.depth[keep],
+        pool.a[keep],
+        pool.b[keep],
+        pool.s0[keep],
+        pool.t0[keep],
+        pool.depth[keep],
         pool_lower[keep],
-    )  # fmt: skip
+    )
     return SearchState(frontier, upper, s, t, retired, st.iteration + 1)
 
 

@@ -43,13 +43,25 @@ def segment_params(p0, p1, q0, q1):
     u_inner = clip01((b * f - c * e) / jnp.where(general, denom, 1.0))
     v_inner = clip01((b * u_inner + f) / safe_e)
     u = jnp.stack(
-        [u_inner, jnp.zeros_like(a), jnp.ones_like(a), clip01(-c / safe_a),
-         clip01((b - c) / safe_a)], -1,
-    )  # fmt: skip
+        [
+            u_inner,
+            jnp.zeros_like(a),
+            jnp.ones_like(a),
+            clip01(-c / safe_a),
+            clip01((b - c) / safe_a),
+        ],
+        -1,
+    )
     v = jnp.stack(
-        [v_inner, clip01(f / safe_e), clip01((b + f) / safe_e), jnp.zeros_like(a),
-         jnp.ones_like(a)], -1,
-    )  # fmt: skip
+        [
+            v_inner,
+            clip01(f / safe_e),
+            clip01((b + f) / safe_e),
+            jnp.zeros_like(a),
+            jnp.ones_like(a),
+        ],
+        -1,
+    )
     diff = r[..., None, :] + u[..., None] * d1[..., None, :] - v[..., None] * d2[..., None, :]
     best = jnp.argmin(jnp.sum(diff * diff, -1), axis=-1)[..., None]
     return (jnp.take_along_axis(u, best, -1)[..., 0], jnp.take_along_axis(v, best, -1)[..., 0])

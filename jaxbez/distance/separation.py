@@ -42,9 +42,16 @@ def _separation(a, b, depth):
     b0, b1 = polygon_segments(b, depth)
     # All segment pairs, without gradient, to find the closest pair ...
     dist, _, _ = segment_distance(
-        *(jax.lax.stop_gradient(x) for x in (a0[..., :, None, :], a1[..., :, None, :],
-                                             b0[..., None, :, :], b1[..., None, :, :]))
-    )  # fmt: skip
+        *(
+            jax.lax.stop_gradient(x)
+            for x in (
+                a0[..., :, None, :],
+                a1[..., :, None, :],
+                b0[..., None, :, :],
+                b1[..., None, :, :],
+            )
+        )
+    )
     flat = jnp.argmin(dist.reshape(*dist.shape[:-2], -1), axis=-1)
     i, j = jnp.divmod(flat, dist.shape[-1])
 
@@ -147,9 +154,16 @@ def _certified_separation(a, b, depth):
     dev_a = jnp.repeat(piece_deviation(a, depth), n, axis=-1)  # per segment (..., P*n)
     dev_b = jnp.repeat(piece_deviation(b, depth), m, axis=-1)
     dist, _, _ = segment_distance(
-        *(jax.lax.stop_gradient(x) for x in (a0[..., :, None, :], a1[..., :, None, :],
-                                             b0[..., None, :, :], b1[..., None, :, :]))
-    )  # fmt: skip
+        *(
+            jax.lax.stop_gradient(x)
+            for x in (
+                a0[..., :, None, :],
+                a1[..., :, None, :],
+                b0[..., None, :, :],
+                b1[..., None, :, :],
+            )
+        )
+    )
     bound = dist - jax.lax.stop_gradient(dev_a[..., :, None] + dev_b[..., None, :])
     flat = jnp.argmin(bound.reshape(*bound.shape[:-2], -1), axis=-1)
     i, j = jnp.divmod(flat, bound.shape[-1])

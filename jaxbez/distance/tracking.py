@@ -200,10 +200,15 @@ def follow_trackers(a, b, trackers, regular=1e-9):
         scale = jnp.abs(hess[0, 0] * hess[1, 1]) + hess[0, 1] ** 2 + TINY
         ok = det > regular * scale
         det = jnp.where(ok, det, 1.0)
-        step = jnp.stack([
-            hess[1, 1] * grad[0] - hess[0, 1] * grad[1],
-            hess[0, 0] * grad[1] - hess[1, 0] * grad[0],
-        ]) / det  # fmt: skip
+        step = (
+            jnp.stack(
+                [
+                    hess[1, 1] * grad[0] - hess[0, 1] * grad[1],
+                    hess[0, 0] * grad[1] - hess[1, 0] * grad[0],
+                ]
+            )
+            / det
+        )
         return st0 - jnp.where(ok, step, 0.0), ok
 
     return jax.vmap(one)(jax.lax.stop_gradient(trackers))

@@ -4,7 +4,7 @@
   :class:`PaperResult`;
 * :mod:`~jaxbez.paper.run`: :func:`run_paper` computes a result (solves, checks,
   analysis) and writes nothing;
-* :mod:`~jaxbez.paper.tables`, :mod:`~jaxbez.paper.figures` and
+* :mod:`~jaxbez.paper.columns`, :mod:`~jaxbez.paper.figures` and
   :mod:`~jaxbez.paper.report`: the files; :func:`write_outputs` writes them all.
 
 Examples:

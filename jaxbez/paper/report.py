@@ -32,11 +32,9 @@ import time
 
 import numpy as np
 
-from jaxbez import analysis
+from jaxbez import analysis, feasibility
 from jaxbez.analysis import PAPER_FAILURE_RATE, PAPER_ITERATIONS, PAPER_RUNS
-from jaxbez.paper.figures import FIGURES, write_figures
-from jaxbez.paper.results import PaperResult
-from jaxbez.paper.tables import (
+from jaxbez.paper.columns import (
     CSV_COLUMNS,
     NPZ_FIELDS,
     NPZ_KEYS,
@@ -45,6 +43,8 @@ from jaxbez.paper.tables import (
     write_paths,
     write_tables,
 )
+from jaxbez.paper.figures import FIGURES, write_figures
+from jaxbez.paper.results import PaperResult
 from jaxbez.solver import Status
 
 __all__ = [
@@ -140,7 +140,7 @@ def _reproduction_section(result: PaperResult) -> list[str]:
     runs, total = result.runs, result.config.runs
     paper_rate = 1 - PAPER_FAILURE_RATE
     e_min = np.asarray(result.scenarios.min_separation)
-    proven = analysis.proven_infeasible(clearance_column(result), e_min, result.kinematic)
+    proven = feasibility.proven_infeasible(clearance_column(result), e_min, result.kinematic)
     paper_failures = round(PAPER_FAILURE_RATE * PAPER_RUNS)
     lines = ["## What reproduced and what did not", ""]
     for name, run in runs.items():
@@ -257,10 +257,10 @@ def _causes_section(result: PaperResult) -> list[str]:
         "- `infeasible-clearance`: proven infeasible. Near an end every path stays "
         "within `s_max t^2 / 2` of its end tangent, so the separation of two paths is "
         "at most `|tangent_i(t) - tangent_j(t')| + s_max (t^2 + t'^2) / 2` for any "
-        f"`t, t'` (`analysis.clearance_bound`); here that bound is below E_min = {e_min:g} m.",
+        f"`t, t'` (`feasibility.clearance_bound`); here that bound is below E_min = {e_min:g} m.",
         "- `infeasible-kinematics`: proven infeasible: a linear relaxation of one "
         "vehicle's speed, acceleration and airspace bounds has no solution "
-        "(`analysis.kinematic_bound` > 1).",
+        "(`feasibility.kinematic_bound` > 1).",
         "- `solver`: another solver or the restart found verified paths.",
         "- `nearly-infeasible`: nobody solved it and the clearance bound is below "
         f"{1.25 * e_min:g} m (1.25 E_min).",
@@ -278,7 +278,7 @@ def _causes_section(result: PaperResult) -> list[str]:
         bound = result.clearance.bound
         proven = int(np.sum(bound < e_min))
         total = result.config.runs
-        by_kinematics = int(np.sum(analysis.proven_infeasible(np.inf, e_min, result.kinematic)))
+        by_kinematics = int(np.sum(feasibility.proven_infeasible(np.inf, e_min, result.kinematic)))
         lines += [
             "",
             f"Proven infeasible by the clearance bound: {proven}/{total} = "

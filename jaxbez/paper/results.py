@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxbez import analysis, reference, scenarios, verify
+from jaxbez import feasibility, reference, scenarios, verify
 from jaxbez.scenarios import Scenario
 
 __all__ = ["PaperConfig", "PaperResult", "SolverRun"]
@@ -51,9 +51,10 @@ class PaperConfig:
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
         if self.processes is not None and (
-            isinstance(self.processes, bool) or not isinstance(self.processes, int)
+            isinstance(self.processes, bool)
+            or not isinstance(self.processes, int)
             or self.processes < 1
-        ):  # fmt: skip
+        ):
             raise ValueError(f"processes must be None or an int >= 1; got {self.processes!r}.")
         if self.preset not in scenarios.PRESETS:
             raise ValueError(
@@ -113,8 +114,8 @@ class PaperResult(NamedTuple):
         restart: ``(B,)`` bool, a verified success of the restart (False where
             not restarted).
         restart_wall_s: seconds of the restart.
-        clearance: :class:`jaxbez.analysis.Clearance`.
-        kinematic: ``(B,)`` :func:`jaxbez.analysis.kinematic_bound`.
+        clearance: :class:`jaxbez.feasibility.Clearance`.
+        kinematic: ``(B,)`` :func:`jaxbez.feasibility.kinematic_bound`.
         causes: solver name -> ``(B,)`` failure causes (``""`` for successes).
         wall_s: seconds of the whole experiment (solves, checks and analysis; the
             files are written afterwards, by :func:`jaxbez.paper.write_outputs`).
@@ -125,7 +126,7 @@ class PaperResult(NamedTuple):
     runs: dict
     restart: np.ndarray
     restart_wall_s: float
-    clearance: analysis.Clearance
+    clearance: feasibility.Clearance
     kinematic: np.ndarray
     causes: dict
     wall_s: float

@@ -21,7 +21,7 @@ import time
 import jax
 import numpy as np
 
-from jaxbez import analysis, reference, scenarios, verify
+from jaxbez import analysis, feasibility, reference, scenarios, verify
 from jaxbez.paper.results import PaperConfig, PaperResult, SolverRun
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, solve
@@ -124,11 +124,11 @@ def run_paper(config: PaperConfig | None = None) -> PaperResult:
         runs[run.name] = run
 
     _say(config, "failure analysis: clearance and kinematic bounds")
-    clearance = analysis.clearance_bound(scen) if scen.num_vehicles >= 2 else None
-    kinematic = analysis.kinematic_bound(scen)
+    clearance = feasibility.clearance_bound(scen) if scen.num_vehicles >= 2 else None
+    kinematic = feasibility.kinematic_bound(scen)
     bound = clearance.bound if clearance is not None else np.full(config.runs, np.inf)
     e_min = np.asarray(scen.min_separation)
-    proven = analysis.proven_infeasible(bound, e_min, kinematic)
+    proven = feasibility.proven_infeasible(bound, e_min, kinematic)
     failed_somewhere = ~np.all([r.verified for r in runs.values()], axis=0)
     restart = np.zeros(config.runs, bool)
     restart_wall = 0.0

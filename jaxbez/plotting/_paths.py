@@ -94,8 +94,7 @@ def plot_curve(ctrl, *, ax=None, num_points=200, control_polygon=True, label=Non
     return ax
 
 
-def plot_speed_bounds(ctrl, duration, *, depth=3, ax=None, num_points=400, label=None,
-                      color=None):  # fmt: skip
+def plot_speed_bounds(ctrl, duration, *, depth=3, ax=None, num_points=400, label=None, color=None):
     """Speed ``|P'(tau)|`` along each path with its certified per-piece enclosures.
 
     The squared speed is a Bernstein polynomial (``bezier.product``); each of the
@@ -130,10 +129,14 @@ def plot_speed_bounds(ctrl, duration, *, depth=3, ax=None, num_points=400, label
         lower, upper = (np.asarray(b) for b in bezier.bounds(pieces, 0))
         for j in range(2**depth):
             ax.fill_between(
-                edges[j : j + 2], np.sqrt(max(float(lower[j]), 0.0)), np.sqrt(float(upper[j])),
-                color=line.get_color(), alpha=0.25, lw=0,
+                edges[j : j + 2],
+                np.sqrt(max(float(lower[j]), 0.0)),
+                np.sqrt(float(upper[j])),
+                color=line.get_color(),
+                alpha=0.25,
+                lw=0,
                 label="certified enclosure" if (k == 0 and j == 0) else None,
-            )  # fmt: skip
+            )
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (m/s)")
     ax.legend(loc="best", fontsize=8)
@@ -182,8 +185,9 @@ def plot_profiles(ctrl, scenario, *, axes=None, num_points=400, label=None, colo
         top.axhline(float(value), color="k", ls="--", lw=1)
         top.annotate(text, (duration, float(value)), fontsize=7, ha="right", va="bottom")
     bottom.axhline(float(scenario.max_accel), color="k", ls="--", lw=1)
-    bottom.annotate("max_accel", (duration, float(scenario.max_accel)), fontsize=7, ha="right",
-                    va="bottom")  # fmt: skip
+    bottom.annotate(
+        "max_accel", (duration, float(scenario.max_accel)), fontsize=7, ha="right", va="bottom"
+    )
     top.set_ylabel("speed (m/s)")
     bottom.set_ylabel("acceleration (m/s^2)")
     bottom.set_xlabel("time (s)")
@@ -211,8 +215,9 @@ def _limits(ax, points: np.ndarray, margin: float = 0.08) -> None:
     ax.set_zlim(centre[2] - half, centre[2] + half)
 
 
-def plot_paths_3d(ctrl, *, centre=None, radius=None, ax=None, num_points=200, zoom=True,
-                  label=None, color=None):  # fmt: skip
+def plot_paths_3d(
+    ctrl, *, centre=None, radius=None, ax=None, num_points=200, zoom=True, label=None, color=None
+):
     """Paths of one scenario in 3D (the paper's Fig. 7), zoomed to the paths.
 
     Args:

@@ -57,10 +57,14 @@ def _single_threaded_children():
     process, their minimisations 4.7x slower each.
     """
     changes = {
-        "XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
-                      " intra_op_parallelism_threads=1").strip(),
-        "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-    }  # fmt: skip
+        "XLA_FLAGS": (
+            os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+            " intra_op_parallelism_threads=1"
+        ).strip(),
+        "OMP_NUM_THREADS": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+    }
     saved = {name: os.environ.get(name) for name in changes}
     os.environ.update(changes)
     try:

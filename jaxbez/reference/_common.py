@@ -102,16 +102,25 @@ def result_at(
 ) -> ReferenceResult:
     """The :class:`ReferenceResult` of the free points ``free (m, n-3, d)`` (m), checked."""
     batch = jax.tree.map(lambda x: jnp.asarray(x)[None], scenario)
-    max_violation, min_sep = certify(free[None], batch, bound_depth=config.bound_depth,
-                                     tol=config.certify_tol)  # fmt: skip
+    max_violation, min_sep = certify(
+        free[None], batch, bound_depth=config.bound_depth, tol=config.certify_tol
+    )
     ctrl = np.asarray(problem.control_points(free, scenario))
     energy = float(jnp.sum(bezier.energy(ctrl, scenario.duration)))
     length = float(jnp.sum(bezier.arc_length(ctrl)))
     return ReferenceResult(
-        ctrl=ctrl, free=free, cost=energy if config.objective == "energy" else length,
-        energy=energy, length=length, max_violation=float(max_violation[0]),
-        min_separation=float(min_sep[0]), status=int(status),
-        success=bool(max_violation[0] <= 0.0), iterations=int(iterations),
-        function_evaluations=int(function_evaluations), time_s=time_s,
-        scipy_status=int(solver_status), message=str(message),
-    )  # fmt: skip
+        ctrl=ctrl,
+        free=free,
+        cost=energy if config.objective == "energy" else length,
+        energy=energy,
+        length=length,
+        max_violation=float(max_violation[0]),
+        min_separation=float(min_sep[0]),
+        status=int(status),
+        success=bool(max_violation[0] <= 0.0),
+        iterations=int(iterations),
+        function_evaluations=int(function_evaluations),
+        time_s=time_s,
+        scipy_status=int(solver_status),
+        message=str(message),
+    )

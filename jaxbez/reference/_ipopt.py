@@ -54,9 +54,11 @@ SAME_POINT = 1e-6
 # Rounds after the first start from the last answer and its multipliers, with a small
 # barrier parameter (IPOPT's warm start), not from the start of the central path.
 WARM_START = (
-    ("warm_start_init_point", "yes"), ("mu_init", 1e-6), ("warm_start_bound_push", 1e-9),
+    ("warm_start_init_point", "yes"),
+    ("mu_init", 1e-6),
+    ("warm_start_bound_push", 1e-9),
     ("warm_start_mult_bound_push", 1e-9),
-)  # fmt: skip
+)
 
 _IPOPT_STATUS = {
     "Solve_Succeeded": Status.CONVERGED,
@@ -205,9 +207,12 @@ def solve_ipopt(
         rounds += 1
         solver = warm if multipliers else cold
         answer = solver(
-            x0=z, p=parameters(quadratics, shape, anchors, cfg.constraint_margin),
-            lbg=-np.inf, ubg=0.0, **multipliers,
-        )  # fmt: skip
+            x0=z,
+            p=parameters(quadratics, shape, anchors, cfg.constraint_margin),
+            lbg=-np.inf,
+            ubg=0.0,
+            **multipliers,
+        )
         multipliers = dict(lam_g0=answer["lam_g"], lam_x0=answer["lam_x"])
         stats = solver.stats()
         iterations += int(stats["iter_count"])
@@ -239,8 +244,13 @@ def solve_ipopt(
     elapsed = time.perf_counter() - start
     free = x0 + cfg.length_scale * np.where(np.isfinite(z), z, 0.0).reshape(x0.shape)
     return result_at(
-        free, scenario, cfg, status=status, iterations=iterations,
-        function_evaluations=evaluations, time_s=elapsed,
+        free,
+        scenario,
+        cfg,
+        status=status,
+        iterations=iterations,
+        function_evaluations=evaluations,
+        time_s=elapsed,
         solver_status=0 if message == "Solve_Succeeded" else 1,
         message=f"{message} after {rounds} exchange round(s)",
-    )  # fmt: skip
+    )

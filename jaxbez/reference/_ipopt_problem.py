@@ -63,9 +63,13 @@ def exact_quadratics(x0, scenario, config):
         return solver_rows.cold_kinematic_rows(z, scale, scenario, config)
 
     return (
-        cost(zero), jax.grad(cost)(zero), jax.hessian(cost)(zero),
-        kinematic(zero), jax.jacfwd(kinematic)(zero), jax.hessian(kinematic)(zero),
-    )  # fmt: skip
+        cost(zero),
+        jax.grad(cost)(zero),
+        jax.hessian(cost)(zero),
+        kinematic(zero),
+        jax.jacfwd(kinematic)(zero),
+        jax.hessian(kinematic)(zero),
+    )
 
 
 # The Newton shift of a separation row's parameters is bounded smoothly by this.
@@ -212,7 +216,7 @@ def parameters(quadratics, geometry, anchors: np.ndarray, margin: float) -> np.n
         origin.reshape(-1, origin.shape[-1]).T.ravel("F"),
         np.array([length, (1.0 + margin) ** 2]),
         anchors.reshape(-1, 5).T.ravel("F"),
-    ]  # fmt: skip
+    ]
     return np.concatenate(flat)
 
 

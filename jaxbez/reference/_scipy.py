@@ -107,25 +107,39 @@ def solve_scipy(
     if method == "SLSQP":
         inequality = dict(type="ineq", fun=lambda z: -cached(z), jac=lambda z: -cached(z, True)[1])
         result = scipy.optimize.minimize(
-            fun, z0, jac=True, method="SLSQP", constraints=[inequality],
+            fun,
+            z0,
+            jac=True,
+            method="SLSQP",
+            constraints=[inequality],
             options=dict(maxiter=maxiter, ftol=ftol),
-        )  # fmt: skip
+        )
         status = _SLSQP_STATUS.get(int(result.status), Status.STALLED)
     else:
         constraint = scipy.optimize.NonlinearConstraint(
             cached, -np.inf, 0.0, jac=lambda z: cached(z, True)[1]
         )
         result = scipy.optimize.minimize(
-            fun, z0, jac=True, method="trust-constr", constraints=[constraint],
+            fun,
+            z0,
+            jac=True,
+            method="trust-constr",
+            constraints=[constraint],
             options=dict(maxiter=maxiter, gtol=ftol, xtol=ftol),
-        )  # fmt: skip
+        )
         status = _TRUST_STATUS.get(int(result.status), Status.STALLED)
     elapsed = time.perf_counter() - start
     if not np.all(np.isfinite(result.x)):
         status = Status.NON_FINITE
     free = x0 + cfg.length_scale * np.where(np.isfinite(result.x), result.x, 0.0).reshape(x0.shape)
     return result_at(
-        free, scenario, cfg, status=status, iterations=getattr(result, "nit", 0),
-        function_evaluations=getattr(result, "nfev", 0), time_s=elapsed,
-        solver_status=int(result.status), message=str(result.message),
-    )  # fmt: skip
+        free,
+        scenario,
+        cfg,
+        status=status,
+        iterations=getattr(result, "nit", 0),
+        function_evaluations=getattr(result, "nfev", 0),
+        time_s=elapsed,
+        solver_status=int(result.status),
+        message=str(result.message),
+    )

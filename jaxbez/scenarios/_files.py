@@ -42,9 +42,12 @@ def to_arrays(
 
 
 def from_arrays(
-    arrays: Mapping[str, np.ndarray], names: Mapping[str, str] | None = None, *,
-    degree: int | None = None, source: str = "the arrays",
-) -> Scenario:  # fmt: skip
+    arrays: Mapping[str, np.ndarray],
+    names: Mapping[str, str] | None = None,
+    *,
+    degree: int | None = None,
+    source: str = "the arrays",
+) -> Scenario:
     """The inverse of :func:`to_arrays` (validated; shared fields broadcast back).
 
     Args:
@@ -66,8 +69,9 @@ def from_arrays(
             degree = int(stored)
     if missing:
         raise ValueError(f"{source} lacks scenario field(s) {missing}.")
-    return Scenario(**{field: np.asarray(arrays[key]) for field, key in keys.items()},
-                    degree=degree)  # fmt: skip
+    return Scenario(
+        **{field: np.asarray(arrays[key]) for field, key in keys.items()}, degree=degree
+    )
 
 
 def save(path, scenario: Scenario) -> None:

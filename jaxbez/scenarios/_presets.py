@@ -12,9 +12,15 @@ from jaxbez.scenarios._scenario import Scenario
 
 # What every preset has: the Scenario's limits and the paper's values (Table I).
 _LIMITS = dict(
-    num_vehicles=3, degree=5, duration=400.0, min_speed=10.0, max_speed=40.0, max_accel=0.8,
-    min_separation=60.0, radius=8000.0,
-)  # fmt: skip
+    num_vehicles=3,
+    degree=5,
+    duration=400.0,
+    min_speed=10.0,
+    max_speed=40.0,
+    max_accel=0.8,
+    min_separation=60.0,
+    radius=8000.0,
+)
 
 # The random start/final region, the boundary speed and the final formation.
 _REGION = dict(region_radius=5000.0, altitude=100.0, speed=20.0, formation_spacing=150.0)
@@ -32,8 +38,17 @@ _HEADINGS = dict(
 _STRUCTURAL = ("num_vehicles", "degree", "row_size")
 # Parameters that must be > 0 (the others, spreads, altitude, spacing, jitter: >= 0;
 # headings: any finite value).
-_POSITIVE = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius",
-             "region_radius", "speed", "ring_radius")  # fmt: skip
+_POSITIVE = (
+    "duration",
+    "min_speed",
+    "max_speed",
+    "max_accel",
+    "min_separation",
+    "radius",
+    "region_radius",
+    "speed",
+    "ring_radius",
+)
 
 
 def _uniform_disk(key, shape, radius):
@@ -78,12 +93,14 @@ def _paper_like(key, num, p, *, region="disk", formation="trail"):
     if region == "disk":
         altitude = p["altitude"]
         xy = _uniform_disk(keys[0], (num, m), _per(radius, 2))
-        z = jax.random.uniform(keys[1], (num, m, 1), minval=-_per(altitude, 3),
-                               maxval=_per(altitude, 3))  # fmt: skip
+        z = jax.random.uniform(
+            keys[1], (num, m, 1), minval=-_per(altitude, 3), maxval=_per(altitude, 3)
+        )
         start = jnp.concatenate([xy, z], -1)
         xy_f = _uniform_disk(keys[2], (num,), radius)
-        z_f = jax.random.uniform(keys[3], (num, 1), minval=-_per(altitude, 2),
-                                 maxval=_per(altitude, 2))  # fmt: skip
+        z_f = jax.random.uniform(
+            keys[3], (num, 1), minval=-_per(altitude, 2), maxval=_per(altitude, 2)
+        )
         lead = jnp.concatenate([xy_f, z_f], -1)
     else:
         start = _uniform_ball(keys[0], (num, m), _per(radius, 2))
@@ -131,7 +148,7 @@ def _swarm(key, num, p):
     Each row is ``formation_spacing`` behind and above the one ahead. Rows at one
     altitude would put every follower in trail behind a leader: the leader's path
     passes within reach of the follower's end point, and the acceleration bound then
-    proves the scenario infeasible (:func:`jaxbez.analysis.clearance_bound`).
+    proves the scenario infeasible (:func:`jaxbez.feasibility.clearance_bound`).
     """
     m = p["num_vehicles"]
     keys = jax.random.split(key, 5)
@@ -227,8 +244,11 @@ def _check_override(name: str, value, num: int):
         bad = ~np.isfinite(array)
     if bad.any():
         where = f" (scenario {int(np.flatnonzero(bad)[0])})" if array.ndim else ""
-        rule = "finite" if name.endswith("_heading") else (
-            "finite and > 0" if name in _POSITIVE else "finite and >= 0")  # fmt: skip
+        rule = (
+            "finite"
+            if name.endswith("_heading")
+            else ("finite and > 0" if name in _POSITIVE else "finite and >= 0")
+        )
         raise ValueError(f"{name} must be {rule}; got {float(array[bad].flat[0])!r}{where}.")
     return float(array) if array.ndim == 0 else jnp.asarray(array)
 

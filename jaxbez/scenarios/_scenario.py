@@ -18,8 +18,16 @@ _VEHICLE_FIELDS = ("start", "start_velocity", "final", "final_velocity")
 _SCALAR_FIELDS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
 
 
-_DATA_FIELDS = (*_VEHICLE_FIELDS, "duration", "min_speed", "max_speed", "max_accel",
-                "min_separation", "centre", "radius")  # fmt: skip
+_DATA_FIELDS = (
+    *_VEHICLE_FIELDS,
+    "duration",
+    "min_speed",
+    "max_speed",
+    "max_accel",
+    "min_separation",
+    "centre",
+    "radius",
+)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -131,10 +139,11 @@ def _unflatten(degree, children) -> Scenario:
 jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
 # Compiled kernels that take scenarios can be stored on disk (jaxbez._cache.StoredProgram).
 jax.export.register_pytree_node_serialization(
-    Scenario, serialized_name="jaxbez.Scenario",
+    Scenario,
+    serialized_name="jaxbez.Scenario",
     serialize_auxdata=lambda degree: str(degree).encode(),
     deserialize_auxdata=lambda data: int(bytes(data).decode()),
-)  # fmt: skip
+)
 
 
 def _normalise(s: Scenario) -> dict[str, Array]:

@@ -10,8 +10,9 @@ command line; ``docs/sweeps.md`` shows both.
 
 Examples:
     >>> from jaxbez import sweep
-    >>> spec = sweep.SweepSpec(grid={"final_heading": [0, 90], "max_accel": [0.4, 0.8]},
-    ...                        per_cell=256, seed=1)
+    >>> spec = sweep.SweepSpec(
+    ...     grid={"final_heading": [0, 90], "max_accel": [0.4, 0.8]}, per_cell=256, seed=1
+    ... )
     >>> spec.num_cells, spec.total
     (4, 1024)
     >>> result = sweep.run(spec, "out/sweep")  # doctest: +SKIP

@@ -109,8 +109,10 @@ def run(
         if bar is not None:
             bar.close()
         left = spec.num_chunks - len(_store.done_chunks(out))
-        print(f"jaxbez sweep: stopped, {left} of {spec.num_chunks} chunks left; "
-              "run the same sweep again to resume.")  # fmt: skip
+        print(
+            f"jaxbez sweep: stopped, {left} of {spec.num_chunks} chunks left; "
+            "run the same sweep again to resume."
+        )
         raise
     if bar is not None:
         bar.close()

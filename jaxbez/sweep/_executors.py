@@ -18,11 +18,11 @@ from __future__ import annotations
 import collections
 import contextlib
 import logging
-import queue
-import threading
 import uuid
 from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 
+from jaxbez._threads import Executor
 from jaxbez.sweep._spec import SweepSpec
 from jaxbez.sweep._work import run_chunk
 
@@ -51,39 +51,17 @@ class LocalExecutor(contextlib.AbstractContextManager):
 
     def map(self, spec: SweepSpec, chunks: Iterable[int]) -> Iterator[tuple[int, dict]]:
         todo = collections.deque(chunks)
-        results = queue.Queue()
-        slots = threading.Semaphore(self.concurrent)
-        stop = threading.Event()
-
-        def work():
-            while True:
-                slots.acquire()
-                try:
+        running: dict[Future, int] = {}
+        # jaxbez's executor (daemon threads: a stopped sweep exits without waiting for the
+        # chunk in flight); a chunk starts only once the caller has taken a result.
+        with Executor(self.concurrent, name="jaxbez-sweep-chunk") as threads:
+            while todo or running:
+                while todo and len(running) < self.concurrent:
                     chunk = todo.popleft()
-                except IndexError:
-                    return
-                if stop.is_set():
-                    return
-                try:
-                    results.put((chunk, run_chunk(spec, chunk), None))
-                except BaseException as error:  # handed to the caller's thread
-                    results.put((chunk, None, error))
-                    return
-
-        total = len(todo)
-        for _ in range(min(self.concurrent, total)):
-            threading.Thread(target=work, daemon=True, name="jaxbez-sweep-chunk").start()
-        try:
-            for _ in range(total):
-                chunk, columns, error = results.get()
-                if error is not None:
-                    raise error
-                yield chunk, columns
-                slots.release()
-        finally:
-            stop.set()
-            for _ in range(self.concurrent):
-                slots.release()  # wakes the workers so that they see the stop
+                    running[threads.submit(run_chunk, spec, chunk)] = chunk
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in sorted(done, key=running.get):
+                    yield running.pop(future), future.result()
 
     def __exit__(self, *exc):
         return None
@@ -110,9 +88,12 @@ class DaskExecutor(contextlib.AbstractContextManager):
             ) from error
         if address is None:
             self._cluster = distributed.LocalCluster(
-                n_workers=2 if workers is None else int(workers), threads_per_worker=1,
-                processes=True, dashboard_address=None, silence_logs=logging.ERROR,
-            )  # fmt: skip
+                n_workers=2 if workers is None else int(workers),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
             self._client = distributed.Client(self._cluster)
         else:
             self._cluster = None
@@ -133,9 +114,13 @@ class DaskExecutor(contextlib.AbstractContextManager):
 
         def submit(chunk):
             return self._client.submit(
-                run_chunk, spec, chunk, key=f"jaxbez-chunk-{chunk}-{self._token}",
-                retries=self._retries, pure=False,
-            )  # fmt: skip
+                run_chunk,
+                spec,
+                chunk,
+                key=f"jaxbez-chunk-{chunk}-{self._token}",
+                retries=self._retries,
+                pure=False,
+            )
 
         futures = {}
         for chunk in pending:

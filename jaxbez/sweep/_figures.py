@@ -18,10 +18,20 @@ _RANGE_BINS = 8  # range axes are binned for the figures
 
 
 def _label(axis: str) -> str:
-    units = {"final_heading": "deg", "start_heading": "deg", "max_accel": "m/s^2",
-             "duration": "s", "min_separation": "m", "formation_spacing": "m",
-             "max_speed": "m/s", "min_speed": "m/s", "speed": "m/s", "radius": "m",
-             "region_radius": "m", "altitude": "m"}  # fmt: skip
+    units = {
+        "final_heading": "deg",
+        "start_heading": "deg",
+        "max_accel": "m/s^2",
+        "duration": "s",
+        "min_separation": "m",
+        "formation_spacing": "m",
+        "max_speed": "m/s",
+        "min_speed": "m/s",
+        "speed": "m/s",
+        "radius": "m",
+        "region_radius": "m",
+        "altitude": "m",
+    }
     return f"{axis} ({units[axis]})" if axis in units else axis
 
 
@@ -29,11 +39,23 @@ def _success_against(ax, summary, spec: SweepSpec, axis: str) -> None:
     bins = None if axis in spec.grid else _RANGE_BINS
     table = pooled(summary, axis, bins=bins)
     x, rate = table[axis].to_numpy(), 100 * table["success_rate"].to_numpy()
-    error = 100 * np.maximum(0.0, np.stack([table["success_rate"] - table["success_low"],
-                            table["success_high"] - table["success_rate"]]))  # fmt: skip
+    error = 100 * np.maximum(
+        0.0,
+        np.stack(
+            [
+                table["success_rate"] - table["success_low"],
+                table["success_high"] - table["success_rate"],
+            ]
+        ),
+    )
     ax.errorbar(x, rate, yerr=error, fmt="o-", capsize=3, label="verified success")
-    ax.plot(x, 100 * (1 - table["proven_infeasible"].to_numpy()), "k:", lw=1,
-            label="not proven infeasible")  # fmt: skip
+    ax.plot(
+        x,
+        100 * (1 - table["proven_infeasible"].to_numpy()),
+        "k:",
+        lw=1,
+        label="not proven infeasible",
+    )
     ax.set_xlabel(_label(axis))
     ax.set_ylabel("scenarios (%)")
     ax.set_ylim(0, 102)
@@ -47,16 +69,31 @@ def _heatmap(fig, ax, summary, spec: SweepSpec, first: str, second: str) -> None
     if first in spec.grid and second in spec.grid:
         grid = summary.pivot_table(index=second, columns=first, values="success_rate")
         xs, ys, values = grid.columns.to_numpy(), grid.index.to_numpy(), grid.to_numpy()
-        image = ax.imshow(100 * values, origin="lower", aspect="auto", cmap="viridis",
-                          vmin=0, vmax=100)  # fmt: skip
+        image = ax.imshow(
+            100 * values, origin="lower", aspect="auto", cmap="viridis", vmin=0, vmax=100
+        )
         ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
         ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
         for (i, j), value in np.ndenumerate(values):
-            ax.text(j, i, f"{100 * value:.0f}", ha="center", va="center", fontsize=7,
-                    color="w" if value < 0.6 else "k")  # fmt: skip
+            ax.text(
+                j,
+                i,
+                f"{100 * value:.0f}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="w" if value < 0.6 else "k",
+            )
     else:
-        image = ax.scatter(summary[first], summary[second], c=100 * summary["success_rate"],
-                           cmap="viridis", vmin=0, vmax=100, s=30)  # fmt: skip
+        image = ax.scatter(
+            summary[first],
+            summary[second],
+            c=100 * summary["success_rate"],
+            cmap="viridis",
+            vmin=0,
+            vmax=100,
+            s=30,
+        )
     fig.colorbar(image, ax=ax, label="verified success (%)")
     ax.set_xlabel(_label(first))
     ax.set_ylabel(_label(second))

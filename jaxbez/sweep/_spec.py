@@ -163,8 +163,10 @@ class SweepSpec:
 
     def cells(self) -> list[dict[str, float]]:
         """Every cell's parameters, in order (cell ``c`` is entry ``c``)."""
-        grid = [dict(zip(self.grid, values, strict=True))
-                for values in itertools.product(*self.grid.values())]  # fmt: skip
+        grid = [
+            dict(zip(self.grid, values, strict=True))
+            for values in itertools.product(*self.grid.values())
+        ]
         if not self.ranges:
             return grid
         lows = np.array([low for low, _ in self.ranges.values()])
@@ -175,8 +177,9 @@ class SweepSpec:
             unit = qmc.LatinHypercube(d=len(lows), seed=self.seed).random(self.num_points)
         else:
             unit = np.random.default_rng(self.seed).random((self.num_points, len(lows)))
-        points = [dict(zip(self.ranges, map(float, lows + u * (highs - lows)), strict=True))
-                  for u in unit]  # fmt: skip
+        points = [
+            dict(zip(self.ranges, map(float, lows + u * (highs - lows)), strict=True)) for u in unit
+        ]
         return [{**g, **p} for g in grid for p in points]
 
     @property
@@ -204,14 +207,20 @@ class SweepSpec:
     # -- TOML ------------------------------------------------------------------------
     def to_document(self) -> dict:
         """The resolved spec as a TOML-ready dict (every solver field written out)."""
-        solver = {f.name: getattr(self.solver, f.name) for f in dataclasses.fields(self.solver)
-                  if f.name not in _NOT_RESULTS}  # fmt: skip
+        solver = {k: v for k, v in self.solver.to_document().items() if k not in _NOT_RESULTS}
         return dict(
-            preset=self.preset, per_cell=self.per_cell, seed=self.seed, seeds=self.seeds,
-            chunk_size=self.chunk_size, sampling=self.sampling, num_points=self.num_points,
-            grid=dict(self.grid), ranges=dict(self.ranges), overrides=dict(self.overrides),
+            preset=self.preset,
+            per_cell=self.per_cell,
+            seed=self.seed,
+            seeds=self.seeds,
+            chunk_size=self.chunk_size,
+            sampling=self.sampling,
+            num_points=self.num_points,
+            grid=dict(self.grid),
+            ranges=dict(self.ranges),
+            overrides=dict(self.overrides),
             solver=solver,
-        )  # fmt: skip
+        )
 
     def to_toml(self) -> str:
         """The resolved spec as TOML text (``DIR/sweep.toml``)."""
@@ -227,12 +236,8 @@ class SweepSpec:
         unknown = sorted(set(document) - known)
         if unknown:
             raise ValueError(f"unknown sweep spec key(s) {unknown}; known: {sorted(known)}.")
-        solver = dict(document.pop("solver", {}))
-        fields = {f.name for f in dataclasses.fields(SolverConfig)}
-        bad = sorted(set(solver) - fields)
-        if bad:
-            raise ValueError(f"unknown solver option(s) {bad}; see jaxbez.SolverConfig.")
-        return cls(**document, solver=SolverConfig(**solver))
+        solver = SolverConfig.from_document(document.pop("solver", {}))
+        return cls(**document, solver=solver)
 
     def differences(self, other: SweepSpec) -> list[str]:
         """``'key: this -> other'`` for every entry of the resolved specs that differs."""
@@ -245,13 +250,14 @@ class SweepSpec:
         ]
 
 
-def _flat(document: dict) -> dict:
+def _flat(document: dict, prefix: str = "") -> dict:
+    """Nested tables as dotted keys (``solver.method.qp_iterations``)."""
     out = {}
     for key, value in document.items():
         if isinstance(value, dict):
-            out.update({f"{key}.{k}": v for k, v in value.items()})
+            out.update(_flat(value, f"{prefix}{key}."))
         else:
-            out[key] = value
+            out[f"{prefix}{key}"] = value
     return out
 
 

@@ -39,9 +39,10 @@ def prepare(out, spec: SweepSpec) -> None:
         differences = load_spec(out / SPEC).differences(spec)
         if differences:
             raise ValueError(
-                f"{out} holds another sweep; its spec differs in: " + "; ".join(differences)
+                f"{out} holds another sweep; its spec differs in: "
+                + "; ".join(differences)
                 + ". Use a new directory, or the same spec to resume."
-            )  # fmt: skip
+            )
     elif parts.exists() and any(parts.glob("part-*.parquet")):
         raise ValueError(f"{parts} has results but {out / SPEC} is missing: not a resumable sweep.")
     else:

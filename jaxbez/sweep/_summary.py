@@ -44,13 +44,20 @@ def summarize(table, spec: SweepSpec):
         quantiles = np.quantile(cost, [0.1, 0.5, 0.9]) if len(cost) else [np.nan] * 3
         rows.append(
             dict(
-                cell=int(cell), **cells[int(cell)], scenarios=n, successes=successes,
-                success_rate=successes / n, success_low=low, success_high=high,
+                cell=int(cell),
+                **cells[int(cell)],
+                scenarios=n,
+                successes=successes,
+                success_rate=successes / n,
+                success_low=low,
+                success_high=high,
                 proven_infeasible=float(group["proven_infeasible"].mean()),
-                cost_q10=quantiles[0], cost_median=quantiles[1], cost_q90=quantiles[2],
+                cost_q10=quantiles[0],
+                cost_median=quantiles[1],
+                cost_q90=quantiles[2],
                 median_inner_iterations=float(group["inner_iterations"].median()),
             )
-        )  # fmt: skip
+        )
     return pd.DataFrame(rows)
 
 
@@ -79,7 +86,15 @@ def pooled(summary, axis: str, *, bins: int | None = None):
         n, successes = int(group["scenarios"].sum()), int(group["successes"].sum())
         low, high = _interval(successes, n)
         infeasible = float((group["proven_infeasible"] * group["scenarios"]).sum() / n)
-        rows.append({axis: value, "scenarios": n, "successes": successes,
-                     "success_rate": successes / n, "success_low": low, "success_high": high,
-                     "proven_infeasible": infeasible})  # fmt: skip
+        rows.append(
+            {
+                axis: value,
+                "scenarios": n,
+                "successes": successes,
+                "success_rate": successes / n,
+                "success_low": low,
+                "success_high": high,
+                "proven_infeasible": infeasible,
+            }
+        )
     return pd.DataFrame(rows)

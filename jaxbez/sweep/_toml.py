@@ -26,20 +26,33 @@ def _value(value) -> str:
     raise TypeError(f"cannot write {type(value).__name__} {value!r} to TOML.")
 
 
-def dumps(document: dict) -> str:
-    """TOML text of ``document``: scalars and lists at the top, then one level of tables.
+def _key(name: str) -> str:
+    return name if name.replace("_", "").replace("-", "").isalnum() else _value(name)
 
-    Examples:
-        >>> print(dumps({"seed": 1, "grid": {"max_accel": [0.4, 0.8]}}))
-        seed = 1
-        <BLANKLINE>
-        [grid]
-        max_accel = [0.4, 0.8]
-        <BLANKLINE>
-    """
-    lines = [f"{k} = {_value(v)}" for k, v in document.items() if not isinstance(v, dict)]
+
+def _table(document: dict, path: list[str]) -> list[str]:
+    """A table's scalars, then its sub-tables (``[a.b]``), depth first."""
+    lines = [f"{_key(k)} = {_value(v)}" for k, v in document.items() if not isinstance(v, dict)]
     for name, table in document.items():
         if isinstance(table, dict):
-            lines += ["", f"[{name}]"]
-            lines += [f"{k} = {_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
+            inner = [*path, _key(name)]
+            lines += ["", f"[{'.'.join(inner)}]", *_table(table, inner)]
+    return lines
+
+
+def dumps(document: dict) -> str:
+    """TOML text of ``document``: scalars and lists at the top, then its tables, nested
+    ones as ``[a.b]``.
+
+    Examples:
+        >>> print(dumps({"seed": 1, "solver": {"max_steps": 9, "method": {"name": "sqp"}}}))
+        seed = 1
+        <BLANKLINE>
+        [solver]
+        max_steps = 9
+        <BLANKLINE>
+        [solver.method]
+        name = "sqp"
+        <BLANKLINE>
+    """
+    return "\n".join(_table(document, [])) + "\n"

@@ -62,8 +62,10 @@ def _violations(result, scenarios: Scenario, k: int, options: dict) -> str:
         if margin < -tol:
             text = f"{name} {margin:.3g}"
             if name == "separation":
-                text += (f" (paths {float(result.min_separation[k]):.4g} m apart, E_min "
-                         f"{float(scenarios.min_separation[k]):.4g} m)")  # fmt: skip
+                text += (
+                    f" (paths {float(result.min_separation[k]):.4g} m apart, E_min "
+                    f"{float(scenarios.min_separation[k]):.4g} m)"
+                )
             parts.append(text)
     return ", ".join(parts) or "non-finite paths"
 
@@ -180,16 +182,21 @@ def assert_matches_reference(
         free = np.asarray(solution.free)[ref_better]
         polished = _polish_with_reference(scenarios[ref_better], free, cfg, method)
         not_a_minimum[ref_better] = polished < ours[ref_better] * (1 - rtol)
-    comparison = Comparison(common, common & ~differ, differ & ~not_a_minimum, not_a_minimum,
-                            relative)  # fmt: skip
+    comparison = Comparison(
+        common, common & ~differ, differ & ~not_a_minimum, not_a_minimum, relative
+    )
     bad = np.flatnonzero(not_a_minimum)
     if len(bad):
-        lines = [f"{len(bad)} of {int(common.sum())} common successes differ by more than "
-                 f"rtol={rtol:g} and the worse answer is not a local minimum:"]  # fmt: skip
+        lines = [
+            f"{len(bad)} of {int(common.sum())} common successes differ by more than "
+            f"rtol={rtol:g} and the worse answer is not a local minimum:"
+        ]
         for k in bad[:_SHOWN]:
             worse = "jaxbez" if ours[k] > ref.cost[k] else "the reference"
-            lines.append(f"  scenario {k}: jaxbez {ours[k]:.6g}, reference {ref.cost[k]:.6g} "
-                         f"(relative {relative[k]:+.2e}); {worse}'s answer improves when "
-                         "polished by the other solver")  # fmt: skip
+            lines.append(
+                f"  scenario {k}: jaxbez {ours[k]:.6g}, reference {ref.cost[k]:.6g} "
+                f"(relative {relative[k]:+.2e}); {worse}'s answer improves when "
+                "polished by the other solver"
+            )
         raise AssertionError("\n".join(lines))
     return comparison

@@ -12,7 +12,7 @@ order.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,8 +20,10 @@ import numpy as np
 from jaxbez import bezier, problem
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.scaling import Scaling
+from jaxbez.solver._scaling import Scaling
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = [
     "KinematicModel",
@@ -58,10 +60,12 @@ def kinematic_order(num_vehicles: int, n: int, config: SolverConfig) -> np.ndarr
     """
     sizes = kinematic_sizes(n, config)
     starts = np.cumsum([0, *sizes[:-1]])
-    return np.concatenate([
-        (np.arange(num_vehicles)[:, None] * sum(sizes) + start + np.arange(size)).reshape(-1)
-        for start, size in zip(starts, sizes, strict=True)
-    ])  # fmt: skip
+    return np.concatenate(
+        [
+            (np.arange(num_vehicles)[:, None] * sum(sizes) + start + np.arange(size)).reshape(-1)
+            for start, size in zip(starts, sizes, strict=True)
+        ]
+    )
 
 
 class KinematicModel(NamedTuple):
@@ -80,10 +84,14 @@ class KinematicModel(NamedTuple):
         speed2 = jnp.einsum("qij,...vij->...vq", self.speed_forms, gram)
         accel2 = jnp.einsum("qij,...vij->...vq", self.accel_forms, gram)
         return jnp.concatenate(
-            [self.min_weight * speed2, self.max_weight * speed2, self.accel_weight * accel2,
-             offset2 / self.radius2],
+            [
+                self.min_weight * speed2,
+                self.max_weight * speed2,
+                self.accel_weight * accel2,
+                offset2 / self.radius2,
+            ],
             axis=-1,
-        )  # fmt: skip
+        )
 
 
 def kinematic_model(scenario: Scenario, config: SolverConfig) -> KinematicModel:
@@ -93,9 +101,15 @@ def kinematic_model(scenario: Scenario, config: SolverConfig) -> KinematicModel:
     speed_weight = 1.0 / duration2
     sizes = kinematic_sizes(n, config)
     # The constants per row of [speed_min, speed_max, accel, airspace].
-    constant = np.concatenate(
-        [np.full(size, value) for size, value in zip(sizes, [1.0, -1.0, -1.0, -1.0], strict=True)]
-    ) + config.constraint_margin  # fmt: skip
+    constant = (
+        np.concatenate(
+            [
+                np.full(size, value)
+                for size, value in zip(sizes, [1.0, -1.0, -1.0, -1.0], strict=True)
+            ]
+        )
+        + config.constraint_margin
+    )
     return KinematicModel(
         speed_forms=speed_forms,
         accel_forms=accel_forms,
@@ -122,9 +136,11 @@ def kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig
     inner = slice(2, n - 1)  # the free points' columns
     d_speed = 2.0 * scale * jnp.einsum("qfj,vjd->vqfd", model.speed_forms[:, inner], ctrl)
     d_accel = (
-        2.0 * scale * model.accel_weight
+        2.0
+        * scale
+        * model.accel_weight
         * jnp.einsum("qfj,vjd->vqfd", model.accel_forms[:, inner], ctrl)
-    )  # fmt: skip
+    )
     eye = jnp.eye(num_free, dtype=x.dtype)
     d_air = (2.0 * scale / model.radius2) * eye[None, :, :, None] * offset[:, None, :, :]
     jac = jnp.concatenate(

@@ -1,4 +1,4 @@
-"""Tests of jaxbez.distance.paper: the paper's procedure."""
+"""Tests of jaxbez.distance.paper_procedure: the paper's procedure."""
 
 import numpy as np
 from distance_cases import np_evaluate, random_pair
@@ -15,6 +15,7 @@ def test_paper_min_distance_overestimates_by_at_most_e_min(rng):
         assert float(value) >= float(certified.lower) - 1e-9
         assert float(value) <= float(certified.upper) + 60.0
         np.testing.assert_allclose(
-            value, np.linalg.norm(np_evaluate(a, float(s))[0] - np_evaluate(b, float(t))[0]),
+            value,
+            np.linalg.norm(np_evaluate(a, float(s))[0] - np_evaluate(b, float(t))[0]),
             rtol=1e-12,
-        )  # fmt: skip
+        )

@@ -3,8 +3,8 @@
 The top of the solver package: it validates the input, proves what it can
 infeasible (:func:`jaxbez.feasibility.clearance_bound`), builds the initial guesses,
 runs every instance (scenario x start) on the lane pool
-(:func:`jaxbez.solver.pool.run_pool`), certifies every returned point
-(:func:`jaxbez.solver.certification.finish`) and assembles the
+(:func:`jaxbez.solver._pool.run_pool`), certifies every returned point
+(:func:`jaxbez.solver._certification.finish`) and assembles the
 :class:`~jaxbez.solver.solution.Solution`.
 """
 
@@ -20,11 +20,11 @@ import numpy as np
 from jaxbez import feasibility, problem
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import map_padded, take
+from jaxbez._threads import Executor
 from jaxbez.scenarios import FIELDS, Scenario, check_batch
-from jaxbez.solver import certification, kernel, pool, rows
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.pool import run_pool
-from jaxbez.solver.solution import Solution, Status
+from jaxbez.solver import _certification, _kernel, _pool, _tracked
+from jaxbez.solver._config import SolverConfig
+from jaxbez.solver._solution import Solution, Status
 
 __all__ = ["solve"]
 
@@ -41,24 +41,30 @@ def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
     return bound < np.asarray(scenarios.min_separation)  # NaN data: False, then invalid
 
 
-def _run_screened(x0: np.ndarray, scenario: Scenario, screened: np.ndarray, config, progress):
-    """:func:`run_pool` on the instances not ``screened``; the others are not attempted.
+def _run_screened(
+    x0: np.ndarray, scenario: Scenario, screened: np.ndarray, config, progress, executor: Executor
+):
+    """:func:`~jaxbez.solver._pool.run_pool` on the instances not ``screened``; the others
+    are not attempted.
 
     A screened instance keeps its initial guess (``z = 0``), gets
     :attr:`Status.INFEASIBLE`, no iterations and an infinite stationarity.
     """
     run = np.flatnonzero(~screened)
-    state = kernel.initial_state(config.compiled(), x0[:1], take(scenario, np.arange(1)))
+    state = _kernel.initial_state(config.compiled(), x0[:1], take(scenario, np.arange(1)))
     state = jax.tree.map(lambda x: np.zeros((len(x0), *x.shape[1:]), x.dtype), state)
-    state = state._replace(
-        status=np.full(len(x0), int(Status.INFEASIBLE), state.status.dtype),
+    lane = state.lane._replace(
+        status=np.full(len(x0), int(Status.INFEASIBLE), state.lane.status.dtype),
         stationarity=np.full(len(x0), np.inf),
     )
+    state = state._replace(lane=lane)
     starts = np.array(x0)
     if progress is not None:
         progress.update(int(screened.sum()))
     if len(run):
-        solved, starts[run] = run_pool(x0[run], take(scenario, run), config, progress)
+        solved, starts[run] = _pool.run_pool(
+            x0[run], take(scenario, run), config, progress, executor
+        )
         for full, part in zip(jax.tree.leaves(state), jax.tree.leaves(solved), strict=True):
             full[run] = part
     return state, starts
@@ -96,7 +102,9 @@ def _compiled_guesses(num_starts: int, seed: int, spread: float):
     return StoredProgram("guesses", jax.vmap(one), repr((num_starts, seed, spread)))
 
 
-def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
+def initial_guesses(
+    scenarios: Scenario, config: SolverConfig, executor: Executor | None = None
+) -> np.ndarray:
     """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets.
 
     Computed per scenario in padded chunks of ``group_size`` (one compiled width), so
@@ -106,7 +114,13 @@ def initial_guesses(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
     compiled = _compiled_guesses(config.num_starts, config.seed, config.random_spread)
     host = jax.tree.map(np.asarray, scenarios)
     return map_padded(
-        compiled, scenarios.batch_shape[0], config.group_size, host, scenario_keys(host)
+        compiled,
+        scenarios.batch_shape[0],
+        config.group_size,
+        host,
+        scenario_keys(host),
+        executor=executor,
+        kernel="guesses",
     )
 
 
@@ -139,7 +153,7 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
     """The :class:`Solution` of an empty batch: every field with leading axis 0."""
     m, d, n = scenarios.num_vehicles, scenarios.dim, scenarios.degree
     placeholder = jax.tree.map(lambda x: np.zeros((1, *x.shape[1:]), x.dtype), scenarios)
-    state = kernel.initial_state(config.compiled(), np.zeros((1, m, n - 3, d)), placeholder)
+    lane = _kernel.initial_state(config.compiled(), np.zeros((1, m, n - 3, d)), placeholder).lane
 
     def empty(*shape, dtype=jnp.float64):
         return jnp.zeros((0, *shape), dtype)
@@ -147,14 +161,18 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
     floats = ("cost", "energy", "length", "max_violation", "min_separation", "stationarity")
     ints = ("outer_iterations", "inner_iterations", "function_evaluations")
     scalars = {name: empty() for name in floats}
-    counts = {name: empty(dtype=state.steps.dtype) for name in ints}
+    counts = {name: empty(dtype=lane.steps.dtype) for name in ints}
     return Solution(
-        ctrl=empty(m, n + 1, d), free=empty(m, n - 3, d), **scalars, **counts,
-        status=empty(dtype=state.status.dtype), success=empty(dtype=bool),
-        multipliers=empty(state.multipliers.shape[1]),
-        trackers=empty(*state.trackers.shape[1:], dtype=state.trackers.dtype),
+        ctrl=empty(m, n + 1, d),
+        free=empty(m, n - 3, d),
+        **scalars,
+        **counts,
+        status=empty(dtype=lane.status.dtype),
+        success=empty(dtype=bool),
+        multipliers=empty(lane.multipliers.shape[1]),
+        trackers=empty(*lane.trackers.shape[1:], dtype=lane.trackers.dtype),
         start_index=empty(dtype=jnp.int64),
-    )  # fmt: skip
+    )
 
 
 def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -> Solution:
@@ -201,33 +219,46 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
         if x0 is not None:
             _warm_start(x0, np.zeros((0, starts, *np.shape(x0)[1:])))  # checks its shape
         return _empty_solution(scenarios, cfg)
-    host = jax.tree.map(np.asarray, scenarios)
-    guesses = np.asarray(initial_guesses(scenarios, cfg))  # (B, K, m, n-3, d)
-    if x0 is not None:
-        guesses = _warm_start(x0, guesses)
-    x0 = guesses.reshape(total * starts, *guesses.shape[2:])
-    instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
+    with Executor(name="jaxbez-solve") as executor:
+        guesses = np.asarray(initial_guesses(scenarios, cfg, executor))  # (B, K, m, n-3, d)
+        if x0 is not None:
+            guesses = _warm_start(x0, guesses)
+        x0 = guesses.reshape(total * starts, *guesses.shape[2:])
+        host = jax.tree.map(np.asarray, scenarios)
+        instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
+        screened = np.repeat(screen(scenarios, cfg), starts)
+        state, x0 = _run(x0, instances, screened, cfg, executor)
+        invalid = state.lane.status == int(Status.INVALID_INPUT)
+        x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
+        free = x0 + cfg.length_scale * state.lane.z.reshape(x0.shape)
+        checked = _certification.finish(free, x0, instances, invalid, cfg, executor)
+    return _assemble(scenarios, cfg, state.lane, free, checked)
+
+
+def _run(x0, instances, screened, config: SolverConfig, executor: Executor):
+    """Every instance on the pool (the screened ones not attempted), with the progress
+    bar; the kernels compile in the background, in the order they are used."""
     progress = None
-    if cfg.progress:
+    if config.progress:
         from tqdm.auto import tqdm
 
-        progress = tqdm(total=total * starts, desc="jaxbez.solve", unit="run")
-    screened = np.repeat(screen(scenarios, cfg), starts)
-    if not screened.all():  # the kernels compile in the background, in the order used
-        pool.prepare(x0, instances, cfg)
-    certification.prepare_finish(x0, instances, cfg)
+        progress = tqdm(total=len(x0), desc="jaxbez.solve", unit="run")
+    if not screened.all():
+        _pool.prepare(x0, instances, config)
+    _certification.prepare_finish(x0, instances, config)
     try:
-        state, x0 = _run_screened(x0, instances, screened, cfg, progress)
+        return _run_screened(x0, instances, screened, config, progress, executor)
     finally:
         if progress is not None:
             progress.close()
-    invalid = state.status == int(Status.INVALID_INPUT)
-    x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
-    free = x0 + cfg.length_scale * state.z.reshape(x0.shape)
-    checked = certification.finish(free, x0, instances, invalid, cfg)
+
+
+def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) -> Solution:
+    """The :class:`Solution`: every scenario's best start, the cheapest that passed the
+    check, else the least violating."""
+    total, starts = scenarios.batch_shape[0], config.num_starts
     ctrl, energy, length, max_violation, min_sep, cost_unit = checked
-    cost = energy if cfg.objective == "energy" else length
-    # The best start: the cheapest that passed the check, else the least violating.
+    cost = energy if config.objective == "energy" else length
     success = (max_violation <= 0.0).reshape(total, starts)
     by_cost = np.where(success, cost.reshape(total, starts), np.inf)
     best = np.where(
@@ -242,10 +273,9 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
 
     # Multipliers in Constraints.flat's block order (the solver keeps its rows
     # vehicle-major; the separation rows follow as they are), in the true cost's units.
-    num_rows = state.multipliers.shape[1]
-    row_order = rows.solution_order(scenarios.num_vehicles, scenarios.degree, cfg, num_rows)
-    multipliers = state.multipliers[:, row_order] * cost_unit[:, None]
-
+    num_rows = lane.multipliers.shape[1]
+    order = _tracked.solution_order(scenarios.num_vehicles, scenarios.degree, config, num_rows)
+    multipliers = lane.multipliers[:, order] * cost_unit[:, None]
     return Solution(
         ctrl=pick(ctrl),
         free=pick(free),
@@ -254,13 +284,13 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
         length=pick(length),
         max_violation=pick(max_violation),
         min_separation=pick(min_sep),
-        stationarity=pick(state.stationarity),
-        status=pick(state.status),
+        stationarity=pick(lane.stationarity),
+        status=pick(lane.status),
         success=pick(max_violation <= 0.0),
-        outer_iterations=pick(state.outer),
-        inner_iterations=pick(state.steps),
-        function_evaluations=pick(state.evaluations),
+        outer_iterations=pick(lane.outer),
+        inner_iterations=pick(lane.steps),
+        function_evaluations=pick(lane.evaluations),
         multipliers=pick(multipliers),
-        trackers=pick(state.trackers),
+        trackers=pick(lane.trackers),
         start_index=jnp.asarray(best),
     )

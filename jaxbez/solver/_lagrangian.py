@@ -19,7 +19,7 @@ Every function is for one scenario (no batch axes); the adjoint ``vmap``-s them.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -28,9 +28,12 @@ from jaxbez import distance, problem
 from jaxbez._types import Array
 from jaxbez.distance import tracking
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import rows
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.scaling import Scaling
+from jaxbez.solver import _tracked
+from jaxbez.solver._curvature import row_curvature
+from jaxbez.solver._scaling import Scaling
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = [
     "ActiveSet",
@@ -51,7 +54,7 @@ def refined_trackers(free: Array, scenario: Scenario, trackers: Array, config: S
     """``(P, K, 2)`` the returned trackers refined at ``free`` (Newton only, not differentiated)."""
     if scenario.num_vehicles < 2:
         return trackers
-    return rows.update_trackers(
+    return _tracked.update_trackers(
         free.reshape(-1), _metres(free), scenario, trackers, config, search=False
     )
 
@@ -74,8 +77,8 @@ def solution_rows(
     """
     if follow and scenario.num_vehicles >= 2:
         trackers, _ = _followed(free, scenario, trackers)
-    values = rows.tracked_rows(free.reshape(-1), _metres(free), scenario, trackers, config)
-    order = rows.solution_order(scenario.num_vehicles, scenario.degree, config, values.shape[0])
+    values = _tracked.tracked_rows(free.reshape(-1), _metres(free), scenario, trackers, config)
+    order = _tracked.solution_order(scenario.num_vehicles, scenario.degree, config, values.shape[0])
     return values[order]
 
 
@@ -98,43 +101,22 @@ def lagrangian_hessian(
 ) -> Array:
     """``(N, N)`` the Lagrangian's Hessian in the free points, trackers following the curves.
 
-    Equal to ``jax.hessian`` of :func:`lagrangian` with ``follow=True``, at a fraction
-    of its cost: the Hessian with the trackers fixed, plus for every separation row
-    ``g(x, sigma)`` the term of its closest points' motion,
-    ``-g_x,sigma g_sigma,sigma^-1 g_sigma,x`` (the implicit function theorem on
-    ``d g / d sigma = 0``; parameters at an end of ``[0, 1]`` do not move).
+    Equal to ``jax.hessian`` of :func:`lagrangian` with ``follow=True`` (tested), at a
+    fraction of its cost: the cost's Hessian plus the rows' curvature in closed form
+    (:func:`jaxbez.solver._curvature.row_curvature`, which the SQP method's model uses
+    too), with the closest points of every separation row following the curves (the
+    implicit function theorem on their stationarity; parameters at an end of ``[0, 1]``
+    do not move).
     """
     x = free.reshape(-1)
-    hess = jax.hessian(
-        lambda v: lagrangian(v.reshape(free.shape), scenario, multipliers, trackers, config)
+    hess_cost = jax.hessian(
+        lambda v: problem.objective(v.reshape(free.shape), scenario, config.objective)
     )(x)
-    if scenario.num_vehicles < 2:
-        return hess
-    shape, num_rows = trackers.shape, trackers.shape[0] * trackers.shape[1]
-    weights = multipliers[-num_rows:].reshape(shape[:2])
-
-    def separation(v, sigma):  # (P, K) rows at parameters sigma
-        return solution_rows(v.reshape(free.shape), scenario, sigma, config)[-num_rows:].reshape(
-            shape[:2]
-        )
-
-    def along(v):  # (P, K, 2): each row's derivative in its own parameters
-        return jax.grad(lambda sigma: jnp.sum(separation(v, sigma)))(trackers)
-
-    mixed = jax.jacfwd(along)(x)  # (P, K, 2, N)
-    blocks = jax.hessian(lambda sigma: jnp.sum(separation(x, sigma)))(trackers)
-    own = jnp.einsum("pkipkj->pkij", blocks)  # (P, K, 2, 2): each row's own block
-    interior = (trackers > 0.0) & (trackers < 1.0)
-    mixed = jnp.where(interior[..., None], mixed, 0.0)
-    own = jnp.where(interior[..., :, None] & interior[..., None, :], own, jnp.eye(2))
-    det = own[..., 0, 0] * own[..., 1, 1] - own[..., 0, 1] * own[..., 1, 0]
-    det = jnp.where(det != 0.0, det, 1.0)
-    adjugate = jnp.stack(
-        [jnp.stack([own[..., 1, 1], -own[..., 0, 1]], -1),
-         jnp.stack([-own[..., 1, 0], own[..., 0, 0]], -1)], -2
-    ) / det[..., None, None]  # fmt: skip
-    motion = jnp.einsum("pkin,pkij,pkjm->pknm", mixed, adjugate, mixed)
-    return hess - jnp.einsum("pk,pknm->nm", weights, motion)
+    order = _tracked.solution_order(
+        scenario.num_vehicles, scenario.degree, config, multipliers.shape[0]
+    )
+    weights = jnp.zeros_like(multipliers).at[order].set(multipliers)  # the solver's row order
+    return hess_cost + row_curvature(x, _metres(free), scenario, trackers, weights, config)
 
 
 class ActiveSet(NamedTuple):

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax.numpy as jnp
 
 from jaxbez import problem
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver.config import SolverConfig
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = ["Scaling", "scaling"]
 

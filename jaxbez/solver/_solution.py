@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
-from typing import NamedTuple
+
+import jax
 
 from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
@@ -26,8 +28,14 @@ RUNNING = -1
 """The status code of an instance that has not stopped (never in a :class:`Solution`)."""
 
 
-class Solution(NamedTuple):
+@dataclasses.dataclass(frozen=True, eq=False)
+class Solution:
     """Per-scenario result of :func:`jaxbez.solve`; every field has leading axis ``B``.
+
+    A JAX pytree (its fields are the leaves) that behaves as a batch, as
+    :class:`~jaxbez.scenarios.Scenario` does: ``len(solution)`` is ``B`` and
+    ``solution[k]`` is scenario ``k``'s result; ``solution.replace(cost=...)`` is a
+    copy with fields changed; :data:`Solution.fields` names the fields.
 
     Attributes:
         ctrl: ``(B, m, n+1, d)`` control points of the returned paths (m).
@@ -44,8 +52,9 @@ class Solution(NamedTuple):
             variables) at the last multiplier estimate.
         status: ``(B,)`` :class:`Status` codes.
         success: ``(B,)`` bool, the certified re-check passed.
-        outer_iterations: ``(B,)`` multiplier updates.
-        inner_iterations: ``(B,)`` inner (Gauss-Newton or L-BFGS) iterations.
+        outer_iterations: ``(B,)`` multiplier updates (0 for the SQP method).
+        inner_iterations: ``(B,)`` iterations (the augmented Lagrangian's inner steps,
+            or the SQP's steps).
         function_evaluations: ``(B,)`` evaluations of the constraints (with or
             without derivatives), line-search trials included.
         multipliers: ``(B, G)`` the constraint multipliers at the returned point, in
@@ -82,6 +91,31 @@ class Solution(NamedTuple):
     trackers: Array
     start_index: Array
 
+    fields = (
+        "ctrl",
+        "free",
+        "cost",
+        "energy",
+        "length",
+        "max_violation",
+        "min_separation",
+        "stationarity",
+        "status",
+        "success",
+        "outer_iterations",
+        "inner_iterations",
+        "function_evaluations",
+        "multipliers",
+        "trackers",
+        "start_index",
+    )
+
+    def __len__(self) -> int:
+        """``B``, the scenarios."""
+        if not self.status.shape:
+            raise TypeError("the Solution of one scenario has no length")
+        return int(self.status.shape[0])
+
     def __getitem__(self, index) -> Solution:
         """The scenarios at ``index`` (an int, a slice, an int array or a bool mask).
 
@@ -91,10 +125,21 @@ class Solution(NamedTuple):
         Raises:
             IndexError: an index out of range, or a mask of another length.
         """
-        check_batch_index(index, self.num_scenarios, "Solution")
-        return Solution(*(field[index] for field in self))
+        check_batch_index(index, len(self), "Solution")
+        return Solution(**{name: getattr(self, name)[index] for name in self.fields})
 
     @property
     def num_scenarios(self) -> int:
-        """``B``. (``len(solution)`` stays the NamedTuple's field count, 16.)"""
-        return int(self.status.shape[0])
+        """``B`` (as ``len(solution)``)."""
+        return len(self)
+
+    def replace(self, **changes) -> Solution:
+        """A copy with the given fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        """The fields by name (the arrays themselves)."""
+        return {name: getattr(self, name) for name in self.fields}
+
+
+jax.tree_util.register_dataclass(Solution, data_fields=list(Solution.fields), meta_fields=[])

@@ -1,16 +1,13 @@
 """Second derivatives of the solver's rows: ``sum_r w_r d^2 g_r / dz^2`` in closed form.
 
-What the Newton inner step (``SolverConfig.inner="newton"``) adds to the
-Gauss-Newton model of the augmented Lagrangian: with ``w = penalty * max(0, g +
-multipliers / penalty)`` (the multiplier estimate) the merit's generalised Hessian is
-
-    d^2 f + penalty * J_A^T J_A + sum_r w_r d^2 g_r,
-
-and the Gauss-Newton model drops the last term, the rows' curvature. Here it is, for
-one scenario (no batch axes), in the scaled variables ``z`` (:class:`Scaling`):
+The rows' part of the Lagrangian's Hessian ``d^2 f + sum_r w_r d^2 g_r`` (``w`` the
+multipliers): what the SQP method's model and the derivatives of the optimum
+(:func:`jaxbez.solver._lagrangian.lagrangian_hessian`) add to the cost's Hessian, and
+what the augmented Lagrangian's Gauss-Newton model leaves out. For one scenario (no
+batch axes), in the scaled variables ``z`` (:class:`~jaxbez.solver.rows.Scaling`):
 
 * **kinematic rows** are quadratic forms of the control points
-  (:mod:`jaxbez.solver.kinematic`): ``g_r = sum_ij F_rij <c_i, c_j> + const``, so
+  (:mod:`jaxbez.solver._kinematic`): ``g_r = sum_ij F_rij <c_i, c_j> + const``, so
   their weighted curvature is ``length^2 (sum_r w_r (F_r + F_r^T)) (x) I_d`` on the
   free points, per vehicle (:func:`kinematic_curvature`, ``(m, L, L)``, constant in
   ``z``);
@@ -25,6 +22,8 @@ one scenario (no batch axes), in the scaled variables ``z`` (:class:`Scaling`):
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -33,9 +32,11 @@ from jaxbez import bezier, distance, problem
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.kinematic import kinematic_model, kinematic_sizes
-from jaxbez.solver.scaling import Scaling
+from jaxbez.solver._kinematic import kinematic_model, kinematic_sizes
+from jaxbez.solver._scaling import Scaling
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = ["kinematic_curvature", "row_curvature", "separation_curvature"]
 
@@ -46,8 +47,9 @@ TOUCHING = 1e-6
 REGULAR = 1e-9
 
 
-def kinematic_curvature(scaling: Scaling, scenario: Scenario, weights: Array,
-                        config: SolverConfig) -> Array:  # fmt: skip
+def kinematic_curvature(
+    scaling: Scaling, scenario: Scenario, weights: Array, config: SolverConfig
+) -> Array:
     """``(m, L, L)``: ``sum_r w_r d^2 g_r / dz_v^2`` per vehicle ``v`` (``L = (n-3) d``).
 
     Args:
@@ -72,7 +74,7 @@ def kinematic_curvature(scaling: Scaling, scenario: Scenario, weights: Array,
         )
         + jnp.einsum("vq,qij->vij", model.accel_weight * w_acc, accel[:, free, free])
         + jax.vmap(jnp.diag)(2.0 * w_air / model.radius2)
-    )  # fmt: skip  (v, n-3, n-3)
+    )  # (v, n-3, n-3)
     eye = jnp.eye(dim, dtype=form.dtype)
     blocks = scaling.length**2 * form[:, :, None, :, None] * eye[None, None, :, None, :]
     local = (n - 3) * dim
@@ -131,8 +133,9 @@ def _row_hessian(a: Array, b: Array, params: Array, min_separation: Array):
     return (scale * h_xx.reshape(size, size), scale * h_xs.reshape(size, 2), scale * h_ss, dist)
 
 
-def separation_curvature(z: Array, scaling: Scaling, scenario: Scenario, trackers: Array,
-                         weights: Array) -> Array:  # fmt: skip
+def separation_curvature(
+    z: Array, scaling: Scaling, scenario: Scenario, trackers: Array, weights: Array
+) -> Array:
     """``(N, N)``: ``sum_r w_r d^2 g_r / dz^2`` over the ``P K`` tracked separation rows.
 
     Args:
@@ -160,10 +163,16 @@ def separation_curvature(z: Array, scaling: Scaling, scenario: Scenario, tracker
     det = h_ss[:, 0, 0] * h_ss[:, 1, 1] - h_ss[:, 0, 1] * h_ss[:, 1, 0]
     size = jnp.abs(h_ss[:, 0, 0] * h_ss[:, 1, 1]) + h_ss[:, 0, 1] ** 2 + 1e-300
     regular = det > REGULAR * size
-    adjugate = jnp.stack(
-        [jnp.stack([h_ss[:, 1, 1], -h_ss[:, 0, 1]], -1),
-         jnp.stack([-h_ss[:, 1, 0], h_ss[:, 0, 0]], -1)], -2
-    ) / jnp.where(regular, det, 1.0)[:, None, None]  # fmt: skip
+    adjugate = (
+        jnp.stack(
+            [
+                jnp.stack([h_ss[:, 1, 1], -h_ss[:, 0, 1]], -1),
+                jnp.stack([-h_ss[:, 1, 0], h_ss[:, 0, 0]], -1),
+            ],
+            -2,
+        )
+        / jnp.where(regular, det, 1.0)[:, None, None]
+    )
     curvature = h_xx - jnp.einsum("rxi,rij,ryj->rxy", h_xs, adjugate, h_xs)
     usable = regular & (dist > TOUCHING * scenario.min_separation)
     weighted = jnp.where(usable, weights, 0.0)[:, None, None] * curvature
@@ -177,13 +186,24 @@ def separation_curvature(z: Array, scaling: Scaling, scenario: Scenario, tracker
                 full = full.at[
                     vehicle_row * local : (vehicle_row + 1) * local,
                     vehicle_col * local : (vehicle_col + 1) * local,
-                ].add(per_pair[p, block_row * local : (block_row + 1) * local,
-                               block_col * local : (block_col + 1) * local])  # fmt: skip
+                ].add(
+                    per_pair[
+                        p,
+                        block_row * local : (block_row + 1) * local,
+                        block_col * local : (block_col + 1) * local,
+                    ]
+                )
     return scaling.length**2 * full
 
 
-def row_curvature(z: Array, scaling: Scaling, scenario: Scenario, trackers: Array,
-                  weights: Array, config: SolverConfig) -> Array:  # fmt: skip
+def row_curvature(
+    z: Array,
+    scaling: Scaling,
+    scenario: Scenario,
+    trackers: Array,
+    weights: Array,
+    config: SolverConfig,
+) -> Array:
     """``(N, N)``: ``sum_r w_r d^2 g_r / dz^2`` over all rows (kinematic, separation).
 
     ``weights (G,)`` in the order of :func:`jaxbez.solver.rows.tracked_rows`.

@@ -11,6 +11,7 @@ lower bound of every vehicle pair's path distance
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -23,8 +24,10 @@ from jaxbez._chunks import map_padded, take
 from jaxbez._types import Array
 from jaxbez.distance import branch_and_bound
 from jaxbez.scenarios import Scenario
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.scaling import scaling
+from jaxbez.solver._scaling import scaling
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = ["certify", "certify_one", "finish", "prepare_finish"]
 
@@ -34,8 +37,9 @@ def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple
     blocks = problem.constraints(
         free, scenario, "certified", bound_depth=bound_depth, include_separation=False
     )
-    worst = jnp.max(jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel,
-                                     blocks.airspace]))  # fmt: skip
+    worst = jnp.max(
+        jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace])
+    )
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     if len(pair_i):
         ctrl = problem.control_points(free, scenario)
@@ -108,9 +112,13 @@ def prepare_finish(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> 
 
 
 def finish(
-    free: np.ndarray, starts: np.ndarray, scenario: Scenario, invalid: np.ndarray,
+    free: np.ndarray,
+    starts: np.ndarray,
+    scenario: Scenario,
+    invalid: np.ndarray,
     config: SolverConfig,
-):  # fmt: skip
+    executor=None,
+):
     """The certified check and costs of all instances, in padded chunks of ``group_size``.
 
     One compiled width for every batch (a chunk's slowest pair sets its loop length,
@@ -122,6 +130,7 @@ def finish(
         scenario: ``(S,)`` one scenario per instance.
         invalid: ``(S,)`` bool, instances with invalid input (never a success).
         config: the solver options.
+        executor: the solve's :class:`~jaxbez._threads.Executor` (a new one if ``None``).
 
     Returns:
         numpy ``(ctrl, energy, length, max_violation, min_separation, cost_unit)``,
@@ -129,5 +138,15 @@ def finish(
         the start, :class:`~jaxbez.solver.scaling.Scaling`), for the multipliers.
     """
     compiled = _compiled_finish(config.compiled())
-    out = map_padded(compiled, free.shape[0], config.group_size, free, starts, scenario, invalid)
+    out = map_padded(
+        compiled,
+        free.shape[0],
+        config.group_size,
+        free,
+        starts,
+        scenario,
+        invalid,
+        executor=executor,
+        kernel="finish",
+    )
     return list(out)

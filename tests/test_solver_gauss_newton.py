@@ -1,11 +1,12 @@
-"""Tests of jaxbez.solver.inner: the damped direction and the Gauss-Newton step."""
+"""Tests of jaxbez.solver._gauss_newton: the damped direction and the Gauss-Newton step."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbez.solver import SolverConfig, inner
+from jaxbez.solver import GaussNewton
+from jaxbez.solver import _gauss_newton as inner
 
 
 def test_damped_direction_cholesky_equals_the_eigen_form_for_a_convex_model():
@@ -31,9 +32,8 @@ def quadratic(z):
     return 0.5 * jnp.sum(jnp.array([1.0, 4.0, 9.0]) * (z - 1.0) ** 2)
 
 
-@pytest.mark.parametrize("linesearch", ["parallel", "sequential"])
-def test_gauss_newton_step_on_a_quadratic_takes_the_full_newton_step(linesearch):
-    config = SolverConfig(linesearch=linesearch)
+def test_gauss_newton_step_on_a_quadratic_takes_the_full_newton_step():
+    method = GaussNewton()
     z = jnp.zeros(3)
     value, grad = jax.value_and_grad(quadratic)(z)
     hess = jax.hessian(quadratic)(z)
@@ -43,21 +43,26 @@ def test_gauss_newton_step_on_a_quadratic_takes_the_full_newton_step(linesearch)
 
     def take(z, damping):
         return inner.gauss_newton_step(
-            z, value=value, grad=grad, hess=hess, damping=damping, value_fn=quadratic,
-            line_value_fn=along, config=config,
-        )  # fmt: skip
+            z,
+            value=value,
+            grad=grad,
+            hess=hess,
+            damping=damping,
+            line_value_fn=along,
+            objective="energy",
+            max_backtracking=method.max_backtracking,
+        )
 
     step = jax.jit(take)(z, jnp.asarray(3e-6))
     # The damped Newton step on a quadratic: the minimiser, up to the damping.
     np.testing.assert_allclose(step.z, 1.0, rtol=1e-5)
     np.testing.assert_allclose(step.z, 1.0 / (1.0 + 3e-6 / jnp.array([1.0, 4.0, 9.0])), rtol=1e-12)
     assert float(step.damping) == pytest.approx(1e-6)  # a full step lowers the damping
-    expected_trials = config.max_backtracking + 1 if linesearch == "parallel" else 1
-    assert int(step.trials) == expected_trials
+    assert int(step.trials) == method.max_backtracking + 1  # every trial is evaluated
 
 
 def test_a_step_that_cannot_lower_the_merit_is_rejected_and_damped_more():
-    config = SolverConfig()
+    method = GaussNewton()
     z = jnp.ones(3)  # the minimum: no step lowers the value
     value, grad = jax.value_and_grad(quadratic)(z)
     grad = grad + 1e-3  # a wrong gradient: the direction is not a descent one
@@ -66,8 +71,23 @@ def test_a_step_that_cannot_lower_the_merit_is_rejected_and_damped_more():
         return jax.vmap(lambda r: quadratic(z + r * direction))
 
     step = inner.gauss_newton_step(
-        z, value=value, grad=grad, hess=jax.hessian(quadratic)(z), damping=jnp.asarray(1.0),
-        value_fn=quadratic, line_value_fn=along, config=config,
-    )  # fmt: skip
+        z,
+        value=value,
+        grad=grad,
+        hess=jax.hessian(quadratic)(z),
+        damping=jnp.asarray(1.0),
+        line_value_fn=along,
+        objective="energy",
+        max_backtracking=method.max_backtracking,
+    )
     np.testing.assert_array_equal(step.z, z)
     assert float(step.damping) == 10.0
+
+
+def test_options_are_checked_and_hashable():
+    assert hash(GaussNewton()) == hash(GaussNewton(max_backtracking=10))
+    assert GaussNewton(max_backtracking=3) != GaussNewton()
+    with pytest.raises(ValueError, match="max_backtracking"):
+        GaussNewton(max_backtracking=-1)
+    with pytest.raises(TypeError):
+        GaussNewton(5)  # keyword-only

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxbez._types import Array
-from jaxbez.solver.linearization import Linearization
+from jaxbez.solver._linearization import Linearization
 
 __all__ = ["Iterate", "QPSolution", "corrected_direction", "elastic_qp"]
 
@@ -90,12 +90,23 @@ def _newton(hess: Array, grad: Array, lin: Linearization, x: Iterate):
 
 
 def _solution(x: Iterate, lin: Linearization, weight: Array) -> QPSolution:
-    return QPSolution(x.direction, jnp.clip(x.multipliers, 0.0, weight),
-                      jnp.maximum(lin.values + lin.times(x.direction), 0.0), x)  # fmt: skip
+    return QPSolution(
+        x.direction,
+        jnp.clip(x.multipliers, 0.0, weight),
+        jnp.maximum(lin.values + lin.times(x.direction), 0.0),
+        x,
+    )
 
 
-def elastic_qp(hess: Array, grad: Array, lin: Linearization, weight: Array, *,
-               iterations: int, warm: Iterate | None = None) -> QPSolution:  # fmt: skip
+def elastic_qp(
+    hess: Array,
+    grad: Array,
+    lin: Linearization,
+    weight: Array,
+    *,
+    iterations: int,
+    warm: Iterate | None = None,
+) -> QPSolution:
     """``min grad.d + 1/2 d^T hess d + weight sum_r max(0, g_r + J_r d)``.
 
     A primal-dual interior-point method (Mehrotra's predictor-corrector; Nocedal &
@@ -134,9 +145,9 @@ def elastic_qp(hess: Array, grad: Array, lin: Linearization, weight: Array, *,
         solve = _newton(hess, grad, lin, x)
 
         def longest(step):
-            return jnp.min(jnp.stack(
-                [_to_boundary(a, b) for a, b in zip(x[1:], step[1:], strict=True)]
-            ))  # fmt: skip
+            return jnp.min(
+                jnp.stack([_to_boundary(a, b) for a, b in zip(x[1:], step[1:], strict=True)])
+            )
 
         affine = solve(-s * mu, -t * w)
         alpha = longest(affine)
@@ -156,8 +167,9 @@ def elastic_qp(hess: Array, grad: Array, lin: Linearization, weight: Array, *,
     return _solution(jax.lax.fori_loop(0, iterations, body, start), lin, weight)
 
 
-def corrected_direction(hess: Array, grad: Array, lin: Linearization, weight: Array,
-                        qp: QPSolution, values: Array) -> QPSolution:  # fmt: skip
+def corrected_direction(
+    hess: Array, grad: Array, lin: Linearization, weight: Array, qp: QPSolution, values: Array
+) -> QPSolution:
     """The QP with the rows' values replaced by ``values``, by one Newton step from ``qp``.
 
     The second-order correction: ``values = g(z + d) - J d`` bends the step along

@@ -31,10 +31,10 @@ import numpy as np
 from jaxbez import problem
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, check_batch
-from jaxbez.solver import lagrangian as lag
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.kinematic import kinematic_sizes
-from jaxbez.solver.solution import Solution, Status
+from jaxbez.solver import _lagrangian as lag
+from jaxbez.solver._config import SolverConfig
+from jaxbez.solver._kinematic import kinematic_sizes
+from jaxbez.solver._solution import Solution, Status
 
 __all__ = [
     "Derivative",
@@ -99,9 +99,12 @@ def _active_sets(scenarios, free, multipliers, trackers, config, max_active):
     total_rows = multipliers.shape[-1]
     size = min(total_rows, max_active or 2 * int(np.prod(free.shape[1:])))
     find = functools.partial(
-        lag.active_set, config=config, max_active=size,
-        multiplier_tol=MULTIPLIER_TOL, activity_tol=ACTIVITY_TOL,
-    )  # fmt: skip
+        lag.active_set,
+        config=config,
+        max_active=size,
+        multiplier_tol=MULTIPLIER_TOL,
+        activity_tol=ACTIVITY_TOL,
+    )
     return jax.vmap(find)(free, jax.lax.stop_gradient(scenarios), multipliers, trackers)
 
 
@@ -120,9 +123,12 @@ def _nan_unless(ok: Array) -> Array:
 
 
 def derivative_status(
-    scenarios: Scenario, solution: Solution, *, config: SolverConfig | None = None,
+    scenarios: Scenario,
+    solution: Solution,
+    *,
+    config: SolverConfig | None = None,
     max_active: int | None = None,
-) -> Array:  # fmt: skip
+) -> Array:
     """``(B,)`` :class:`Derivative` codes: may the optimum of each scenario be differentiated?
 
     :func:`optimal_free` is NaN-differentiated where the code is not ``OK``;
@@ -255,9 +261,12 @@ def _free_jvp(config, primals, tangents):
 
 
 def optimal_free(
-    scenarios: Scenario, solution: Solution, *, config: SolverConfig | None = None,
+    scenarios: Scenario,
+    solution: Solution,
+    *,
+    config: SolverConfig | None = None,
     max_active: int | None = None,
-) -> Array:  # fmt: skip
+) -> Array:
     """``(B, m, n-3, d)`` the optimal free points, differentiable with respect to the scenarios.
 
     Its value is ``solution.free``. Its derivative ``d x*/d theta`` solves the
@@ -289,9 +298,12 @@ def _optimal_free(config, max_active, scenarios, free, multipliers, trackers, su
 
 
 def optimal_ctrl(
-    scenarios: Scenario, solution: Solution, *, config: SolverConfig | None = None,
+    scenarios: Scenario,
+    solution: Solution,
+    *,
+    config: SolverConfig | None = None,
     max_active: int | None = None,
-) -> Array:  # fmt: skip
+) -> Array:
     """``(B, m, n+1, d)`` the optimal control points: :func:`optimal_free` with the
     fixed points of the scenarios (differentiable in both)."""
     free = optimal_free(scenarios, solution, config=config, max_active=max_active)

@@ -1,13 +1,14 @@
 """The compiled kernels the pool calls: start lanes, run a segment, check lanes.
 
 A *lane* holds one instance (scenario x start) of the pool; the kernels take every
-lane's :class:`~jaxbez.solver.al.State`, start point ``x0 (L, m, n-3, d)`` and
+lane's :class:`~jaxbez.solver._core.State`, start point ``x0 (L, m, n-3, d)`` and
 scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (and
 ``jax.jit`` compiles once per lane count, which the config fixes):
 
 * :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
 * :func:`compiled_segment` runs up to ``segment_steps`` iterations of the running
-  lanes of one group of ``group_size`` lanes (a ``while_loop`` of ``vmap(al.step)``);
+  lanes of one group of ``group_size`` lanes (a ``while_loop`` of ``vmap`` of the
+  shared evaluation and the method's step, :mod:`jaxbez.solver._core`);
   finished lanes do nothing;
 * :func:`compiled_check`, the repair's test: does the cold dense separation
   (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
@@ -19,6 +20,7 @@ What to do with the results (packing, refill, repair) is the host's:
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -26,9 +28,11 @@ import numpy as np
 
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import take
-from jaxbez.solver import al, rows, sqp
-from jaxbez.solver.config import SolverConfig
-from jaxbez.solver.solution import RUNNING
+from jaxbez.solver import _core, rows
+from jaxbez.solver._solution import RUNNING
+
+if TYPE_CHECKING:
+    from jaxbez.solver._config import SolverConfig
 
 __all__ = ["RESTART_CHUNK", "compiled_check", "compiled_segment", "compiled_start", "initial_state"]
 
@@ -40,11 +44,6 @@ RESTART_CHUNK = 32
 def _strict(state):
     """No weak types: every call sees the same signature (one compilation)."""
     return jax.tree.map(lambda x: jnp.asarray(x, x.dtype), state)
-
-
-def _method(config: SolverConfig):
-    """The module with the instance's ``init`` and ``step``: the AL's, or the SQP's."""
-    return sqp if config.inner == "sqp" else al
 
 
 @functools.lru_cache(maxsize=16)
@@ -83,7 +82,7 @@ def compiled_segment(config: SolverConfig):
 
     A group is ``config.group_size`` lanes; the pool runs every occupied group through
     this one compiled function (several at once, on threads). Each call is a
-    ``while_loop`` of ``vmap(al.step)`` over the group's lanes, which ends after
+    ``while_loop`` of ``vmap`` of one step over the group's lanes, which ends after
     ``segment_steps`` iterations or once none of them is running. Every instance is
     therefore computed by the same compiled code, whatever lane, group or batch it
     runs in: its arithmetic, and so its result, does not depend on the batch (XLA's
@@ -97,8 +96,9 @@ def compiled_segment(config: SolverConfig):
     """
 
     def advance(state, x0, scenario, search):
-        new = _strict(_method(config).step(state, x0, scenario, config, search))
-        running = state.status == RUNNING
+        here = _core.evaluate(state.lane, x0, scenario, config, search)
+        new = _strict(config.method.step(state, here, config))
+        running = state.lane.status == RUNNING
         return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
 
     def run_group(state, x0, scenario):
@@ -109,7 +109,9 @@ def compiled_segment(config: SolverConfig):
             return k + 1, lanes(st, x0, scenario, k % config.separation_search_every == 0)
 
         _, state = jax.lax.while_loop(
-            lambda carry: (carry[0] < config.segment_steps) & jnp.any(carry[1].status == RUNNING),
+            lambda carry: (
+                (carry[0] < config.segment_steps) & jnp.any(carry[1].lane.status == RUNNING)
+            ),
             body,
             (jnp.array(0), state),
         )
@@ -136,9 +138,9 @@ def compiled_check(config: SolverConfig):
 
 @functools.lru_cache(maxsize=16)
 def _init(config: SolverConfig):
-    """jit: one instance's :func:`al.init`, shared by :func:`initial_state` and the start
-    kernel, so that JAX traces it once (its trace is cached by argument shapes)."""
-    return jax.jit(lambda x, s: _method(config).init(x, s, config))
+    """jit: one instance's :func:`jaxbez.solver._core.init`, shared by :func:`initial_state`
+    and the start kernel, so that JAX traces it once (its trace is cached by shapes)."""
+    return jax.jit(lambda x, s: _core.init(x, s, config))
 
 
 @functools.lru_cache(maxsize=16)
