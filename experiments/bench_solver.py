@@ -44,6 +44,7 @@ import numpy as np
 
 import jaxbez  # noqa: F401  (float64)
 from jaxbez import problem, scenarios, solver
+from jaxbez._threads import Executor
 from jaxbez.reference import solve_reference
 from jaxbez.solver import SolverConfig, Status
 from jaxbez.solver import _pool as pool
@@ -75,7 +76,8 @@ def bench_batch(
     chunk = min(pool.CHECK_CHUNK, lanes, size)
     x0 = np.asarray(problem.initial_guess(scen[:chunk]))
     z = np.zeros((chunk, x0[0].size))
-    pool.check_lanes(z, x0, scen[:chunk], np.ones(chunk, bool), config)
+    with Executor() as executor:
+        pool.check_lanes(z, x0, scen[:chunk], np.ones(chunk, bool), config, executor)
     compile_s = time.perf_counter() - start
     times = []
     for _ in range(1 if size >= 4096 else repeats):  # one run of the largest

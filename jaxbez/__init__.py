@@ -32,12 +32,14 @@ from jaxbez.solver import (  # noqa: E402
     sensitivity,
     solve,
 )
+from jaxbez._threads import HangError  # noqa: E402
 from jaxbez.tables import to_arrow, to_dataframe  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Derivative",
+    "HangError",
     "Solution",
     "SolverConfig",
     "Status",

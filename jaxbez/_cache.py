@@ -67,7 +67,7 @@ def enable_from_environment() -> None:
 
 # ------------------------------------------------------------- compiler options
 
-# XLA:CPU's MLIR fusion emitters (its default in this JAX) take ~35 % longer to compile
+# XLA:CPU's MLIR fusion emitters (its default in this JAX) take longer to compile
 # the solver's kernels than its classic elemental emitters, and their code is no faster
 # on the paper preset (docs/benchmarks.md, "Compile time"): the kernels are compiled with
 # the classic ones.
@@ -158,7 +158,7 @@ class StoredProgram:
     With the persistent cache on (:func:`enable_compilation_cache`, or JAX's
     ``jax_compilation_cache_dir``), a new process would still trace and lower every
     kernel before the cache can give it the compiled code: seconds per kernel (the
-    lane group's AL segment alone: ~4 s of 4.5 s on a warm cache). A
+    lane group's segment: most of its first call on a warm cache). A
     ``StoredProgram`` exports its function once per argument signature
     (:func:`jax.export.export`, the lowered StableHLO), writes it to
     ``<cache>/jaxbez-programs/``, and a later process loads it and calls it through
@@ -187,7 +187,7 @@ class StoredProgram:
         call with that signature waits for it instead of compiling again, so that a
         caller can have the kernels it needs later compiled while it traces, compiles
         or runs others: a cold first solve overlaps its kernels' compilations on two
-        cores (XLA compiles one program on ~1.7 cores, tracing is one Python thread).
+        cores (XLA compiles one program on most of the two, tracing is one Python thread).
         Once prepared (or called), preparing again does nothing.
         """
         signature = _signature(args)

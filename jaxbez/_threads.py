@@ -66,7 +66,12 @@ SPLIT_ELEMENTS = 2**15
 
 
 class HangError(RuntimeError):
-    """A compiled call made no progress (no CPU time used) for the watchdog's time."""
+    """A compiled call made no progress (no CPU time used) for the watchdog's time.
+
+    Raised instead of waiting forever on a deadlocked XLA call; the message names the
+    kernel. Workaround: ``JAXBEZ_THREADS=1`` (one compiled call at a time).
+    ``JAXBEZ_WATCHDOG_SECONDS`` sets the time (default 300 s; ``0``: no watchdog).
+    """
 
 
 def cpu_threads() -> int:

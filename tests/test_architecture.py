@@ -122,7 +122,7 @@ def test_no_module_reads_another_modules_underscore_attributes():
 # problem's rows, then the shared lane core, the methods, the config that names them,
 # the kernels and the pool's bookkeeping, and the entry points.
 SOLVER_LAYERS = [
-    ["_options", "_solution", "_linearization"],
+    ["_options", "_legacy", "_solution", "_linearization"],
     ["_scaling"],
     ["_kinematic"],
     ["rows"],

@@ -321,6 +321,7 @@ def test_squared_derivative_forms_give_the_squared_derivative(rng, n, order, dep
         assert coeffs[p].max() >= truth.max() - 1e-9 * truth.max()
 
 
+@pytest.mark.slow
 @given(
     hnp.arrays(
         np.float64,

@@ -80,6 +80,7 @@ def test_near_miss_paths_typical_of_deconfliction(rng):
         assert reference >= gap - 1e-9  # convex hulls are gap apart
 
 
+@pytest.mark.slow
 def test_budget_exhaustion_keeps_the_bound_certified(rng):
     """With a tiny budget the search stops early: still lower <= true <= upper."""
     for _ in range(10):

@@ -29,6 +29,7 @@ def test_polygon_deviation_bounds_curve_to_polygon_distance(rng):
                 assert worst >= 0.999 * bound
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("depth", [1, 2, 3, 4])
 def test_separation_error_within_its_margin(rng, depth):
     pairs = [random_pair(rng, 5, 5, 3) for _ in range(60)]
@@ -45,6 +46,7 @@ def test_separation_error_within_its_margin(rng, depth):
     assert bool(jnp.all(sep <= distance.paper_min_distance(a, b, 1e9, max_depth=depth)[0] + slack))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("depth", [1, 3])
 def test_certified_separation_is_a_tighter_lower_bound(rng, depth):
     pairs = [random_pair(rng, 5, 4, 3) for _ in range(60)]
@@ -111,6 +113,7 @@ def test_pairwise_separation_matches_pairs(rng):
         )
 
 
+@pytest.mark.slow
 def test_pruned_certified_separation_is_certified_and_matches_full_search(rng):
     pairs = [random_pair(rng, 5, 5, 3) for _ in range(40)]
     a = jnp.asarray(np.stack([p[0] for p in pairs]))

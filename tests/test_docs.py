@@ -11,9 +11,10 @@ import pytest
 ROOT = pathlib.Path(__file__).parents[1]
 # The user pages: the README and docs/ (the developer notes keep their history as written,
 # and CHANGELOG.md names what was removed).
-PAGES = [ROOT / "README.md"] + sorted(
-    p for p in (ROOT / "docs").rglob("*.md") if not p.name.startswith("devnotes")
-)
+PAGES = [
+    ROOT / "README.md",
+    *sorted(p for p in (ROOT / "docs").rglob("*.md") if not p.name.startswith("devnotes")),
+]
 NAME = re.compile(r"(?<![\w./-])jaxbez(?:\.[A-Za-z_]\w*)+")
 PATH = re.compile(r"(?<![\w/.-])((?:docs|experiments|jaxbez|tests|\.ci)/[\w./-]*[\w/])")
 
@@ -73,4 +74,3 @@ def test_the_checks_catch_what_they_should():
         "docs/solver.md",
         "jaxbez/x.py",
     }
-

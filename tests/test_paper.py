@@ -13,6 +13,8 @@ from jaxbez.paper.report import CSV_COLUMNS, FIGURES, NPZ_KEYS, load_paths
 from jaxbez.solver import Status
 from jaxbez.testing import assert_paths_verified
 
+pytestmark = pytest.mark.slow  # the paper's experiment, end to end
+
 
 def test_paper_command_writes_every_file_with_its_schema(tmp_path):
     # Seed 9: runs 0 and 1 are solvable, run 2 is infeasible by construction (its

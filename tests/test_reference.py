@@ -43,6 +43,7 @@ def test_budget_exhaustion_is_max_iterations_and_success_is_certified():
     assert result.ctrl.shape == (3, 6, 3)
 
 
+@pytest.mark.slow
 def test_batch_on_two_processes_returns_each_scenario_its_own_result():
     # The workers run single-threaded XLA, the test process does not: float sums differ in
     # their last bits and SLSQP amplifies that (measured: 2.4 mm on one coordinate), so

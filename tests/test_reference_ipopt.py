@@ -16,6 +16,8 @@ from jaxbez.solver import SolverConfig, Status
 from jaxbez.solver import rows as solver_rows
 from jaxbez.testing import assert_matches_reference, assert_paths_verified
 
+pytestmark = pytest.mark.slow  # IPOPT loops
+
 casadi = pytest.importorskip("casadi")  # in the test extra: never skipped in CI
 
 

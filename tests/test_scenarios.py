@@ -112,6 +112,7 @@ def test_other_presets():
     np.testing.assert_allclose(behind[..., 2], 150.0, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_swarm_is_not_infeasible_by_construction():
     # With its rows at one altitude every follower was in trail behind a leader, and the
     # clearance bound proved all draws infeasible; stepped rows leave a few proven so

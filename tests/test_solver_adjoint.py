@@ -17,6 +17,8 @@ from jaxbez.scenarios import FIELDS
 from jaxbez.solver import AugmentedLagrangian, Derivative, SolverConfig, Status
 from jaxbez.solver import _lagrangian as lagrangian
 
+pytestmark = pytest.mark.slow  # tight solves and finite differences of re-solves
+
 # Tight tolerances: a finite difference of re-solves is only as good as the solves.
 TIGHT = SolverConfig(
     stationarity_tol=1e-8,

@@ -38,6 +38,7 @@ def test_batched_solve_equals_solving_each_alone(monkeypatch):
     assert batched.multipliers.shape[0] == 3
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_batch_or_its_order():
     # An instance's result depends on its scenario, start and config only: 256 paper
     # scenarios in one batch, in 8 batches of 32, and in a shuffled order.

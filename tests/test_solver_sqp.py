@@ -45,6 +45,7 @@ def test_candidate_rows_are_each_vehicles_best_and_every_separation_row(rng):
     np.testing.assert_allclose(whole.dense()[np.argsort(np.asarray(every))], lin.dense())
 
 
+@pytest.mark.slow
 def test_sqp_solves_paper_scenarios_as_gauss_newton_does_in_fewer_iterations():
     """As many successes as the Gauss-Newton method, every one passing the independent
     dense check, in fewer iterations; started at the Gauss-Newton optima it stays at

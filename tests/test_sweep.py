@@ -22,9 +22,9 @@ from jaxbez.sweep import SweepSpec
 SMALL = dict(
     grid={"final_heading": [0.0, 90.0], "max_accel": [0.5, 0.8]}, per_cell=4, seed=3, chunk_size=3
 )
-MEASURED = ["time_s"]
+MEASURED = ["time_s"]  # the one column that a rerun may change
 # One worker runs this module (pyproject's --dist loadgroup): the fixture sweep once.
-pytestmark = pytest.mark.xdist_group("sweep")  # the one column that a rerun may change
+pytestmark = [pytest.mark.xdist_group("sweep"), pytest.mark.slow]
 
 
 def frame(out) -> pd.DataFrame:

@@ -136,6 +136,7 @@ SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     not jaxlib.__version__.startswith("0.10."),
     reason="the deadlock is reproduced with jaxlib 0.10 (experiments/repro_xla_hang.py)",

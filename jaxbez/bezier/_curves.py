@@ -69,7 +69,7 @@ def _combine(weights, ctrl: Array) -> Array:
     Written as an unrolled sum over the ``n+1`` control points rather than an
     ``einsum``: on CPU, XLA lowers the einsum to a dot whose output must then be
     transposed to ``(..., k, d)``, while the sum fuses into a single pass over the
-    output (1.9-2.2x faster for 10^5 degree-5 curves; ``docs/benchmarks.md``).
+    output (faster: ``docs/benchmarks.md``, "Bézier core").
     """
     return sum(weights[:, j, None] * ctrl[..., None, j, :] for j in range(ctrl.shape[-2]))
 

@@ -52,9 +52,8 @@ def _single_threaded_children():
     """Environment for worker processes: one XLA/BLAS thread each.
 
     Each worker is one process per core; XLA's default intra-op thread pool (one
-    thread per core in every process) oversubscribes the machine. Measured on 32
-    paper scenarios, 2 cores: 67 s with two default workers against 30 s for one
-    process, their minimisations 4.7x slower each.
+    thread per core in every process) oversubscribes the machine: two default workers
+    on two cores were slower than one process.
     """
     changes = {
         "XLA_FLAGS": (

@@ -102,7 +102,7 @@ def _separation_row(ca, a, b, anchor, bound):
     ``(s0, t0)``, the step bounded smoothly by :data:`MAX_SHIFT`: as the curves move
     the row follows the pair's local minimum (to second order in the shift), where
     a row at fixed parameters lags behind it (an exchange loop on fixed points
-    converged linearly, by a factor of ~4 per round, measured). The row stays the
+    converged only linearly). The row stays the
     distance between two curve points, so it is never more demanding than the pair's
     true minimum. A parameter at an end of its curve (a boundary minimum) is held
     there.

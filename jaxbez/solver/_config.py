@@ -8,6 +8,7 @@ import warnings
 from jaxbez.solver._al import AugmentedLagrangian
 from jaxbez.solver._core import Method
 from jaxbez.solver._gauss_newton import GaussNewton
+from jaxbez.solver._legacy import INNER, REMOVED, legacy, nested
 from jaxbez.solver._options import Bounds, check, markdown_table, option
 from jaxbez.solver._sqp import SQP
 
@@ -15,29 +16,6 @@ __all__ = ["METHODS", "SolverConfig", "options_reference"]
 
 METHODS = {cls.name: cls for cls in (AugmentedLagrangian, SQP)}
 """The solving methods by name (``SolverConfig(method="sqp")``)."""
-
-# What the deprecated ``inner=`` keyword named, and the removed methods.
-_INNER = {"gauss-newton": "augmented-lagrangian", "sqp": "sqp"}
-_REMOVED = {
-    "newton": "inner='newton' was removed (slower than the default on every measured "
-    "workload); use the default method, or method='sqp' for fewer iterations.",
-    "lbfgs": "inner='lbfgs' was removed (slower than the default on every measured "
-    "workload); use the default method.",
-}
-# Fields that moved into the methods (the document form's old flat keys), and removed
-# fields that never changed a result of the remaining methods.
-_MOVED = {
-    "augmented-lagrangian": (
-        "max_outer",
-        "inner_steps",
-        "penalty_growth",
-        "decrease_ratio",
-        "penalty_max",
-        "multiplier_max",
-    ),
-    "sqp": ("qp_iterations", "candidate_rows"),
-}
-_DROPPED = ("linesearch", "lbfgs_memory", "active_set_passes")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -242,13 +220,13 @@ class SolverConfig:
 
     def _from_inner(self, inner) -> Method:
         """The method the deprecated ``inner=`` keyword names."""
-        if inner in _REMOVED:
-            raise ValueError(_REMOVED[inner])
-        if inner not in _INNER:
+        if inner in REMOVED:
+            raise ValueError(REMOVED[inner])
+        if inner not in INNER:
             raise ValueError(
-                f"inner must be one of {tuple(_INNER)}; got {inner!r} (deprecated: use method=)."
+                f"inner must be one of {tuple(INNER)}; got {inner!r} (deprecated: use method=)."
             )
-        name = _INNER[inner]
+        name = INNER[inner]
         warnings.warn(
             f"SolverConfig(inner={inner!r}) is deprecated; use SolverConfig(method={name!r}).",
             DeprecationWarning,
@@ -294,12 +272,12 @@ class SolverConfig:
         Raises:
             ValueError: an unknown key, naming the valid ones.
         """
-        document = _nested(dict(document))
-        legacy = _legacy(document)
-        method = document.pop("method", legacy.pop("name", None))
+        document = nested(dict(document))
+        old = legacy(document)
+        method = document.pop("method", old.pop("name", None))
         if isinstance(method, str) or method is None:
             method = {"name": method or AugmentedLagrangian.name}
-        method = {**legacy, **dict(method)}
+        method = {**old, **dict(method)}
         fields = {f.name for f in dataclasses.fields(cls)} - {"method"}
         unknown = sorted(set(document) - fields)
         if unknown:
@@ -337,53 +315,6 @@ def _method_from(table: dict) -> Method:
     if "inner" in table and isinstance(table["inner"], dict):
         table["inner"] = GaussNewton(**table["inner"])
     return cls(**table)
-
-
-def _nested(document: dict) -> dict:
-    """Dotted keys (``method.inner.max_backtracking``) as nested tables."""
-    out: dict = {}
-    for key, value in document.items():
-        *parents, last = key.split(".")
-        table = out
-        for part in parents:
-            inner = table.setdefault(part, {})
-            if isinstance(inner, str):  # a method given by name, then its options
-                inner = table[part] = {"name": inner}
-            table = inner
-        if isinstance(table.get(last), dict) and isinstance(value, str):
-            table[last]["name"] = value
-        else:
-            table[last] = value
-    return out
-
-
-def _legacy(document: dict) -> dict:
-    """Pops the flat keys of earlier versions: their method's options (and ``name``)."""
-    found = {key: document.pop(key) for key in (*_DROPPED, "inner") if key in document}
-    moved = {key: document.pop(key) for keys in _MOVED.values() for key in keys if key in document}
-    backtracking = document.pop("max_backtracking", None)
-    if not found and not moved and backtracking is None:
-        return {}
-    given = sorted([*found, *moved, *(["max_backtracking"] if backtracking is not None else [])])
-    warnings.warn(
-        f"solver option(s) {given} are deprecated: a method's options are its own "
-        f"(method.<option>); {list(_DROPPED)} are gone.",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-    inner = found.get("inner", "gauss-newton")
-    if inner in _REMOVED:
-        raise ValueError(_REMOVED[inner])
-    name = _INNER.get(inner, inner)
-    options = {k: v for k, v in moved.items() if k in _MOVED.get(name, ())}
-    if name == "sqp" and "penalty_max" in moved:
-        options["max_weight"] = moved["penalty_max"]  # the SQP read it as the weight's cap
-    if backtracking is not None:
-        if name == "sqp":
-            options["max_backtracking"] = backtracking
-        else:
-            options["inner"] = {"max_backtracking": backtracking}
-    return {"name": name, **options}
 
 
 def options_reference() -> str:

@@ -175,17 +175,7 @@ class SQP(Method):
         z = lane.z + rate * found.qp.direction
         new_multipliers = jnp.zeros_like(multipliers).at[chosen].set(found.qp.multipliers)
         elastic = jnp.max(found.qp.violation) > config.feasibility_tol
-        # The l1 weight: tenfold while the linearised rows cannot be met; otherwise it
-        # falls (by a tenth at most per step) towards twice the largest multiplier, what
-        # the l1 penalty needs to be exact: a weight far above the multipliers makes the
-        # merit reject the steps along curved rows that it should take.
-        lowered = jnp.maximum(WEIGHT_FALL * weight, WEIGHT_MARGIN * jnp.max(found.qp.multipliers))
-        new_weight = jnp.where(
-            elastic,
-            jnp.minimum(10.0 * weight, self.max_weight),
-            jnp.minimum(weight, jnp.maximum(lowered, WEIGHT_MIN)),
-        )
-        new_weight = jnp.where(accepted, new_weight, weight)
+        new_weight = jnp.where(accepted, self._next_weight(weight, elastic, found.qp), weight)
 
         finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(g)) & jnp.isfinite(here.cost)
         steps = lane.steps + 1
@@ -219,6 +209,19 @@ class SQP(Method):
             ),
         )
         return State(new_lane, new_own)
+
+    def _next_weight(self, weight: Array, elastic: Array, qp: QPSolution) -> Array:
+        """The l1 weight after an accepted step: tenfold while the linearised rows cannot
+        be met; otherwise it falls (by a tenth at most per step) towards twice the
+        largest multiplier, what the l1 penalty needs to be exact: a weight far above the
+        multipliers makes the merit reject the steps along curved rows that it should
+        take."""
+        lowered = jnp.maximum(WEIGHT_FALL * weight, WEIGHT_MARGIN * jnp.max(qp.multipliers))
+        return jnp.where(
+            elastic,
+            jnp.minimum(10.0 * weight, self.max_weight),
+            jnp.minimum(weight, jnp.maximum(lowered, WEIGHT_MIN)),
+        )
 
 
 def _rows_of(x: Iterate, chosen: Array) -> Iterate:
