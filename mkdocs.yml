@@ -33,8 +33,12 @@ plugins:
             filters: ["!^_"]
 not_in_nav: |
   /results/report.md
+  /devnotes.md
+  /devnotes-solver.md
+  /devnotes-benchmarks.md
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
   - Guide:
       - The problem and the presets: problem.md
       - Bézier curves: bezier.md
@@ -56,6 +60,7 @@ nav:
       - jaxbez.distance: api/distance.md
       - jaxbez.problem: api/problem.md
       - jaxbez.solver: api/solver.md
+      - Solver options: generated/options.md
       - jaxbez.verify and reference: api/verify.md
       - jaxbez.analysis and feasibility: api/analysis.md
       - jaxbez.sweep: api/sweep.md
