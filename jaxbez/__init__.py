@@ -20,6 +20,7 @@ from jaxbez._cache import enable_compilation_cache, enable_from_environment  # n
 enable_from_environment()
 
 from jaxbez import bezier, distance, problem, scenarios, solver, sweep, tables, verify  # noqa: E402
+from jaxbez._threads import HangError  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
     Derivative,
     Solution,
@@ -32,7 +33,6 @@ from jaxbez.solver import (  # noqa: E402
     sensitivity,
     solve,
 )
-from jaxbez._threads import HangError  # noqa: E402
 from jaxbez.tables import to_arrow, to_dataframe  # noqa: E402
 
 __version__ = "0.1.0"

@@ -176,18 +176,7 @@ def solve_ipopt(
         (True, True)
     """
     cfg = SolverConfig() if config is None else config
-    if not isinstance(scenario, Scenario) or scenario.batch_shape != ():
-        raise ValueError("scenario must be one Scenario with batch shape (); index a batch.")
-    if cfg.objective != "energy":
-        raise ValueError(
-            "solve_ipopt needs objective='energy' (cost and rows are then exact quadratics); "
-            f"got {cfg.objective!r}: use solve_scipy for it."
-        )
-    if min(maxiter, max_exchanges, slots) < 1:
-        raise ValueError(
-            f"maxiter, max_exchanges and slots must be >= 1; got {maxiter}, {max_exchanges}, "
-            f"{slots}."
-        )
+    _check_arguments(scenario, cfg, maxiter, max_exchanges, slots)
     x0 = np.asarray(problem.initial_guess(scenario, "45deg") if x0 is None else x0, np.float64)
     start = time.perf_counter()
     quadratics = vehicle_quadratics(exact_quadratics(x0, scenario, cfg), scenario, cfg)
@@ -225,16 +214,7 @@ def solve_ipopt(
         status = _IPOPT_STATUS.get(message, Status.STALLED)
         if status != Status.CONVERGED or not pairs:
             break
-        # Every anchor follows its local minimum; anchors that met are one.
-        before = anchors.copy()
-        anchors[..., :2] = np.asarray(_refine(z, x0, scenario, cfg, anchors[..., :2]))
-        for p in range(pairs):
-            _merge(anchors[p])
-        row, s, t = map(np.asarray, _closest(z, x0, scenario, cfg))
-        for p in range(pairs):
-            _exchange(anchors[p], s[p], t[p], violated=row[p] > cfg.feasibility_tol)
-        moved = np.any(np.abs(anchors - before) > SAME_POINT)
-        violated = np.any(row > cfg.feasibility_tol)
+        moved, violated = _exchange_round(z, x0, scenario, cfg, anchors)
         if not moved:  # the rows were at their minima: the answer is the problem's
             status = Status.STALLED if violated else Status.CONVERGED
             break
@@ -254,3 +234,34 @@ def solve_ipopt(
         solver_status=0 if message == "Solve_Succeeded" else 1,
         message=f"{message} after {rounds} exchange round(s)",
     )
+
+
+def _check_arguments(scenario, cfg: SolverConfig, maxiter, max_exchanges, slots) -> None:
+    if not isinstance(scenario, Scenario) or scenario.batch_shape != ():
+        raise ValueError("scenario must be one Scenario with batch shape (); index a batch.")
+    if cfg.objective != "energy":
+        raise ValueError(
+            "solve_ipopt needs objective='energy' (cost and rows are then exact quadratics); "
+            f"got {cfg.objective!r}: use solve_scipy for it."
+        )
+    if min(maxiter, max_exchanges, slots) < 1:
+        raise ValueError(
+            f"maxiter, max_exchanges and slots must be >= 1; got {maxiter}, {max_exchanges}, "
+            f"{slots}."
+        )
+
+
+def _exchange_round(z, x0, scenario, cfg: SolverConfig, anchors: np.ndarray) -> tuple:
+    """One exchange after a converged round, in place on ``anchors (P, slots, 5)``: every
+    anchor follows its local minimum, anchors that met become one, and each pair's closest
+    point takes a slot. Returns ``(moved, violated)``: an anchor moved; a pair is closer
+    than allowed."""
+    before = anchors.copy()
+    anchors[..., :2] = np.asarray(_refine(z, x0, scenario, cfg, anchors[..., :2]))
+    for p in range(anchors.shape[0]):
+        _merge(anchors[p])
+    row, s, t = map(np.asarray, _closest(z, x0, scenario, cfg))
+    for p in range(anchors.shape[0]):
+        _exchange(anchors[p], s[p], t[p], violated=row[p] > cfg.feasibility_tol)
+    moved = np.any(np.abs(anchors - before) > SAME_POINT)
+    return moved, np.any(row > cfg.feasibility_tol)
