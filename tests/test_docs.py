@@ -74,3 +74,15 @@ def test_the_checks_catch_what_they_should():
         "docs/solver.md",
         "jaxbez/x.py",
     }
+
+
+@pytest.mark.slow
+def test_the_readme_quick_start_runs():
+    """The README's quick start, as written (its own assertion included)."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) == 1 and "jaxbez.solve(scen)" in blocks[0]
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    assert namespace["solution"].num_scenarios == 64
+    assert len(namespace["frame"]) == 64

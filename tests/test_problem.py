@@ -165,6 +165,7 @@ def test_sampled_constraints_agree_with_dense_evaluation(paper):
     assert list(g.slices()) == list(problem.BLOCKS)
 
 
+@pytest.mark.slow
 def test_certified_constraints_enclose_the_continuous_quantities(paper):
     free = problem.initial_guess(paper, "random", key=jax.random.key(2), spread=300.0)
     ctrl = np.asarray(problem.control_points(free, paper))
@@ -192,6 +193,7 @@ def perturbed_path(draw):
     return index, np.array(offsets).reshape(3, 2, 3)
 
 
+@pytest.mark.slow
 @settings(max_examples=25)
 @given(perturbed_path())
 def test_certified_feasible_implies_feasible_everywhere(paper, case):
@@ -236,6 +238,7 @@ def test_certified_feasible_implies_feasible_everywhere(paper, case):
     assert feasible["speed_max"] and feasible["accel"] and feasible["airspace"]
 
 
+@pytest.mark.slow
 def test_batched_constraints_equal_a_loop_and_are_differentiable(paper):
     free = problem.initial_guess(paper)
     batched = problem.constraints(free, paper).flat()

@@ -10,6 +10,7 @@ from jaxbez.reference import ReferenceResult, solve_scipy, solve_scipy_batch
 from jaxbez.solver import Status
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["SLSQP", "trust-constr"])
 def test_scipy_and_jax_agree_on_easy_scenarios(method):
     # The single vehicle has a closed-form optimum; both solvers reach the same local
@@ -26,6 +27,7 @@ def test_scipy_and_jax_agree_on_easy_scenarios(method):
         assert theirs.iterations > 0 and theirs.function_evaluations >= theirs.iterations
 
 
+@pytest.mark.slow
 def test_slsqp_reports_its_failure_on_the_symmetric_crossing():
     # Both paths start on the symmetry plane's crossing: SLSQP's linearised separation is
     # degenerate there ("Inequality constraints incompatible"). The JAX solver solves it:

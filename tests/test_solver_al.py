@@ -1,6 +1,7 @@
 """Tests of the augmented Lagrangian's own rules (jaxbez.solver._al): its options, the
 initial penalty, and ALGENCAN's outer update."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ def test_initial_penalty_balances_the_cost_against_the_infeasibility():
     config = SolverConfig()
     scen = crossing_pair()[0]
     x0 = problem.initial_guess(scen, "45deg")
-    state = _core.init(x0, scen, config)
+    state = jax.jit(_core.init, static_argnames="config")(x0, scen, config=config)
     start = _core.Start(rows=jnp.array([0.5, -1.0, 2.0]), cost=jnp.asarray(3.0), hess_cost=None)
     own = config.method.init(state.lane, start, config)
     # ALGENCAN: 10 max(1, |f|) / max(1, sum(max(g, 0)^2) / 2) = 30 / max(1, 2.125).

@@ -52,6 +52,7 @@ def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
     assert float(jnp.max(jnp.abs(got[:local, local:]))) == 0.0
 
 
+@pytest.mark.slow
 def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
     """With the trackers following the curves (the implicit function theorem at a
     stationary pair), the curvature is that of the local minimum of the distance."""

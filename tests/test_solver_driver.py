@@ -37,6 +37,7 @@ def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
     dense_check(solution, scen)
 
 
+@pytest.mark.slow
 def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
     scen = crossing_pair()
     solution = solve(scen)
@@ -72,6 +73,7 @@ def test_bad_input_raises():
         solve(square)
 
 
+@pytest.mark.slow
 def test_multipliers_are_in_the_true_costs_units_and_the_trackers_give_their_rows():
     config = SolverConfig(stationarity_tol=1e-6)
     scen = crossing_pair()

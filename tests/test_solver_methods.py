@@ -89,6 +89,7 @@ def test_steps_reach_the_closed_form_optimum_of_an_unconstrained_case(method):
     assert bound < 1e-3  # kilometres: the test is not vacuous
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS, ids=lambda m: m.name)
 def test_crossing_pair_converges_onto_its_separation_constraint(method):
     config = SolverConfig(method=method)

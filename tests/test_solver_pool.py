@@ -13,6 +13,7 @@ from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, Status, certify, solve
 
 
+@pytest.mark.slow
 def test_batched_solve_equals_solving_each_alone(monkeypatch):
     scen = scenarios.generate(3, 3, "paper")
     # Two groups of one lane for three instances: the third waits for a free lane, and

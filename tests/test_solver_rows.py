@@ -33,9 +33,9 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
     ("mode", "shape"),
     [
         ("certified", "paper"),
-        ("sampled", "paper"),
-        ("certified", "m2-degree4-planar"),
-        ("certified", "m8-degree9"),
+        pytest.param("sampled", "paper", marks=pytest.mark.slow),
+        pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
+        pytest.param("certified", "m8-degree9", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):

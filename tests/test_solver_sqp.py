@@ -23,6 +23,11 @@ def _one_step(state, x0, scenario, config):
     return config.method.step(state, _core.evaluate(state.lane, x0, scenario, config), config)
 
 
+# One instance's initial state, compiled (eager, its grid search and Hessian dispatch
+# hundreds of small programs).
+_init = jax.jit(_core.init, static_argnames="config")
+
+
 def _with_weight(state, weight):
     return state._replace(own=state.own._replace(weight=jnp.asarray(weight)))
 
@@ -119,6 +124,7 @@ def test_convexified_takes_the_smallest_rho_that_makes_the_model_definite():
     )
 
 
+@pytest.mark.slow
 def test_a_qp_still_elastic_at_the_largest_weight_stalls_the_run():
     """At the 45-degree start (rows violated) with a large damping the step is short,
     the linearised rows stay violated: at the weight's cap the run ends ``STALLED``
@@ -127,7 +133,7 @@ def test_a_qp_still_elastic_at_the_largest_weight_stalls_the_run():
     scen = scenarios.generate(0, 4, "paper")
     x0 = jnp.asarray(_driver.initial_guesses(scen, config)[0, 0])
     one = take(scen, 0)
-    state = _core.init(x0, one, config)
+    state = _init(x0, one, config=config)
     state = state._replace(own=state.own._replace(damping=jnp.asarray(1e6)))
     step = functools.partial(_one_step, x0=x0, scenario=one, config=config)
     capped = step(_with_weight(state, config.method.max_weight))
@@ -146,7 +152,7 @@ def test_the_weight_falls_by_a_tenth_per_step_towards_twice_the_multipliers():
     optimum = solve(scen)
     assert bool(optimum.success[0])
     x0, one = jnp.asarray(optimum.free[0]), take(scen, 0)
-    state = _core.init(x0, one, config)
+    state = _init(x0, one, config=config)
     step = functools.partial(_one_step, x0=x0, scenario=one, config=config)
     high = step(_with_weight(state, 1e4))
     assert float(high.own.weight) == pytest.approx(1e3)
