@@ -28,6 +28,7 @@ proven lower bound of the path-to-path distance; one row per vehicle pair.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -242,6 +243,49 @@ def constraints(
     """
     if mode not in ("sampled", "certified"):
         raise ValueError(f"mode must be 'sampled' or 'certified'; got {mode!r}.")
+    if mode == "sampled":
+        num_samples = as_count(num_samples, "num_samples", 2)
+    else:
+        bound_depth = as_count(bound_depth, "bound_depth", 0, 8)
+    separation_depth = as_count(separation_depth, "separation_depth", 0)
+    if separation_keep is not None:
+        separation_keep = as_count(separation_keep, "separation_keep", 1)
+    return _constraints(
+        check_free(free, scenario),
+        scenario,
+        mode,
+        num_samples=num_samples,
+        bound_depth=bound_depth,
+        separation_depth=separation_depth,
+        separation_keep=separation_keep,
+        include_separation=bool(include_separation),
+    )
+
+
+# One compiled function per mode and options: evaluated eagerly, these few hundred
+# small operations would each be dispatched (and compiled) on their own.
+@functools.partial(
+    jax.jit,
+    static_argnames=(
+        "mode",
+        "num_samples",
+        "bound_depth",
+        "separation_depth",
+        "separation_keep",
+        "include_separation",
+    ),
+)
+def _constraints(
+    free: Array,
+    scenario: Scenario,
+    mode: str,
+    *,
+    num_samples: int,
+    bound_depth: int,
+    separation_depth: int,
+    separation_keep: int | None,
+    include_separation: bool,
+) -> Constraints:
     ctrl = control_points(free, scenario)
     batch_ndim = ctrl.ndim - 3
     duration = scenario.duration[..., None]  # one per vehicle
@@ -252,11 +296,11 @@ def constraints(
     s_max2 = (scenario.max_accel**2)[..., None, None]
 
     if mode == "sampled":
-        s = jnp.linspace(0.0, 1.0, as_count(num_samples, "num_samples", 2))
+        s = jnp.linspace(0.0, 1.0, num_samples)
         speed2 = jnp.sum(bezier.evaluate(velocity, s) ** 2, -1)  # (..., m, K)
         accel2 = jnp.sum(bezier.evaluate(accel, s) ** 2, -1)
     else:
-        depth = as_count(bound_depth, "bound_depth", 0, 8)
+        depth = bound_depth
 
         def pieces(coeffs):  # (..., m, N) -> (..., m, 2**depth * N)
             sub = bezier.subdivide(coeffs[..., None], depth)[..., 0]
