@@ -118,6 +118,7 @@ def _reference_length(ctrl):
     return value
 
 
+@pytest.mark.slow
 def test_arc_length_matches_quadrature_and_bezier_package(rng):
     worst_quad, worst_oracle = 0.0, 0.0
     for ctrl in _slow_curves(rng, 120):
@@ -174,6 +175,7 @@ def test_bernstein_gradient_is_finite_at_the_ends():
         assert np.all(np.isfinite(np.asarray(jac)))
 
 
+@pytest.mark.slow
 def test_derivative_with_duration_is_time_derivative(rng):
     ctrl = random_curves(rng, 5, 3, 1, 100.0)[0]
     duration = 400.0
@@ -264,6 +266,7 @@ def curve_strategy(max_degree=8, dims=(2, 3)):
 S_GRID = np.linspace(0.0, 1.0, 17)
 
 
+@pytest.mark.slow
 @given(curve_strategy(), unit)
 def test_split_halves_reproduce_the_curve(ctrl, s0):
     left, right = bezier.split(ctrl, s0)
@@ -415,6 +418,7 @@ def test_gradients_match_finite_differences(rng, name):
     check_grads(fn, (ctrl,), order=1, modes=("fwd", "rev"), eps=1e-6, atol=1e-6, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_gradients_with_respect_to_parameters(rng):
     ctrl = jnp.asarray(random_curves(rng, 6, 3, 1)[0])
     check_grads(

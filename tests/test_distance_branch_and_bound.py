@@ -11,8 +11,12 @@ from jaxbez import bezier, distance
 from jaxbez.distance import branch_and_bound
 
 
-@pytest.mark.parametrize("d", [2, 3])
-@pytest.mark.parametrize(("n", "m"), DEGREE_PAIRS)
+# Every degree pair in 3-D; in the plane (the same search, compiled again per shape) the
+# lowest, a mixed and the highest degrees.
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("n", "m", "d"), [(n, m, 3) for n, m in DEGREE_PAIRS] + [(1, 1, 2), (4, 5, 2), (9, 1, 2)]
+)
 def test_min_distance_encloses_brute_force_on_random_pairs(rng, n, m, d):
     pairs = [random_pair(rng, n, m, d) for _ in range(75)]  # 14 groups: 1050 pairs
     a = jnp.asarray(np.stack([p[0] for p in pairs]))
@@ -97,6 +101,7 @@ def test_budget_exhaustion_keeps_the_bound_certified(rng):
     check_certified(result, wiggle, shifted)
 
 
+@pytest.mark.slow
 def test_batched_equals_loop_and_broadcasting(rng):
     pairs = [random_pair(rng, 4, 3, 3) for _ in range(6)]
     a = np.stack([p[0] for p in pairs]).reshape(2, 3, 5, 3)
@@ -114,6 +119,7 @@ def test_batched_equals_loop_and_broadcasting(rng):
     assert one.upper.shape == (2, 3)
 
 
+@pytest.mark.slow
 def test_pairwise_min_distance_orders_pairs(rng):
     ctrl = rng.normal(size=(2, 4, 6, 3)) + np.arange(4)[:, None, None] * 3.0
     result = distance.pairwise_min_distance(ctrl)
@@ -126,6 +132,7 @@ def test_pairwise_min_distance_orders_pairs(rng):
         np.testing.assert_allclose(result.upper[1, k], single.upper, rtol=1e-13)
 
 
+@pytest.mark.slow
 def test_jit_and_vmap_of_min_distance(rng):
     a, b = random_pair(rng, 5, 5, 3)
     eager = distance.min_distance(a, b)
@@ -135,6 +142,7 @@ def test_jit_and_vmap_of_min_distance(rng):
     np.testing.assert_allclose(stacked.lower, [eager.lower] * 2, rtol=1e-13)
 
 
+@pytest.mark.slow
 def test_retry_converges_side_by_side_paths_and_stays_certified():
     """Formation-like paths 60 m apart: a long near-tie that overflows small frontiers."""
     x = np.linspace(-5000.0, 5000.0, 6)
@@ -185,6 +193,7 @@ def test_search_of_one_pair_is_min_distance_without_the_retry(rng):
         np.testing.assert_array_equal(np.asarray(getattr(one, field)), getattr(full, field))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_gradient_of_the_bounds_is_the_envelope_gradient(seed):
     # Random cubic/quintic pair, well apart so the closest pair is unique: the
@@ -213,6 +222,7 @@ def test_gradient_of_the_bounds_is_the_envelope_gradient(seed):
             assert np.abs(grad).max() > 1e-2  # a real gradient, not a silent zero
 
 
+@pytest.mark.slow
 def test_bounds_keep_their_values_and_non_finite_input_stays_marked():
     a = jnp.array([[0.0, 0.0], [1.0, 0.0]])
     b = jnp.array([[0.0, 1.0], [1.0, 2.0]])

@@ -1,11 +1,13 @@
 """Tests of jaxbez.distance.paper_procedure: the paper's procedure."""
 
 import numpy as np
+import pytest
 from distance_cases import np_evaluate, random_pair
 
 from jaxbez import distance
 
 
+@pytest.mark.slow
 def test_paper_min_distance_overestimates_by_at_most_e_min(rng):
     for _ in range(10):
         a, b = random_pair(rng, 5, 5, 3)

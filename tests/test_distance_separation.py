@@ -10,6 +10,7 @@ from jax.test_util import check_grads
 from jaxbez import bezier, distance
 
 
+@pytest.mark.slow
 def test_polygon_deviation_bounds_curve_to_polygon_distance(rng):
     """The Nairn-Peters-Lutterkort bound, checked pointwise at Greville pairing."""
     s = np.linspace(0.0, 1.0, 401)
@@ -73,6 +74,7 @@ def test_separation_margin_shrinks_fourfold_per_level(rng):
     assert np.all(ratios < 5.0)
 
 
+@pytest.mark.slow
 def test_separation_gradient_matches_finite_differences(rng):
     functions = [
         jax.jit(lambda x, y, f=f: f(x, y, depth=3))
@@ -97,6 +99,7 @@ def test_separation_gradient_is_finite_when_curves_touch():
     assert all(np.all(np.isfinite(np.asarray(g))) for g in grads)
 
 
+@pytest.mark.slow
 def test_pairwise_separation_matches_pairs(rng):
     ctrl = jnp.asarray(rng.normal(size=(3, 4, 6, 3)))
     value, margin = distance.pairwise_separation(ctrl, depth=2)

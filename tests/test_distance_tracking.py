@@ -2,6 +2,7 @@
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from distance_cases import TOL, np_evaluate, random_pair
 from jax.test_util import check_grads
 
@@ -47,6 +48,7 @@ def test_local_min_distance_gradient_matches_finite_differences(rng):
         checked += 1
 
 
+@pytest.mark.slow
 def test_trackers_follow_their_minimum_and_adopt_a_closer_one():
     # Two horizontal lines that meet a vertical one: a wide U and a bar through it.
     u_shape = jnp.array([[0.0, 1.0], [0.0, -1.0], [2.0, -1.0], [2.0, 1.0]])
@@ -79,6 +81,7 @@ def test_refine_only_trackers_descend_but_adopt_no_new_basin():
     np.testing.assert_allclose(refined[1], start[1], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_local_min_pair_is_the_batched_function_pair_by_pair(rng):
     a, b = (rng.normal(size=(4, 6, 3)) for _ in range(2))
     batched = distance.local_min_distance(a, b, num_samples=16, num_starts=2, refine_steps=3)

@@ -65,6 +65,7 @@ def test_clearance_bound_in_chunks_equals_one_call(monkeypatch):
     assert whole.bound.shape == (8,)
 
 
+@pytest.mark.slow
 def test_clearance_bound_is_above_the_separation_of_any_admissible_paths():
     # The bound holds for every path whose acceleration is at most s_max. Take the
     # initial-guess paths, measure their certified peak acceleration, and set s_max
@@ -77,6 +78,7 @@ def test_clearance_bound_is_above_the_separation_of_any_admissible_paths():
     assert np.all(np.asarray(check.min_separation) <= bound + 1e-9)
 
 
+@pytest.mark.slow
 def test_kinematic_bound_closed_form_and_relaxation():
     # A U-turn in T = 40 s: the velocity changes by 40 m/s, so the mean acceleration
     # is 1 m/s^2 = 1.25 s_max and no path meets s_max = 0.8.

@@ -96,6 +96,7 @@ def test_line_and_random_guesses(paper):
 # ------------------------------------------------------------------------ cost
 
 
+@pytest.mark.slow
 def test_objective_matches_bezier_and_gradient(paper):
     free = problem.initial_guess(paper)
     ctrl = problem.control_points(free, paper)
@@ -145,6 +146,7 @@ def test_energy_minimum_is_the_uniform_straight_line():
 # ------------------------------------------------------------------ constraints
 
 
+@pytest.mark.slow
 def test_sampled_constraints_agree_with_dense_evaluation(paper):
     free = problem.initial_guess(paper)
     g = problem.constraints(free, paper, "sampled", num_samples=17)
@@ -274,6 +276,7 @@ def test_bad_input(paper):
         problem.free_points(jnp.zeros((3, 4, 3)))
 
 
+@pytest.mark.slow
 def test_pruned_separation_option_is_certified(paper):
     free = problem.initial_guess(paper, "line")
     ctrl = problem.control_points(free, paper)
@@ -287,6 +290,7 @@ def test_pruned_separation_option_is_certified(paper):
     assert np.median(np.asarray(full.separation - pruned.separation)) > 0.2
 
 
+@pytest.mark.slow
 def test_traced_replace_differentiates_and_vmaps_scenario_fields(paper):
     scen = paper[:2]
     free = problem.initial_guess(scen, "line")

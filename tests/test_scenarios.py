@@ -78,6 +78,7 @@ def test_same_seed_same_scenarios_and_keys_work():
     np.testing.assert_array_equal(a.start, d.start)
 
 
+@pytest.mark.slow
 def test_other_presets():
     ball = scenarios.generate(1, NUM, "paper-ball")
     r3 = (np.linalg.norm(np.asarray(ball.start).reshape(-1, 3), axis=-1) / 5000.0) ** 3
@@ -266,6 +267,7 @@ def _headings(velocity):
     return np.mod(np.rad2deg(np.arctan2(velocity[..., 1], velocity[..., 0])), 360.0)
 
 
+@pytest.mark.slow
 def test_heading_overrides_fix_the_headings_and_keep_the_other_draws():
     base = scenarios.generate(5, 400, "paper")
     fixed = scenarios.generate(5, 400, "paper", final_heading=30.0, start_heading=200.0)

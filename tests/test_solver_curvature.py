@@ -31,6 +31,7 @@ def _stationary_trackers(z, scale, scen):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("degree", [7])
 def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
     scen, scale, z = _instance(degree=degree)

@@ -11,6 +11,7 @@ from jaxbez import distance, problem, scenarios
 from jaxbez.solver import SolverConfig, Status, _tracked, rows, solve
 
 
+@pytest.mark.slow
 def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
     scen = single_vehicle()
     ctrl0 = np.asarray(problem.control_points(problem.initial_guess(scen), scen))[0, 0]

@@ -45,6 +45,7 @@ def run(x0, scenario, config, steps):
     return _loop(x0, scenario, config=config, steps=jnp.asarray(steps))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS, ids=lambda m: m.name)
 def test_init_gives_a_running_lane_at_the_start(method):
     config = SolverConfig(method=method, stationarity_tol=1e-6)
@@ -65,6 +66,7 @@ def test_init_gives_a_running_lane_at_the_start(method):
     np.testing.assert_allclose(state.own.hess_cost, expected, rtol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS, ids=lambda m: m.name)
 def test_steps_reach_the_closed_form_optimum_of_an_unconstrained_case(method):
     # One vehicle, no active constraint: both methods are Newton on the energy.

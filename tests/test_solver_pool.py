@@ -101,6 +101,7 @@ def paper64():
     return scen, solve(scen)
 
 
+@pytest.mark.slow
 def test_paper_preset_success_rate_and_no_false_success(paper64):
     scen, solution = paper64
     rate = float(np.mean(solution.success))

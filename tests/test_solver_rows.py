@@ -32,7 +32,7 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
 @pytest.mark.parametrize(
     ("mode", "shape"),
     [
-        ("certified", "paper"),
+        pytest.param("certified", "paper", marks=pytest.mark.slow),
         pytest.param("sampled", "paper", marks=pytest.mark.slow),
         pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
         pytest.param("certified", "m8-degree9", marks=pytest.mark.slow),

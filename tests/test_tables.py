@@ -18,6 +18,7 @@ def solved():
     return scen, jaxbez.solve(scen)
 
 
+@pytest.mark.slow
 def test_columns_are_the_solution_per_scenario(solved):
     scen, sol = solved
     assert_paths_verified(scen, sol.ctrl, where=sol.success)  # the successes are real

@@ -28,6 +28,7 @@ def test_the_plugin_fixtures(paper_scenarios, jaxbez_scenarios):
     assert out.stdout.split() == ["False", "False"]  # loading the plugin imports nothing
 
 
+@pytest.mark.slow
 def test_assert_paths_verified_names_scenarios_and_constraints(solved):
     scen, sol = solved
     assert_paths_verified(scen, sol.ctrl, where=sol.success)  # every success passes
@@ -65,6 +66,7 @@ def test_a_reference_stopped_short_of_a_minimum_fails(solved):
         assert_matches_reference(scen, sol, short, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_different_local_minima_are_told_apart(solved):
     scen, sol = solved
     # The same solver from the straight-line guess: a converged answer of its own, in

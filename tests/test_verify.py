@@ -69,6 +69,7 @@ def test_feasible_paths_pass_with_the_expected_margins():
     assert MARGINS[int(index[0])] in MARGINS and float(margin[0]) > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("constraint", ["speed_min", "speed_max", "accel"])
 def test_a_small_violation_is_rejected_even_between_sample_points(constraint):
     middle = SLOW_MIDDLE if constraint == "speed_min" else FAST_MIDDLE
@@ -123,6 +124,7 @@ def test_non_finite_paths_fail_and_shapes_are_checked():
         verify(ctrl, ctrl)
 
 
+@pytest.mark.slow
 def test_verify_accepts_every_solver_success_on_the_paper_preset():
     from jaxbez import solve
 

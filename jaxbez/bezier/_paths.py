@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -51,6 +52,13 @@ def arc_length(ctrl: ControlPoints, *, num_nodes: int = 16, num_pieces: int = 32
     ctrl = as_ctrl(ctrl, min_points=2)
     num_nodes = as_count(num_nodes, "num_nodes", 1)
     num_pieces = as_count(num_pieces, "num_pieces", 1)
+    return _arc_length(ctrl, num_nodes, num_pieces)
+
+
+# Compiled once per shape and quadrature: eager, a batch of curves of every new shape
+# would dispatch each operation on its own.
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _arc_length(ctrl: Array, num_nodes: int, num_pieces: int) -> Array:
     s, w = _composite_gauss_legendre(num_nodes, num_pieces)
     velocity = _evaluate(_hodograph(ctrl), jnp.asarray(s))
     return jnp.einsum("k,...k->...", w, safe_norm(velocity))

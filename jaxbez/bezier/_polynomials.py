@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 from math import comb
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -166,4 +167,9 @@ def bounds(coeffs: BernsteinCoeffs, depth: int = 0) -> tuple[Array, Array]:
         True
     """
     depth = as_count(depth, "depth", 0, _MAX_SUBDIVISION_DEPTH)
-    return _bounds(as_coeffs(coeffs), depth)
+    return _compiled_bounds(as_coeffs(coeffs), depth)
+
+
+# The public entry point, compiled once per shape and depth (eager, each level of the
+# subdivision would dispatch its operations on their own); traced callers use _bounds.
+_compiled_bounds = jax.jit(_bounds, static_argnums=1)
