@@ -7,7 +7,9 @@ bitwise (NaN equal to NaN).
 Usage:
     python experiments/snapshot_solutions.py save OUT.npz [--batch 4096] [--seed 0]
         [--preset paper] [--config "{'method': 'sqp'}"]
-    python experiments/snapshot_solutions.py compare A.npz B.npz
+    python experiments/snapshot_solutions.py compare A.npz B.npz [--not-attempted-nan]
+
+Snapshots saved before a field was renamed are read under its new name (RENAMED).
 """
 
 from __future__ import annotations
@@ -39,13 +41,31 @@ def save(args) -> None:
     )
 
 
+# Fields renamed since a snapshot was saved: old name -> new name.
+RENAMED = {"min_separation": "achieved_separation"}
+# Status codes of scenarios never attempted (INVALID_INPUT, INFEASIBLE), and the fields
+# that are NaN there since they stopped reporting the initial guess's values.
+NOT_ATTEMPTED = (4, 5)
+GUESS_FIELDS = ("cost", "energy", "length")
+
+
+def _load(path: str, not_attempted_nan: bool) -> dict:
+    fields = {RENAMED.get(name, name): value for name, value in np.load(path).items()}
+    if not_attempted_nan:
+        skipped = np.isin(fields["status"], NOT_ATTEMPTED)
+        for name in GUESS_FIELDS:
+            fields[name] = np.where(skipped, np.nan, fields[name])
+    return fields
+
+
 def compare(args) -> int:
-    a, b = np.load(args.a), np.load(args.b)
-    names = sorted(set(a.files) | set(b.files))
+    a = _load(args.a, args.not_attempted_nan)
+    b = _load(args.b, args.not_attempted_nan)
+    names = sorted(set(a) | set(b))
     differ = 0
     for name in names:
-        if name not in a.files or name not in b.files:
-            print(f"{name}: only in {args.a if name in a.files else args.b}")
+        if name not in a or name not in b:
+            print(f"{name}: only in {args.a if name in a else args.b}")
             differ += 1
             continue
         x, y = a[name], b[name]
@@ -68,6 +88,12 @@ def main() -> int:
     comparer = commands.add_parser("compare")
     comparer.add_argument("a")
     comparer.add_argument("b")
+    comparer.add_argument(
+        "--not-attempted-nan",
+        action="store_true",
+        help="set cost, energy and length to NaN where a scenario was not attempted, in "
+        "both files (to compare a snapshot saved before they became NaN there)",
+    )
     args = parser.parse_args()
     if args.command == "save":
         save(args)

@@ -73,7 +73,7 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
         cost=attempted_only(solution.cost),
         energy=attempted_only(solution.energy),
         length=attempted_only(solution.length),
-        achieved_separation=np.asarray(solution.min_separation, np.float64),
+        achieved_separation=np.asarray(solution.achieved_separation, np.float64),
         max_violation=np.asarray(solution.max_violation, np.float64),
         stationarity=np.asarray(solution.stationarity, np.float64),
         inner_iterations=np.asarray(solution.inner_iterations, np.int32),

@@ -34,7 +34,7 @@ def test_single_vehicle_without_active_constraint_is_the_closed_form_optimum():
     np.testing.assert_allclose(
         solution.energy[0], problem.objective(expected[None, None], scen)[0], rtol=1e-9
     )
-    assert float(solution.min_separation[0]) == np.inf
+    assert float(solution.achieved_separation[0]) == np.inf
     dense_check(solution, scen)
 
 

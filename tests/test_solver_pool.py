@@ -77,18 +77,26 @@ def test_infeasible_and_non_finite_scenarios_get_their_status():
     assert int(solution.inner_iterations[1]) == 0
     assert not bool(solution.success[1])
     assert float(solution.max_violation[1]) > 0.6  # 1 - 20/60
-    assert float(solution.min_separation[1]) <= 20.0 + 1e-6
+    assert float(solution.achieved_separation[1]) <= 20.0 + 1e-6
     # Without the screen the solver tries, and fails with its own status.
     tried = solve(broken, config=SolverConfig(screen=False))
     assert not bool(tried.success[1])
     assert int(tried.status[1]) in (Status.STALLED, Status.MAX_ITERATIONS)
     assert int(tried.inner_iterations[1]) > 0
     assert float(tried.max_violation[1]) > 0.6  # 1 - 20/60, less what the margin allows
-    assert float(tried.min_separation[1]) <= 20.0 + 1e-6
+    assert float(tried.achieved_separation[1]) <= 20.0 + 1e-6
     for out in (solution, tried):
         assert int(out.status[2]) == Status.INVALID_INPUT
         assert not bool(out.success[2])
         assert int(out.outer_iterations[2]) == 0
+    # A scenario not attempted has no objective: NaN, as in the table; attempted ones
+    # (the screen off: scenario 1 tried) keep theirs.
+    for name in ("cost", "energy", "length"):
+        assert np.isnan(getattr(solution, name)[1:]).all(), name
+        assert np.isnan(getattr(tried, name)[2]) and np.isfinite(getattr(tried, name)[:2]).all()
+    # The achieved separation's old name reads the same array, with a warning.
+    with pytest.warns(DeprecationWarning, match="achieved_separation"):
+        np.testing.assert_array_equal(solution.min_separation, solution.achieved_separation)
     # The healthy scenario of the same batch is unaffected by its neighbours, and
     # the screen changes nothing for it.
     np.testing.assert_allclose(solution.ctrl[0], solve(good).ctrl[0], atol=1e-6)

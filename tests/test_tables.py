@@ -26,7 +26,7 @@ def test_columns_are_the_solution_per_scenario(solved):
     assert len(frame) == 10 and list(frame["scenario"]) == list(range(10))
     assert len(set(frame.columns)) == len(frame.columns)
     np.testing.assert_array_equal(frame["min_separation"], 60.0)  # required, not achieved
-    np.testing.assert_array_equal(frame["achieved_separation"], np.asarray(sol.min_separation))
+    np.testing.assert_array_equal(frame["achieved_separation"], np.asarray(sol.achieved_separation))
     np.testing.assert_array_equal(frame["success"], np.asarray(sol.success))
     np.testing.assert_array_equal(frame["max_accel"], np.asarray(scen.max_accel))
     names = [jaxbez.Status(int(s)).name for s in sol.status]

@@ -10,6 +10,7 @@ flag.
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -30,7 +31,8 @@ class ReferenceResult(NamedTuple):
     Attributes:
         ctrl: ``(m, n+1, d)`` control points (m). free: ``(m, n-3, d)``.
         cost, energy, length: the minimised objective, energy (m^2/s), length (m).
-        max_violation: largest certified residual (0 passes). min_separation: (m).
+        max_violation: largest certified residual (0 passes). achieved_separation:
+            certified lower bound of the paths' smallest distance (m).
         status: :class:`~jaxbez.solver.Status` mapped from the solver's exit status
             (other SLSQP modes, e.g. "positive directional derivative in line
             search" or "incompatible constraints", are ``STALLED``; IPOPT: see
@@ -50,7 +52,7 @@ class ReferenceResult(NamedTuple):
     energy: float
     length: float
     max_violation: float
-    min_separation: float
+    achieved_separation: float
     status: int
     success: bool
     iterations: int
@@ -58,6 +60,17 @@ class ReferenceResult(NamedTuple):
     time_s: float
     scipy_status: int
     message: str
+
+    @property
+    def min_separation(self) -> float:
+        """Deprecated: :attr:`achieved_separation`, as ``Solution``'s."""
+        warnings.warn(
+            "ReferenceResult.min_separation is now achieved_separation; the old name "
+            "goes in the next release.",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.achieved_separation
 
 
 # The same scaled problem as the JAX solver (jaxbez.solver.rows), with the cold
@@ -115,7 +128,7 @@ def result_at(
         energy=energy,
         length=length,
         max_violation=float(max_violation[0]),
-        min_separation=float(min_sep[0]),
+        achieved_separation=float(min_sep[0]),
         status=int(status),
         success=bool(max_violation[0] <= 0.0),
         iterations=int(iterations),

@@ -24,7 +24,7 @@ from jaxbez._threads import Executor
 from jaxbez.scenarios import FIELDS, Scenario, check_batch
 from jaxbez.solver import _certification, _kernel, _pool, _tracked
 from jaxbez.solver._config import SolverConfig
-from jaxbez.solver._solution import Solution, Status
+from jaxbez.solver._solution import _NOT_ATTEMPTED, Solution, Status
 
 __all__ = ["solve"]
 
@@ -158,7 +158,7 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
     def empty(*shape, dtype=jnp.float64):
         return jnp.zeros((0, *shape), dtype)
 
-    floats = ("cost", "energy", "length", "max_violation", "min_separation", "stationarity")
+    floats = ("cost", "energy", "length", "max_violation", "achieved_separation", "stationarity")
     ints = ("outer_iterations", "inner_iterations", "function_evaluations")
     scalars = {name: empty() for name in floats}
     counts = {name: empty(dtype=lane.steps.dtype) for name in ints}
@@ -271,6 +271,12 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
     def pick(x):
         return jnp.asarray(x[index])
 
+    # A scenario not attempted has no objective of its own (its paths are the guess).
+    attempted = ~np.isin(lane.status[index], _NOT_ATTEMPTED)
+
+    def attempted_only(x):
+        return jnp.asarray(np.where(attempted, x[index], np.nan))
+
     # Multipliers in Constraints.flat's block order (the solver keeps its rows
     # vehicle-major; the separation rows follow as they are), in the true cost's units.
     num_rows = lane.multipliers.shape[1]
@@ -279,11 +285,11 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
     return Solution(
         ctrl=pick(ctrl),
         free=pick(free),
-        cost=pick(cost),
-        energy=pick(energy),
-        length=pick(length),
+        cost=attempted_only(cost),
+        energy=attempted_only(energy),
+        length=attempted_only(length),
         max_violation=pick(max_violation),
-        min_separation=pick(min_sep),
+        achieved_separation=pick(min_sep),
         stationarity=pick(lane.stationarity),
         status=pick(lane.status),
         success=pick(max_violation <= 0.0),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import warnings
 
 import jax
 
@@ -27,6 +28,9 @@ class Status(enum.IntEnum):
 RUNNING = -1
 """The status code of an instance that has not stopped (never in a :class:`Solution`)."""
 
+# The statuses of a scenario that was never attempted: it has no objective of its own.
+_NOT_ATTEMPTED = (int(Status.INVALID_INPUT), int(Status.INFEASIBLE))
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Solution:
@@ -40,14 +44,20 @@ class Solution:
     Attributes:
         ctrl: ``(B, m, n+1, d)`` control points of the returned paths (m).
         free: ``(B, m, n-3, d)`` their free control points (m).
-        cost: ``(B,)`` the objective that was minimised (``energy`` or ``length``).
-        energy: ``(B,)`` total ``sum_k integral |P_k'(tau)|^2 dtau`` (m^2/s).
-        length: ``(B,)`` total arc length (m).
+        cost: ``(B,)`` the objective that was minimised (``energy`` or ``length``);
+            NaN where the scenario was not attempted (``INVALID_INPUT``,
+            ``INFEASIBLE``), as in :func:`jaxbez.tables.columns`.
+        energy: ``(B,)`` total ``sum_k integral |P_k'(tau)|^2 dtau`` (m^2/s); NaN
+            where not attempted.
+        length: ``(B,)`` total arc length (m); NaN where not attempted.
         max_violation: ``(B,)`` largest certified constraint residual ``max(0, g)``
             (dimensionless, no margin; 0 means every constraint holds for every
             ``tau``).
-        min_separation: ``(B,)`` certified lower bound of the smallest path-to-path
-            distance (m; ``inf`` for one vehicle).
+        achieved_separation: ``(B,)`` certified lower bound of the smallest
+            path-to-path distance of the returned paths (m; ``inf`` for one vehicle),
+            to compare with the scenario's required ``min_separation`` (``E_min``).
+            The table's column of the same name. (``min_separation``, its old name,
+            still reads it, with a ``DeprecationWarning``.)
         stationarity: ``(B,)`` inf-norm of the Lagrangian's gradient (scaled
             variables) at the last multiplier estimate.
         status: ``(B,)`` :class:`Status` codes.
@@ -80,7 +90,7 @@ class Solution:
     energy: Array
     length: Array
     max_violation: Array
-    min_separation: Array
+    achieved_separation: Array
     stationarity: Array
     status: Array
     success: Array
@@ -98,7 +108,7 @@ class Solution:
         "energy",
         "length",
         "max_violation",
-        "min_separation",
+        "achieved_separation",
         "stationarity",
         "status",
         "success",
@@ -127,6 +137,18 @@ class Solution:
         """
         check_batch_index(index, len(self), "Solution")
         return Solution(**{name: getattr(self, name)[index] for name in self.fields})
+
+    @property
+    def min_separation(self) -> Array:
+        """Deprecated: :attr:`achieved_separation` (a scenario's ``min_separation`` is
+        its required ``E_min``)."""
+        warnings.warn(
+            "Solution.min_separation is now Solution.achieved_separation (the scenario's "
+            "min_separation is the required E_min); the old name goes in the next release.",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.achieved_separation
 
     @property
     def num_scenarios(self) -> int:
