@@ -14,7 +14,14 @@ import jax
 import jax.export
 import numpy as np
 
-__all__ = ["ENVIRONMENT_VARIABLE", "StoredProgram", "enable_compilation_cache", "kernel_jit"]
+__all__ = [
+    "ENVIRONMENT_VARIABLE",
+    "StoredProgram",
+    "compilation_cache_directory",
+    "enable_by_default",
+    "enable_compilation_cache",
+    "kernel_jit",
+]
 
 ENVIRONMENT_VARIABLE = "JAXBEZ_COMPILATION_CACHE"
 
@@ -24,7 +31,9 @@ def _default_directory() -> pathlib.Path:
     return pathlib.Path(base) / "jaxbez" / f"jax-{jax.__version__}"
 
 
-def enable_compilation_cache(directory=None, *, min_compile_seconds: float = 0.5) -> pathlib.Path:
+def enable_compilation_cache(
+    directory=None, *, min_compile_seconds: float = 0.5, max_bytes: int = 4 * 2**30
+) -> pathlib.Path:
     """Keeps JAX's compiled programs on disk, so that a new process skips compiling.
 
     The solver's kernels take tens of seconds to compile on a laptop CPU; with the
@@ -41,6 +50,9 @@ def enable_compilation_cache(directory=None, *, min_compile_seconds: float = 0.5
             (``~/.cache/...``).
         min_compile_seconds: only programs that took at least this long to compile
             are written (small ones are faster to compile than to load).
+        max_bytes: the cache's size limit; the least recently used entries go first.
+            Writes then take a file lock, so processes that share the directory (a
+            sweep's workers, pytest-xdist's) never read a half-written entry.
 
     Returns:
         The cache directory.
@@ -55,7 +67,37 @@ def enable_compilation_cache(directory=None, *, min_compile_seconds: float = 0.5
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    jax.config.update("jax_compilation_cache_max_size", int(max_bytes))
     return path
+
+
+def compilation_cache_directory() -> pathlib.Path | None:
+    """The directory of this process's persistent compilation cache (``None``: off).
+
+    Set by :func:`enable_compilation_cache`, ``JAXBEZ_COMPILATION_CACHE`` or JAX's own
+    ``JAX_COMPILATION_CACHE_DIR``.
+    """
+    directory = jax.config.jax_compilation_cache_dir
+    return pathlib.Path(directory) if directory else None
+
+
+def enable_by_default(off: bool = False) -> pathlib.Path | None:
+    """The cache of the command line and of a sweep's workers: on by default.
+
+    Off with ``off`` (``--no-cache``) or ``JAXBEZ_COMPILATION_CACHE=0``; the directory
+    of ``JAXBEZ_COMPILATION_CACHE`` if it names one, else the default; a cache this
+    process already has (``JAX_COMPILATION_CACHE_DIR``, an earlier call) is kept.
+
+    Returns:
+        The cache directory, or ``None`` when off.
+    """
+    value = os.environ.get(ENVIRONMENT_VARIABLE, "").strip()
+    if off or value.lower() in ("0", "false", "no"):
+        return None
+    current = compilation_cache_directory()
+    if current is not None:
+        return current
+    return enable_compilation_cache(None if value.lower() in ("", "1", "true", "yes") else value)
 
 
 def enable_from_environment() -> None:

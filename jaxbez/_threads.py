@@ -194,12 +194,15 @@ class Executor:
             if item is None:
                 return
             future, fn, args = item
-            if not future.set_running_or_notify_cancel():
-                continue
-            try:
-                future.set_result(fn(*args))
-            except BaseException as error:  # handed to the waiting thread
-                future.set_exception(error)
+            del item
+            if future.set_running_or_notify_cancel():
+                try:
+                    future.set_result(fn(*args))
+                except BaseException as error:  # handed to the waiting thread
+                    future.set_exception(error)
+            # An idle thread holds no arrays: their C++ destructors run here, not at
+            # this thread's teardown (see join).
+            del future, fn, args
 
     def submit(self, fn: Callable, *args) -> Future:
         """``fn(*args)`` on a thread: its future."""
@@ -216,8 +219,21 @@ class Executor:
         for _ in self._threads:
             self._work.put(None)
 
+    def join(self, timeout: float = 10.0) -> None:
+        """Waits (at most ``timeout`` seconds each) for the closed threads to end.
+
+        A daemon thread still ending when the interpreter shuts down is unwound by
+        force; if it is inside a C++ destructor then (a JAX array's), the process
+        aborts (``terminate called after throwing an instance of ''``). Joined
+        threads cannot be.
+        """
+        for thread in self._threads:
+            thread.join(timeout)
+
     def __enter__(self) -> Executor:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, traceback) -> None:
         self.close()
+        if exc_type is None:  # idle threads end at once; after an error, do not wait
+            self.join()

@@ -86,7 +86,11 @@ def wilson_interval(successes: int, trials: int, *, confidence: float = 0.95):
     p = successes / trials
     centre = (p + z**2 / (2 * trials)) / (1 + z**2 / trials)
     half = z / (1 + z**2 / trials) * np.sqrt(p * (1 - p) / trials + z**2 / (4 * trials**2))
-    return max(0.0, float(centre - half)), min(1.0, float(centre + half))
+    # At 0 (or all) successes the end is exactly 0 (1): centre and half agree, which
+    # float rounding would leave a few ulps off.
+    low = 0.0 if successes == 0 else max(0.0, float(centre - half))
+    high = 1.0 if successes == trials else min(1.0, float(centre + half))
+    return low, high
 
 
 class Agreement(NamedTuple):

@@ -6,11 +6,13 @@ Argument parsing only; the work is done by library functions.
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import sys
 import time
 
 import jaxbez
+from jaxbez._cache import enable_by_default
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -201,16 +203,21 @@ def _sweep(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"jaxbez sweep: {error}", file=sys.stderr)
         return 2
+    except sweep.SweepInterrupted as stopped:
+        print(f"jaxbez sweep: {stopped}", file=sys.stderr, flush=True)
+        if stopped.dropped:  # threads may still be inside a compiled call: no shutdown
+            sys.stdout.flush()
+            os._exit(stopped.exit_code)
+        return stopped.exit_code
     except KeyboardInterrupt:
         return 130
-    if not args.quiet:
-        solved = int(result.summary["successes"].sum())
-        print(
-            f"[jaxbez sweep] done: {solved} of {spec.total} verified solved; "
-            f"{result.chunks_run} chunks run in {result.seconds:.0f} s; "
-            f"{pathlib.Path(args.out) / 'summary.csv'}",
-            flush=True,
-        )
+    solved = int(result.summary["successes"].sum())
+    print(  # the one line --quiet keeps
+        f"[jaxbez sweep] done: {solved} of {spec.total} verified solved; "
+        f"{result.chunks_run} chunks run in {result.seconds:.0f} s; "
+        f"{pathlib.Path(args.out) / 'summary.csv'}",
+        flush=True,
+    )
     return 0
 
 
@@ -255,7 +262,9 @@ def _add_sweep(commands) -> None:
         description="Solves per_cell scenarios for every cell of a grid (and/or a design over "
         "ranges) of preset parameters, in chunks written to DIR/results.parquet as they "
         "finish; the same command on the same DIR resumes. Also writes DIR/sweep.toml, "
-        "DIR/summary.csv and figures. docs/sweeps.md has examples.",
+        "DIR/summary.csv and figures. docs/sweeps.md has examples. A first SIGINT "
+        "(Ctrl-C), SIGTERM or SIGUSR1 finishes and writes the chunks in flight, a second "
+        "drops them; the exit code is then 128 + the signal's number (130, 143, 138).",
     )
     sweep.add_argument("--spec", help="a sweep.toml (instead of the options below)")
     sweep.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
@@ -295,7 +304,11 @@ def _add_sweep(commands) -> None:
         help="a jaxbez.SolverConfig option, e.g. num_starts=2, method=sqp or "
         "method.qp_iterations=8 (repeatable; docs/generated/options.md lists them)",
     )
-    sweep.add_argument("--chunk-size", type=int, help="scenarios per chunk (default: 4096)")
+    sweep.add_argument(
+        "--chunk-size",
+        type=int,
+        help="scenarios per chunk (default: about an eighth of the sweep, 256 to 4096)",
+    )
     sweep.add_argument("--out", required=True, help="output directory (resumed if it exists)")
     sweep.add_argument(
         "--executor",
@@ -306,7 +319,9 @@ def _add_sweep(commands) -> None:
     sweep.add_argument("--workers", type=int, help="dask: local worker processes (default 2)")
     sweep.add_argument("--address", help="dask: a scheduler address instead of a local cluster")
     sweep.add_argument("--no-figures", action="store_true", help="do not draw the figures")
-    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.add_argument(
+        "--quiet", action="store_true", help="no progress bar or header (the final line stays)"
+    )
     sweep.set_defaults(run=_sweep)
 
 
@@ -326,6 +341,13 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command")
     for add in (_add_paper, _add_sweep, _add_demo):
         add(commands)
+    for command in commands.choices.values():
+        command.add_argument(
+            "--no-cache",
+            action="store_true",
+            help="do not keep compiled programs on disk (default: kept in "
+            "~/.cache/jaxbez, or $JAXBEZ_COMPILATION_CACHE; =0 there turns it off too)",
+        )
     return parser
 
 
@@ -335,6 +357,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    # A later run (a resume, the same experiment again) loads the compiled solver
+    # instead of compiling it: seconds instead of tens of seconds.
+    enable_by_default(off=args.no_cache)
     return args.run(args)
 
 

@@ -26,6 +26,12 @@ def test_wilson_interval_matches_scipy(k, n, confidence):
     )
 
 
+@pytest.mark.parametrize("n", [1, 7, 252, 10**5])
+def test_wilson_interval_ends_are_exact_at_none_and_all(n):
+    assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(0, n)[1] > 0.0
+    assert wilson_interval(n, n)[1] == 1.0 and wilson_interval(n, n)[0] < 1.0
+
+
 def test_agreement_and_objective_differences():
     first = np.array([1, 1, 0, 0, 1], bool)
     second = np.array([1, 0, 1, 0, 1], bool)

@@ -1,6 +1,8 @@
 """Tests of jaxbez._cache: stored programs beside the persistent compilation cache."""
 
 import os
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -157,3 +159,33 @@ def test_old_entries_of_a_kernel_are_pruned_and_used_ones_kept(cache_dir):
     assert {p.name for p in old[-(_cache.KEEP_PER_NAME - 1) :]} <= kept  # the newest old ones
     assert not {p.name for p in old[:5]} & kept
     assert other.exists()
+
+
+def _default_cache_in_a_new_process(tmp_path, **env) -> str:
+    """What ``enable_by_default`` gives in a fresh process without a configured cache."""
+    environment = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    environment.pop("JAXBEZ_COMPILATION_CACHE", None)
+    environment.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), **env)
+    code = (
+        "import jax; from jaxbez import _cache; print(_cache.enable_by_default()); "
+        "print(jax.config.jax_compilation_cache_max_size)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=environment, capture_output=True, text=True, check=True
+    )
+    return done.stdout.split()
+
+
+def test_the_command_lines_cache_is_on_by_default_bounded_and_can_be_turned_off(tmp_path):
+    directory, limit = _default_cache_in_a_new_process(tmp_path)
+    assert directory == str(tmp_path / "xdg" / "jaxbez" / f"jax-{jax.__version__}")
+    assert int(limit) == 4 * 2**30  # bounded: LRU eviction, writes under a file lock
+    assert _default_cache_in_a_new_process(tmp_path, JAXBEZ_COMPILATION_CACHE="0")[0] == "None"
+    named = str(tmp_path / "mine")
+    assert _default_cache_in_a_new_process(tmp_path, JAXBEZ_COMPILATION_CACHE=named)[0] == named
+    # A cache the process has (here the test run's) is kept; --no-cache turns it off.
+    from jaxbez import _cache, cli
+
+    assert _cache.enable_by_default() == _cache.compilation_cache_directory() is not None
+    assert _cache.enable_by_default(off=True) is None
+    assert cli.build_parser().parse_args(["sweep", "--out", "x", "--no-cache"]).no_cache

@@ -86,3 +86,25 @@ def test_the_readme_quick_start_runs():
     exec(compile(blocks[0], "README.md", "exec"), namespace)
     assert namespace["solution"].num_scenarios == 64
     assert len(namespace["frame"]) == 64
+
+
+@pytest.mark.slow
+def test_the_testing_pages_example_passes_as_written(tmp_path):
+    """docs/testing.md's example test file, run by pytest as a user would (the plugin's
+    fixtures, SLSQP as the reference)."""
+    import subprocess
+    import sys
+
+    text = (ROOT / "docs" / "testing.md").read_text()
+    example = text.split("## A full example", 1)[1]
+    block = re.search(r"```python\n(.*?)```", example, re.S).group(1)
+    assert "assert_matches_reference" in block and "def test_" in block
+    (tmp_path / "test_against_slsqp.py").write_text(block)
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", "-rA"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert "2 passed" in done.stdout

@@ -47,6 +47,7 @@ def uninterrupted(tmp_path_factory):
         (dict(grid={"max_accel": [0.4, -0.8]}), "axis max_accel, value -0.8: max_accel must be"),
         (dict(grid={"max_accel": [0.4, "fast"]}), "axis max_accel: value 'fast' is not a number"),
         (dict(grid={"max_accel": [0.4, 0.4]}), "axis max_accel repeats a value"),
+        (dict(grid={"final_heading": [40, 400]}), r"repeats a heading: .* \[40.0, 40.0\]"),
         (dict(grid={"num_vehicles": [2, 3]}), "axis num_vehicles: it changes array shapes"),
         (dict(grid={"ring_radius": [1e3]}), r"axis ring_radius, value 1000.0: .*'paper'"),
         (dict(ranges={"max_accel": [0.8, 0.4]}, num_points=4), "axis max_accel: .* low < high"),
@@ -210,10 +211,9 @@ def test_resume_runs_only_the_missing_chunks_and_a_changed_spec_is_an_error(
         sweep.run(changed, copy, progress=False)
 
 
-def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupted, tmp_path):
-    out, _ = uninterrupted
-    target = tmp_path / "killed"
-    command = [
+def _cli_sweep(target) -> list:
+    """``jaxbez sweep`` of SMALL into ``target``, as a command line."""
+    return [
         sys.executable,
         "-m",
         "jaxbez.cli",
@@ -232,12 +232,23 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupt
         str(target),
         "--quiet",
     ]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _start_and_wait_for_a_part(target):
+    """The sweep in a subprocess, once its first chunk is on disk."""
+    process = subprocess.Popen(_cli_sweep(target), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     parts = target / "results.parquet"
     deadline = time.monotonic() + 300
     while not list(parts.glob("part-*.parquet")) and time.monotonic() < deadline:
         assert process.poll() is None, process.stderr.read().decode()
         time.sleep(0.02)
+    return process, parts
+
+
+def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupted, tmp_path):
+    out, _ = uninterrupted
+    target = tmp_path / "killed"
+    process, parts = _start_and_wait_for_a_part(target)
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     written = len(list(parts.glob("part-*.parquet")))
@@ -249,11 +260,62 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(uninterrupt
     )
 
 
+@pytest.mark.parametrize(
+    ("signal_name", "twice"), [("SIGINT", False), ("SIGTERM", False), ("SIGUSR1", True)]
+)
+def test_a_signal_stops_the_sweep_cleanly_with_its_exit_code(
+    uninterrupted, tmp_path, signal_name, twice
+):
+    """The first signal finishes the chunks in flight (no new one starts), a second
+    drops them; either way whole chunks only, the exit code 128 + the signal's number,
+    and no abort at exit (134); a resume gives the uninterrupted dataset."""
+    out, _ = uninterrupted
+    target = tmp_path / signal_name
+    number = getattr(signal, signal_name)
+    process, parts = _start_and_wait_for_a_part(target)
+    os.kill(process.pid, number)
+    if twice:
+        time.sleep(0.2)  # the first handler has run
+        os.kill(process.pid, number)
+    _, stderr = process.communicate(timeout=300)
+    stderr = stderr.decode()
+    assert process.returncode == 128 + number == sweep.EXIT_CODES[signal_name], stderr
+    assert f"{signal_name} received; finishing the chunks in flight" in stderr
+    assert f"stopped by {signal_name}:" in stderr and "chunks left" in stderr
+    written = len(list(parts.glob("part-*.parquet")))
+    # Stopped before the end (chunks of 3 scenarios take a fraction of a second each, so
+    # a few may finish before the signal is handled), whole chunks only, and the
+    # message counts what is left.
+    assert 1 <= written < 6 and not list(parts.glob(".part-*")), written
+    assert f"{6 - written} of 6 chunks left" in stderr
+    result = sweep.run(SweepSpec(**SMALL), target, progress=False, figures=False)
+    assert result.chunks_run == 6 - written
+    pd.testing.assert_frame_equal(
+        frame(target).drop(columns=MEASURED), frame(out).drop(columns=MEASURED)
+    )
+
+
+def test_default_chunks_are_an_eighth_of_the_sweep_and_progress_counts_scenarios(tmp_path):
+    assert [sweep.default_chunk_size(n) for n in (1, 2048, 8192, 10**5)] == [256, 256, 1024, 4096]
+    assert SweepSpec(per_cell=512, grid={"max_accel": [0.4, 0.8]}).num_chunks == 4
+    assert SweepSpec(**SMALL).chunk_size == 3  # given: kept
+    # The local executor reports a chunk's scenarios as they finish (a scenario's
+    # starts one by one, as fractions), adding up to the chunk.
+    seen = []
+    spec = SweepSpec(**SMALL)
+    results = sweep.LocalExecutor().map(spec, [0], progress=lambda c, n: seen.append((c, n)))
+    [(chunk, columns)] = list(results)
+    assert chunk == 0 and {c for c, _ in seen} == {0}
+    assert sum(n for _, n in seen) == pytest.approx(len(columns["cell"]))
+
+
 def test_cli_spec_file_and_errors(uninterrupted, tmp_path, capsys):
     out, _ = uninterrupted
     from jaxbez import cli
 
     assert cli.main(["sweep", "--spec", str(out / "sweep.toml"), "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out  # --quiet: no header, the final line only
+    assert printed.startswith("[jaxbez sweep] done:") and printed.count("\n") == 1
     assert cli.main(["sweep", "--grid", "max_accel=0.4,-1", "--out", str(tmp_path / "x")]) == 2
     assert "axis max_accel, value -1.0" in capsys.readouterr().err
     assert cli.main(["sweep", "--spec", "s.toml", "--per-cell", "3", "--out", "x"]) == 2

@@ -62,8 +62,40 @@ def test_a_reference_stopped_short_of_a_minimum_fails(solved):
     guess = np.asarray(problem.initial_guess(scen, "45deg"))  # not a minimum
     cost = np.asarray(problem.objective(guess, scen, "energy"))
     short = testing.References(guess, cost, np.asarray(sol.success))
-    with pytest.raises(AssertionError, match="the reference's answer improves when polished"):
+    with pytest.raises(AssertionError, match="the reference's answer polished by jaxbez") as error:
         assert_matches_reference(scen, sol, short, rtol=1e-3)
+    # The message gives both objectives and the polished one, jaxbez's below the guess's.
+    line = next(x for x in str(error.value).splitlines() if "polished by jaxbez" in x)
+    polished = float(line.rsplit(": ", 1)[1])
+    k = int(line.split("scenario ")[1].split(":")[0])
+    assert polished < cost[k] * (1 - 1e-3) and f"reference {cost[k]:.6g}" in line
+    # As a test of jaxbez (fail_on="jaxbez") the reference's shortfall is reported, not
+    # failed; the polish and the shortfall are in the Comparison.
+    comparison = assert_matches_reference(scen, sol, short, rtol=1e-3, fail_on="jaxbez")
+    assert comparison.reference_short.any()
+    np.testing.assert_array_equal(comparison.reference_short, comparison.not_a_minimum)
+    shortfall = np.flatnonzero(comparison.reference_short)
+    assert np.all(comparison.polished[shortfall] < cost[shortfall])
+
+
+def test_bad_arguments_of_the_assertions_fail_clearly(solved):
+    scen, sol = solved
+    refs = testing.References(np.asarray(sol.free), np.asarray(sol.cost), np.asarray(sol.success))
+    for rtol in (-1.0, np.nan, "1e-3"):
+        with pytest.raises(ValueError, match="rtol must be a finite number >= 0"):
+            assert_matches_reference(scen, sol, refs, rtol=rtol)
+    with pytest.raises(ValueError, match="fail_on must be"):
+        assert_matches_reference(scen, sol, refs, fail_on="reference")
+    with pytest.raises(TypeError, match="reference must be a list"):
+        assert_matches_reference(scen, sol, {"cost": refs.cost})
+    first = np.flatnonzero(refs.success)[0]
+    nan_cost = refs._replace(cost=np.where(np.arange(len(refs.cost)) == first, np.nan, refs.cost))
+    with pytest.raises(ValueError, match=rf"without a finite cost: scenarios \[{first}\]"):
+        assert_matches_reference(scen, sol, nan_cost)
+    ctrl = np.asarray(sol.ctrl)
+    for where in ([False], [5] * len(sol), np.ones(len(sol), int)):
+        with pytest.raises(ValueError, match="where must be a"):
+            assert_paths_verified(scen, ctrl, where=where)
 
 
 @pytest.mark.slow

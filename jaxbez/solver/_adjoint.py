@@ -90,6 +90,25 @@ def _checked(scenarios: Scenario, solution: Solution, config: SolverConfig | Non
     return cfg, tuple(jax.lax.stop_gradient(jnp.asarray(x)) for x in constants)
 
 
+def _padded_size(total: int) -> int:
+    """The batch size the derivative kernels compile for: the next power of two, at
+    least 8, so that every batch size in ``(size/2, size]`` shares one compilation."""
+    return max(8, 1 << max(total - 1, 0).bit_length())
+
+
+def _padded(batch, total: int):
+    """Every leaf of ``batch`` with its leading axis ``total`` padded to
+    :func:`_padded_size` by repeating row 0 (traced is fine: the padding is not
+    differentiated into, and the result is sliced back to ``total`` rows)."""
+    extra = _padded_size(total) - total
+
+    def pad(x):
+        x = jnp.asarray(x)
+        return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)]) if extra else x
+
+    return jax.tree.map(pad, batch)
+
+
 def _refined(scenarios, free, trackers, config):
     refine = functools.partial(lag.refined_trackers, config=config)
     return jax.vmap(refine)(free, jax.lax.stop_gradient(scenarios), trackers)
@@ -142,7 +161,9 @@ def derivative_status(
         max_active: candidate active rows per scenario (default ``2 N``).
     """
     cfg, constants = _checked(scenarios, solution, config)
-    return _status(cfg, max_active, scenarios, *constants, solution.success, solution.status)
+    total = scenarios.batch_shape[0]
+    batch = _padded((scenarios, *constants, solution.success, solution.status), total)
+    return _status(cfg, max_active, *batch)[:total]
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
@@ -202,7 +223,9 @@ def optimal_cost(
     """
     cfg, constants = _checked(scenarios, solution, config)
     cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
-    return _optimal_cost(cfg, scenarios, *constants, cost, solution.success, solution.status)
+    total = scenarios.batch_shape[0]
+    batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
+    return _optimal_cost(cfg, *batch)[:total]
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -221,7 +244,9 @@ def sensitivity(
     is ``d cost*_b / d max_accel_b`` (m^2/s per m/s^2 for the energy). The
     pytree is not validated (derivatives need not be valid scenario data); read
     its fields, or :meth:`~jaxbez.scenarios.Scenario.as_numpy` it. NaN for the
-    scenarios :func:`optimal_cost` marks.
+    scenarios :func:`optimal_cost` marks. The derivative kernels are compiled for
+    batch sizes padded to a power of two (at least 8): a new batch size in the same
+    range reuses the compilation.
     """
     return jax.grad(lambda s: jnp.sum(optimal_cost(s, solution, config=config)))(scenarios)
 
@@ -285,7 +310,9 @@ def optimal_free(
         ``(B, m, n-3, d)`` free control points (m).
     """
     cfg, constants = _checked(scenarios, solution, config)
-    return _optimal_free(cfg, max_active, scenarios, *constants, solution.success, solution.status)
+    total = scenarios.batch_shape[0]
+    batch = _padded((scenarios, *constants, solution.success, solution.status), total)
+    return _optimal_free(cfg, max_active, *batch)[:total]
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))

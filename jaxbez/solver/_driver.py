@@ -175,7 +175,9 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
     )
 
 
-def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -> Solution:
+def solve(
+    scenarios: Scenario, *, config: SolverConfig | None = None, x0=None, on_progress=None
+) -> Solution:
     """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
 
     Args:
@@ -186,6 +188,10 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
             follow as usual). A start with non-finite values is
             ``INVALID_INPUT``. For a finite-difference check, a continuation or a
             polish of another solver's answer.
+        on_progress: optional ``callable(runs)``, called (from the solve's threads) with
+            the number of runs (scenario x start) that just finished, ``B *
+            num_starts`` in all: for a progress display of the caller's own (the
+            sweep's bar counts its scenarios with it).
 
     Returns:
         A :class:`Solution` with leading axis ``B`` (an empty batch gives an empty
@@ -212,6 +218,8 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
     cfg = SolverConfig() if config is None else config
     if not isinstance(cfg, SolverConfig):
         raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
+    if on_progress is not None and not callable(on_progress):
+        raise TypeError(f"on_progress must be callable; got {type(on_progress).__name__}.")
     _refuse_tracers(scenarios, x0)
     check_batch(scenarios)
     total, starts = scenarios.batch_shape[0], cfg.num_starts
@@ -227,7 +235,7 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
         host = jax.tree.map(np.asarray, scenarios)
         instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
         screened = np.repeat(screen(scenarios, cfg), starts)
-        state, x0 = _run(x0, instances, screened, cfg, executor)
+        state, x0 = _run(x0, instances, screened, cfg, executor, on_progress)
         invalid = state.lane.status == int(Status.INVALID_INPUT)
         x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it
         free = x0 + cfg.length_scale * state.lane.z.reshape(x0.shape)
@@ -235,11 +243,20 @@ def solve(scenarios: Scenario, *, config: SolverConfig | None = None, x0=None) -
     return _assemble(scenarios, cfg, state.lane, free, checked)
 
 
-def _run(x0, instances, screened, config: SolverConfig, executor: Executor):
+class _Callback:
+    """A progress callable behind the bar's interface (``update``, ``close``)."""
+
+    def __init__(self, fn):
+        self.update, self.close = fn, lambda: None
+
+
+def _run(x0, instances, screened, config: SolverConfig, executor: Executor, on_progress=None):
     """Every instance on the pool (the screened ones not attempted), with the progress
     bar; the kernels compile in the background, in the order they are used."""
     progress = None
-    if config.progress:
+    if on_progress is not None:
+        progress = _Callback(on_progress)
+    elif config.progress:
         from tqdm.auto import tqdm
 
         progress = tqdm(total=len(x0), desc="jaxbez.solve", unit="run")

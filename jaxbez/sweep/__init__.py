@@ -20,24 +20,29 @@ Examples:
 
 The package's private modules: ``_spec`` (the spec, its cells and TOML form),
 ``_work`` (one chunk: draw, solve, rows), ``_store`` (the directory and its atomic
-writes), ``_executors`` (local, Dask), ``_summary``, ``_figures`` and ``_engine``.
+writes), ``_executors`` (local, Dask), ``_stop`` (the signals), ``_summary``,
+``_figures`` and ``_engine``.
 """
 
 from jaxbez.sweep._engine import SweepResult, run
 from jaxbez.sweep._executors import EXECUTORS, DaskExecutor, LocalExecutor
 from jaxbez.sweep._figures import write_figures
-from jaxbez.sweep._spec import SweepSpec, load_spec
+from jaxbez.sweep._spec import SweepSpec, default_chunk_size, load_spec
+from jaxbez.sweep._stop import EXIT_CODES, SweepInterrupted
 from jaxbez.sweep._store import read_results
 from jaxbez.sweep._summary import pooled, summarize
 from jaxbez.sweep._work import chunk_scenarios
 
 __all__ = [
     "EXECUTORS",
+    "EXIT_CODES",
     "DaskExecutor",
     "LocalExecutor",
+    "SweepInterrupted",
     "SweepResult",
     "SweepSpec",
     "chunk_scenarios",
+    "default_chunk_size",
     "load_spec",
     "pooled",
     "read_results",

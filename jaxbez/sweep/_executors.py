@@ -15,13 +15,13 @@ raise). Each worker process keeps JAX's compiled solver between chunks.
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import logging
 import uuid
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 
+from jaxbez._cache import compilation_cache_directory
 from jaxbez._threads import Executor
 from jaxbez.sweep._spec import SweepSpec
 from jaxbez.sweep._work import run_chunk
@@ -38,7 +38,8 @@ class LocalExecutor(contextlib.AbstractContextManager):
     fewer groups are occupied and cores idle, so a second chunk in flight fills the
     tail. Results do not depend on it (a scenario's result depends on its data and the
     config only). At most ``concurrent`` chunks are computed or waiting at once, which
-    bounds the memory; a stop (Ctrl-C) lets no new chunk start.
+    bounds the memory; a stop request lets no new chunk start. ``progress(chunk,
+    scenarios)``, if given to :meth:`map`, is called as a chunk's scenarios finish.
 
     Args:
         concurrent: chunks in flight (default 2; 1 runs them one after another).
@@ -49,16 +50,23 @@ class LocalExecutor(contextlib.AbstractContextManager):
             raise ValueError(f"concurrent must be an int >= 1; got {concurrent!r}.")
         self.concurrent = concurrent
 
-    def map(self, spec: SweepSpec, chunks: Iterable[int]) -> Iterator[tuple[int, dict]]:
-        todo = collections.deque(chunks)
+    def map(
+        self, spec: SweepSpec, chunks: Iterable[int], progress=None
+    ) -> Iterator[tuple[int, dict]]:
+        # `chunks` is read lazily: a chunk starts only once the caller has taken a
+        # result, and an iterator that ends (a stop request) lets the ones in flight
+        # finish. jaxbez's executor: daemon threads, so a stop at once does not wait.
+        todo = iter(chunks)
         running: dict[Future, int] = {}
-        # jaxbez's executor (daemon threads: a stopped sweep exits without waiting for the
-        # chunk in flight); a chunk starts only once the caller has taken a result.
         with Executor(self.concurrent, name="jaxbez-sweep-chunk") as threads:
-            while todo or running:
-                while todo and len(running) < self.concurrent:
-                    chunk = todo.popleft()
-                    running[threads.submit(run_chunk, spec, chunk)] = chunk
+            while True:
+                while len(running) < self.concurrent:
+                    chunk = next(todo, None)
+                    if chunk is None:
+                        break
+                    running[threads.submit(run_chunk, spec, chunk, progress)] = chunk
+                if not running:
+                    return
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in sorted(done, key=running.get):
                     yield running.pop(future), future.result()
@@ -107,16 +115,22 @@ class DaskExecutor(contextlib.AbstractContextManager):
         return self._client
 
     def map(self, spec: SweepSpec, chunks: Iterable[int]) -> Iterator[tuple[int, dict]]:
+        # `chunks` is read lazily, as chunks finish: an iterator that ends (a stop
+        # request) lets the ones in flight finish.
         from distributed import as_completed
 
         pending = iter(chunks)
         width = max(1, self._in_flight * len(self._client.scheduler_info()["workers"]))
+
+        cache = compilation_cache_directory()  # the workers keep their compilations there too
 
         def submit(chunk):
             return self._client.submit(
                 run_chunk,
                 spec,
                 chunk,
+                None,
+                None if cache is None else str(cache),
                 key=f"jaxbez-chunk-{chunk}-{self._token}",
                 retries=self._retries,
                 pure=False,

@@ -14,7 +14,7 @@ from jaxbez import scenarios
 from jaxbez.solver import SolverConfig
 from jaxbez.sweep import _toml
 
-__all__ = ["SweepSpec", "load_spec"]
+__all__ = ["SweepSpec", "default_chunk_size", "load_spec"]
 
 SEED_POLICIES = ("common", "independent")
 SAMPLINGS = ("lhs", "random")
@@ -32,6 +32,20 @@ def _number(axis: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"axis {axis}: value {value!r} is not a number.")
     return float(value)
+
+
+# Axes that are angles in degrees: two values a multiple of 360 apart are one cell.
+_HEADING_AXES = ("start_heading", "final_heading")
+
+
+def default_chunk_size(total: int) -> int:
+    """Scenarios per chunk when a spec gives none: about ``total / 8``, rounded up to a
+    multiple of 256 (the solver's lanes) and kept in ``[256, 4096]``.
+
+    Eight chunks or more let a stopped sweep keep most of its work and move its
+    progress bar on Dask; 4096 bounds the memory of one ``solve``.
+    """
+    return int(min(4096, max(256, 256 * -(-total // (8 * 256)))))
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -62,8 +76,10 @@ class SweepSpec:
         seeds: the seed policy, ``"common"`` or ``"independent"``.
         overrides: preset parameters fixed for the whole sweep.
         solver: the :class:`~jaxbez.SolverConfig` of every chunk.
-        chunk_size: scenarios per chunk (one ``solve`` call, one file written); it
-            bounds the memory of a run.
+        chunk_size: scenarios per chunk (one ``solve`` call, one file written, the
+            unit of resume and of progress on Dask); it bounds the memory of a run.
+            ``None`` (the default): about an eighth of the sweep, a multiple of 256
+            between 256 and 4096 (:func:`default_chunk_size`).
     """
 
     preset: str = "paper"
@@ -76,11 +92,13 @@ class SweepSpec:
     seeds: str = "common"
     overrides: dict = dataclasses.field(default_factory=dict)
     solver: SolverConfig = dataclasses.field(default_factory=SolverConfig)
-    chunk_size: int = 4096
+    chunk_size: int | None = None
 
     def __post_init__(self):
         for name, least in (("per_cell", 1), ("chunk_size", 1), ("num_points", 0)):
             value = getattr(self, name)
+            if name == "chunk_size" and value is None:
+                continue
             if not _is_int(value) or value < least:
                 raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
         if not _is_int(self.seed) or not 0 <= self.seed < 2**63:
@@ -102,6 +120,8 @@ class SweepSpec:
             raise ValueError("ranges need num_points >= 1 (the design's points).")
         if self.num_points and not self.ranges:
             raise ValueError("num_points needs ranges to place its points in.")
+        if self.chunk_size is None:
+            object.__setattr__(self, "chunk_size", default_chunk_size(self.total))
 
     # -- validation ------------------------------------------------------------------
     def _check_value(self, axis: str, value, base: dict) -> None:
@@ -135,6 +155,12 @@ class SweepSpec:
             values = [_number(axis, v) for v in values]
             if len(set(values)) != len(values):
                 raise ValueError(f"axis {axis} repeats a value: {values}.")
+            if axis in _HEADING_AXES:  # degrees: 400 is the heading 40
+                turns = [v % 360.0 for v in values]
+                if len(set(turns)) != len(turns):
+                    raise ValueError(
+                        f"axis {axis} repeats a heading: {values} degrees are {turns} modulo 360."
+                    )
             for value in values:
                 self._check_value(axis, value, self.overrides)
             grid[axis] = values

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 
 import numpy as np
 
 from jaxbez import scenarios, tables
+from jaxbez._cache import compilation_cache_directory, enable_compilation_cache
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import Solution, solve
 from jaxbez.sweep._spec import SweepSpec
@@ -80,14 +82,29 @@ def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: floa
     return columns
 
 
-def run_chunk(spec: SweepSpec, chunk: int) -> dict:
+def run_chunk(spec: SweepSpec, chunk: int, progress=None, cache: str | None = None) -> dict:
     """Draws, solves and tabulates chunk ``chunk`` of ``spec`` (the unit of work).
+
+    ``progress``, if given, is called with ``(chunk, scenarios)`` as the chunk's
+    scenarios finish (fractions: a scenario's starts finish one by one). ``cache``: a
+    compilation cache directory for a worker process that has none yet (the driver's:
+    every worker then compiles the solver once per machine, not once per process).
 
     Returns:
         The chunk's columns (:func:`chunk_rows`); ``time_s`` is the chunk's wall time
         (draw and solve) divided by its rows.
     """
+    if cache is not None and compilation_cache_directory() is None:
+        with contextlib.suppress(OSError):  # a directory this machine cannot write
+            enable_compilation_cache(cache)
     begin = time.perf_counter()
     scen, cell, index = chunk_scenarios(spec, chunk)
-    solution = solve(scen, config=dataclasses.replace(spec.solver, progress=False))
+    config = dataclasses.replace(spec.solver, progress=False)
+    report = None
+    if progress is not None:
+
+        def report(runs):
+            progress(chunk, runs / config.num_starts)
+
+    solution = solve(scen, config=config, on_progress=report)
     return chunk_rows(spec, chunk, scen, cell, index, solution, time.perf_counter() - begin)

@@ -37,10 +37,19 @@ def assert_paths_verified(scenarios: Scenario, ctrl, *, where=None, **options) -
             constraints with their margins, e.g. ``scenario 5: separation -0.031
             (paths 58.1 m apart, E_min 60 m)``.
     """
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper
     check_batch(scenarios)
+    total = scenarios.batch_shape[0]
+    if where is not None:
+        where = np.asarray(where)
+        if where.dtype != bool or where.shape != (total,):
+            raise ValueError(
+                f"where must be a ({total},) bool mask of the scenarios to check; got "
+                f"{where.dtype} of shape {where.shape}."
+            )
     result = verifier.verify(scenarios, ctrl, **options)
     passed = np.asarray(result.passed)
-    mask = np.ones_like(passed) if where is None else np.asarray(where, bool)
+    mask = np.ones_like(passed) if where is None else where
     failing = np.flatnonzero(mask & ~passed)
     if not len(failing):
         return
@@ -101,15 +110,21 @@ class Comparison:
             worse answer with the other solver does not improve it: two local minima.
         not_a_minimum: common successes where the polish did improve the worse
             answer: one solver stopped short of a minimum (the failures).
+        reference_short: the part of ``not_a_minimum`` where the worse answer was
+            the reference's (not a failure with ``fail_on="jaxbez"``).
         relative_difference: ``(B,)`` ``(jax - reference) / |reference|`` (NaN
             outside ``common``).
+        polished: ``(B,)`` the worse answer's objective after the other solver's
+            polish (``inf`` where the polish failed the check, NaN where none ran).
     """
 
     common: np.ndarray
     same: np.ndarray
     other_minimum: np.ndarray
     not_a_minimum: np.ndarray
+    reference_short: np.ndarray
     relative_difference: np.ndarray
+    polished: np.ndarray
 
 
 def _polish_with_jax(scenarios, free, config):
@@ -135,6 +150,7 @@ def assert_matches_reference(
     rtol: float = 1e-3,
     config: SolverConfig | None = None,
     method: str = "SLSQP",
+    fail_on: str = "either",
 ) -> Comparison:
     """Asserts that ``solution`` and a reference solver agree where both succeed.
 
@@ -154,49 +170,91 @@ def assert_matches_reference(
             ``SolverConfig()``), used by both polishes.
         method: the reference's method for its polish, one of
             :data:`jaxbez.reference.METHODS` (``"ipopt"`` needs CasADi).
+        fail_on: ``"either"`` fails when either solver stopped short of a minimum
+            (a comparison of the two); ``"jaxbez"`` only when jaxbez did: a test
+            *of jaxbez*, where a reference that stopped short is reported in the
+            :class:`Comparison` (``reference_short``), not failed.
 
     Returns:
         A :class:`Comparison`.
 
     Raises:
-        AssertionError: naming the scenarios whose worse answer was not a minimum.
+        AssertionError: naming the scenarios whose worse answer was not a minimum,
+            with both objectives and the polished one.
+        ValueError: a bad ``rtol`` or ``fail_on``, a reference of another length, or
+            a reference success without a finite objective.
+        TypeError: a reference that is neither a list of results nor References.
     """
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper
     check_batch(scenarios)
+    if not (isinstance(rtol, int | float) and np.isfinite(rtol) and rtol >= 0):
+        raise ValueError(f"rtol must be a finite number >= 0; got {rtol!r}.")
+    if fail_on not in ("either", "jaxbez"):
+        raise ValueError(f"fail_on must be 'either' or 'jaxbez'; got {fail_on!r}.")
     cfg = SolverConfig() if config is None else config
-    ref = reference if isinstance(reference, References) else stack_references(reference)
+    ref = _as_references(reference)
     if len(ref.cost) != solution.num_scenarios:
         raise ValueError(
             f"{solution.num_scenarios} solutions but {len(ref.cost)} reference results."
         )
+    broken = np.flatnonzero(ref.success & ~np.isfinite(ref.cost))
+    if len(broken):
+        raise ValueError(f"reference successes without a finite cost: scenarios {broken}.")
     ours = np.asarray(solution.cost)
     common = np.asarray(solution.success) & ref.success
     relative = np.where(common, (ours - ref.cost) / np.abs(ref.cost), np.nan)
     differ = common & ~(np.abs(np.nan_to_num(relative)) <= rtol)
-    not_a_minimum = np.zeros_like(common)
+    polished = np.full(len(ours), np.nan)
     jax_better = np.flatnonzero(differ & (ours < ref.cost))  # polish the reference's answer
     if len(jax_better):
-        polished = _polish_with_jax(scenarios[jax_better], ref.free[jax_better], cfg)
-        not_a_minimum[jax_better] = polished < ref.cost[jax_better] * (1 - rtol)
+        polished[jax_better] = _polish_with_jax(scenarios[jax_better], ref.free[jax_better], cfg)
     ref_better = np.flatnonzero(differ & (ours > ref.cost))  # polish jaxbez's answer
     if len(ref_better):
         free = np.asarray(solution.free)[ref_better]
-        polished = _polish_with_reference(scenarios[ref_better], free, cfg, method)
-        not_a_minimum[ref_better] = polished < ours[ref_better] * (1 - rtol)
+        polished[ref_better] = _polish_with_reference(scenarios[ref_better], free, cfg, method)
+    worse = np.maximum(ours, ref.cost)
+    not_a_minimum = differ & (polished < worse * (1 - rtol))  # NaN compares False
+    reference_short = not_a_minimum & (ours < ref.cost)
     comparison = Comparison(
-        common, common & ~differ, differ & ~not_a_minimum, not_a_minimum, relative
+        common,
+        common & ~differ,
+        differ & ~not_a_minimum,
+        not_a_minimum,
+        reference_short,
+        relative,
+        polished,
     )
-    bad = np.flatnonzero(not_a_minimum)
+    failing = not_a_minimum & ~reference_short if fail_on == "jaxbez" else not_a_minimum
+    bad = np.flatnonzero(failing)
     if len(bad):
-        lines = [
-            f"{len(bad)} of {int(common.sum())} common successes differ by more than "
-            f"rtol={rtol:g} and the worse answer is not a local minimum:"
-        ]
-        for k in bad[:_SHOWN]:
-            worse = "jaxbez" if ours[k] > ref.cost[k] else "the reference"
-            lines.append(
-                f"  scenario {k}: jaxbez {ours[k]:.6g}, reference {ref.cost[k]:.6g} "
-                f"(relative {relative[k]:+.2e}); {worse}'s answer improves when "
-                "polished by the other solver"
-            )
-        raise AssertionError("\n".join(lines))
+        raise AssertionError(_mismatch_message(bad, comparison, ours, ref.cost, rtol, method))
     return comparison
+
+
+def _as_references(reference) -> References:
+    if isinstance(reference, References):
+        return reference
+    if isinstance(reference, dict | str) or not hasattr(reference, "__iter__"):
+        raise TypeError(
+            "reference must be a list of jaxbez.reference.ReferenceResult (one per "
+            f"scenario) or jaxbez.testing.References; got {type(reference).__name__}."
+        )
+    return stack_references(reference)
+
+
+def _mismatch_message(bad, comparison: Comparison, ours, theirs, rtol, method) -> str:
+    common = int(comparison.common.sum())
+    lines = [
+        f"{len(bad)} of {common} common successes differ by more than rtol={rtol:g} "
+        "and the worse answer is not a local minimum:"
+    ]
+    for k in bad[:_SHOWN]:
+        worse, other = ("jaxbez", method) if ours[k] > theirs[k] else ("the reference", "jaxbez")
+        lines.append(
+            f"  scenario {k}: jaxbez {ours[k]:.6g}, reference {theirs[k]:.6g} "
+            f"(relative {comparison.relative_difference[k]:+.2e}); {worse}'s answer "
+            f"polished by {other}: {comparison.polished[k]:.6g}"
+        )
+    if len(bad) > _SHOWN:
+        lines.append(f"  ... and {len(bad) - _SHOWN} more: {bad[_SHOWN:].tolist()}")
+    return "\n".join(lines)
