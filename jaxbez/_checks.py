@@ -8,6 +8,9 @@ abstract tracer, and only its shape can be checked.
 
 from __future__ import annotations
 
+import pathlib
+import tempfile
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -173,3 +176,26 @@ def check_batch_index(index, length: int, name: str):
             f"{name} index {int(values[bad].flat[0])} is out of range for {length} rows."
         )
     return index
+
+
+def check_output_directory(out) -> pathlib.Path:
+    """``out`` as a directory this process can write into, created; checked before any
+    work, so that minutes of computing are not lost at the first write.
+
+    Raises:
+        ValueError: ``out`` is a file, or it (or the parent that would hold it) cannot
+            be written.
+    """
+    path = pathlib.Path(out)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {path} is a file, not a directory.")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"--out {path} cannot be created: {error.strerror}.") from None
+    try:  # a trial file: permissions, a read-only mount, a full disk alike
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".jaxbez-write-test-"):
+            pass
+    except OSError as error:
+        raise ValueError(f"--out {path} is not writable: {error.strerror}.") from None
+    return path

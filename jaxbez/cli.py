@@ -13,6 +13,7 @@ import time
 
 import jaxbez
 from jaxbez._cache import enable_by_default
+from jaxbez._checks import check_output_directory
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -84,6 +85,7 @@ def _paper(args: argparse.Namespace) -> int:
             processes=args.processes,
             progress=not args.quiet,
         )
+        check_output_directory(args.out)  # before minutes of solving, not after
     except ValueError as error:
         print(f"jaxbez paper: {error}", file=sys.stderr)
         return 2
@@ -181,6 +183,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
     try:
         spec = _sweep_spec(args)
+        check_output_directory(args.out)
     except (ValueError, TypeError, OSError) as error:
         print(f"jaxbez sweep: {error}", file=sys.stderr)
         return 2

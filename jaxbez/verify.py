@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier, distance
+from jaxbez._checks import as_count
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, check_batch
 
@@ -108,7 +109,7 @@ def verify(
             raise ValueError(f"{name} must be finite and >= 0; got {value}.")
     if distance_tol <= 0:
         raise ValueError(f"distance_tol must be > 0; got {distance_tol}.")
-    margins = _margins(ctrl, scenarios, int(bound_depth))
+    margins = _margins(ctrl, scenarios, as_count(bound_depth, "bound_depth", 0, 12))
     if scenarios.num_vehicles >= 2:
         i, j = distance.pair_indices(scenarios.num_vehicles)
         found = distance.min_distance(ctrl[:, i], ctrl[:, j], tol=distance_tol)

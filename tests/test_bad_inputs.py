@@ -6,6 +6,8 @@ seeds, overrides) and the kinds that were already handled (NaN/inf per field, si
 shapes, presets). Each asserts the exception type and the name in its message.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -181,3 +183,53 @@ def test_solve_input_errors():
         jaxbez.solve(BASE[0])
     with pytest.raises(ValueError, match=r"x0 must be real with shape \(B, m, n-3, d\)"):
         jaxbez.solve(BASE, x0=np.zeros((4, 3, 3, 3)))
+
+
+# -- command line, sweep directory, verify ------------------------------------------------
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--seed", "-1"], r"seed must be an int in \[0, 2\*\*63\)"),
+        (["--seed", str(2**64)], r"seed must be an int in \[0, 2\*\*63\)"),
+        (["--starts", "2000"], "starts and restart_starts must be at most 1024"),
+    ],
+)
+def test_paper_command_line_errors_are_one_line_before_any_work(argv, message, capsys):
+    from jaxbez import cli
+
+    assert cli.main(["paper", "--out", "unused-out", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxbez paper: ") and err.count("\n") == 1
+    assert re.search(message, err), err
+
+
+@pytest.mark.parametrize("command", ["paper", "sweep"])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(command, tmp_path, capsys):
+    from jaxbez import cli
+
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    for out, message in ((a_file, "is a file"), (a_file / "below", "cannot be created")):
+        argv = [command, "--out", str(out)] + (
+            ["--grid", "max_accel=0.5"] if command == "sweep" else []
+        )
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"jaxbez {command}: --out {out} {message}"), err
+
+
+def test_a_sweep_directory_with_a_stray_part_file_is_refused(tmp_path):
+    from jaxbez import sweep
+
+    spec = sweep.SweepSpec(grid={"max_accel": [0.5, 0.8]}, per_cell=2, chunk_size=2)
+    parts = tmp_path / "results.parquet"
+    parts.mkdir()
+    (tmp_path / "sweep.toml").write_text(spec.to_toml())
+    (parts / "part-000099.parquet").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"not chunks of this sweep \(it has 2\).*part-000099"):
+        sweep.run(spec, tmp_path, progress=False)
+
+
+def test_verify_takes_an_integer_bound_depth():
+    with pytest.raises(ValueError, match="bound_depth must be an int"):
+        jaxbez.verify.verify(BASE, np.zeros((4, 3, 6, 3)), bound_depth=2.9)

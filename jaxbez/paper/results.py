@@ -50,6 +50,17 @@ class PaperConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
                 raise ValueError(f"{name} must be an int >= {least}; got {value!r}.")
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, int)
+            or not 0 <= self.seed < 2**63
+        ):
+            raise ValueError(f"seed must be an int in [0, 2**63); got {self.seed!r}.")
+        if self.starts > 1024 or self.restart_starts > 1024:
+            raise ValueError(
+                f"starts and restart_starts must be at most 1024 (SolverConfig.num_starts); "
+                f"got {self.starts} and {self.restart_starts}."
+            )
         if self.processes is not None and (
             isinstance(self.processes, bool)
             or not isinstance(self.processes, int)

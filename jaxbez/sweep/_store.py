@@ -51,6 +51,13 @@ def prepare(out, spec: SweepSpec) -> None:
     parts.mkdir(exist_ok=True)
     for temporary in parts.glob(".part-*.tmp*"):  # a chunk cut off by a stop
         temporary.unlink()
+    names = {f"part-{chunk:06d}.parquet" for chunk in range(spec.num_chunks)}
+    strays = sorted(p.name for p in parts.glob("part-*.parquet") if p.name not in names)
+    if strays:  # read in, they would duplicate rows and skew the summary
+        raise ValueError(
+            f"{parts} holds files that are not chunks of this sweep (it has "
+            f"{spec.num_chunks}): {strays}. Remove them, or use a new directory."
+        )
 
 
 def done_chunks(out) -> set[int]:
