@@ -103,10 +103,25 @@ def _padded(batch, total: int):
     extra = _padded_size(total) - total
 
     def pad(x):
-        x = jnp.asarray(x)
-        return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)]) if extra else x
+        if not extra:
+            return x
+        if isinstance(x, jax.core.Tracer):  # differentiated: pad in the trace
+            return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)])
+        x = np.asarray(x)  # concrete: on the host, no operation compiled per batch size
+        return np.concatenate([x, np.repeat(x[:1], extra, axis=0)])
 
     return jax.tree.map(pad, batch)
+
+
+def _unpadded(x, total: int):
+    """The first ``total`` rows (on the host when concrete: no slice compiled per size)."""
+    if isinstance(x, jax.core.Tracer):
+        return x[:total]
+    return jnp.asarray(np.asarray(x)[:total])
+
+
+def _traced(tree) -> bool:
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(tree))
 
 
 def _refined(scenarios, free, trackers, config):
@@ -163,7 +178,7 @@ def derivative_status(
     cfg, constants = _checked(scenarios, solution, config)
     total = scenarios.batch_shape[0]
     batch = _padded((scenarios, *constants, solution.success, solution.status), total)
-    return _status(cfg, max_active, *batch)[:total]
+    return _unpadded(_status(cfg, max_active, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
@@ -225,7 +240,7 @@ def optimal_cost(
     cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
     total = scenarios.batch_shape[0]
     batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
-    return _optimal_cost(cfg, *batch)[:total]
+    return _unpadded(_optimal_cost(cfg, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -248,7 +263,22 @@ def sensitivity(
     batch sizes padded to a power of two (at least 8): a new batch size in the same
     range reuses the compilation.
     """
-    return jax.grad(lambda s: jnp.sum(optimal_cost(s, solution, config=config)))(scenarios)
+    if _traced(scenarios):  # inside the caller's transformation: differentiate in it
+        return jax.grad(lambda s: jnp.sum(optimal_cost(s, solution, config=config)))(scenarios)
+    cfg, constants = _checked(scenarios, solution, config)
+    cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
+    total = scenarios.batch_shape[0]
+    batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
+    grads = _sensitivity(cfg, *batch)  # one compiled gradient per padded size
+    return jax.tree.map(lambda x: _unpadded(x, total), grads)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _sensitivity(config, scenarios, *solution_arrays):
+    def total_cost(s):
+        return jnp.sum(_optimal_cost(config, s, *solution_arrays))
+
+    return jax.grad(total_cost)(scenarios)
 
 
 # ------------------------------------------------------------------ the point
@@ -312,7 +342,7 @@ def optimal_free(
     cfg, constants = _checked(scenarios, solution, config)
     total = scenarios.batch_shape[0]
     batch = _padded((scenarios, *constants, solution.success, solution.status), total)
-    return _optimal_free(cfg, max_active, *batch)[:total]
+    return _unpadded(_optimal_free(cfg, max_active, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
