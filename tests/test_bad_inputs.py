@@ -233,3 +233,17 @@ def test_a_sweep_directory_with_a_stray_part_file_is_refused(tmp_path):
 def test_verify_takes_an_integer_bound_depth():
     with pytest.raises(ValueError, match="bound_depth must be an int"):
         jaxbez.verify.verify(BASE, np.zeros((4, 3, 6, 3)), bound_depth=2.9)
+
+
+def test_derivatives_refuse_a_solution_of_other_scenarios_or_another_objective():
+    solution = jaxbez.solve(BASE)
+    other = scenarios.generate(1, 4, "paper")  # same shapes, other ends
+    for fn in (jaxbez.sensitivity, jaxbez.derivative_status, jaxbez.optimal_cost):
+        with pytest.raises(ValueError, match=r"do not start and end as these scenarios do"):
+            fn(other, solution)
+    # A length-objective solve's cost is its length: with the energy config, an error.
+    as_length = solution.replace(cost=solution.length)
+    with pytest.raises(ValueError, match=r"cost is not its energy: .* another objective"):
+        jaxbez.sensitivity(BASE, as_length)
+    codes = np.asarray(jaxbez.derivative_status(BASE, solution))  # the right pair works
+    assert codes.shape == (4,)

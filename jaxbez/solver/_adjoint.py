@@ -30,7 +30,7 @@ import numpy as np
 
 from jaxbez import problem
 from jaxbez._types import Array
-from jaxbez.scenarios import Scenario, check_batch
+from jaxbez.scenarios import Scenario, check_batch, fixed_control_points
 from jaxbez.solver import _lagrangian as lag
 from jaxbez.solver._config import SolverConfig
 from jaxbez.solver._kinematic import kinematic_sizes
@@ -86,8 +86,34 @@ def _checked(scenarios: Scenario, solution: Solution, config: SolverConfig | Non
                 f"solution.{name} has shape {tuple(getattr(solution, name).shape)}, but these "
                 f"scenarios and config give {shape}: pass the config of the solve."
             )
+    if not _traced((scenarios, solution)):
+        _check_same_problem(scenarios, solution, cfg)
     constants = (solution.free, solution.multipliers, solution.trackers)
     return cfg, tuple(jax.lax.stop_gradient(jnp.asarray(x)) for x in constants)
+
+
+def _check_same_problem(scenarios: Scenario, solution: Solution, config: SolverConfig):
+    """A solution of other scenarios (same shapes) or of another objective is an error."""
+    ctrl = np.asarray(solution.ctrl)
+    fixed = np.asarray(fixed_control_points(scenarios))  # P0, P1, P(n-1), Pn
+    ends = ctrl[..., [0, 1, -2, -1], :]
+    scale = max(1.0, float(np.max(np.abs(fixed))))
+    other = np.flatnonzero(np.any(np.abs(ends - fixed) > 1e-9 * scale, axis=(1, 2, 3)))
+    if len(other):
+        raise ValueError(
+            f"the solution's paths do not start and end as these scenarios do (scenarios "
+            f"{other[:10].tolist()}): pass the scenarios that were solved."
+        )
+    cost = np.asarray(solution.cost)
+    kind = np.asarray(getattr(solution, config.objective))
+    attempted = np.isfinite(cost)
+    # Energy (m^2/s) and length (m) differ by orders of magnitude: a loose test tells
+    # them apart and lets a caller's own (polished, exact) cost through.
+    if not np.allclose(cost[attempted], kind[attempted], rtol=1e-3, atol=0.0):
+        raise ValueError(
+            f"the solution's cost is not its {config.objective}: it comes from a solve with "
+            "another objective; pass that solve's config."
+        )
 
 
 def _padded_size(total: int) -> int:
