@@ -1,12 +1,12 @@
 """jaxbez: spatially deconflicted Bézier paths for many UAVs, batched in JAX.
 
-Importing :mod:`jaxbez` turns on JAX's 64-bit mode (``jax_enable_x64``): every
+Importing [`jaxbez`][] turns on JAX's 64-bit mode (``jax_enable_x64``): every
 quantity in the library is float64, and the accuracy guarantees in the docs hold
 only in that mode. If you need float32 elsewhere in the same process, pass
 explicit ``dtype=jnp.float32`` there.
 
-The first call of :func:`solve` in a process compiles the solver (tens of seconds
-on a laptop CPU); :func:`enable_compilation_cache` (or the environment variable
+The first call of [`solve`][jaxbez.solve] in a process compiles the solver (tens of seconds
+on a laptop CPU); `enable_compilation_cache` (or the environment variable
 ``JAXBEZ_COMPILATION_CACHE``) keeps the compiled programs on disk for later
 processes.
 """

@@ -1,4 +1,4 @@
-"""The opt-in persistent compilation cache (:func:`jaxbez.enable_compilation_cache`)."""
+"""The opt-in persistent compilation cache (`jaxbez.enable_compilation_cache`)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def enable_compilation_cache(
     cache, a later process (a script run again, a test worker, a sweep worker)
     loads them in seconds. Programs are keyed by JAX's own fingerprint (code, shapes,
     flags, JAX version), so a stale entry is never used. The solver's kernels also
-    keep their traced programs there (:class:`StoredProgram`), so that a later
+    keep their traced programs there (`StoredProgram`), so that a later
     process does not trace them either. Setting the environment
     variable ``JAXBEZ_COMPILATION_CACHE`` to a directory (or to ``1`` for the default
     one) before ``import jaxbez`` does the same.
@@ -74,7 +74,7 @@ def enable_compilation_cache(
 def compilation_cache_directory() -> pathlib.Path | None:
     """The directory of this process's persistent compilation cache (``None``: off).
 
-    Set by :func:`enable_compilation_cache`, ``JAXBEZ_COMPILATION_CACHE`` or JAX's own
+    Set by `enable_compilation_cache`, ``JAXBEZ_COMPILATION_CACHE`` or JAX's own
     ``JAX_COMPILATION_CACHE_DIR``.
     """
     directory = jax.config.jax_compilation_cache_dir
@@ -101,7 +101,7 @@ def enable_by_default(off: bool = False) -> pathlib.Path | None:
 
 
 def enable_from_environment() -> None:
-    """:func:`enable_compilation_cache` when ``JAXBEZ_COMPILATION_CACHE`` is set."""
+    """`enable_compilation_cache` when ``JAXBEZ_COMPILATION_CACHE`` is set."""
     value = os.environ.get(ENVIRONMENT_VARIABLE, "").strip()
     if value and value.lower() not in ("0", "false", "no"):
         enable_compilation_cache(None if value.lower() in ("1", "true", "yes") else value)
@@ -118,7 +118,7 @@ _CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 @functools.lru_cache(maxsize=1)
 def kernel_compiler_options() -> dict:
-    """XLA options of the solver's kernels: :data:`_CPU_OPTIONS` on CPU, else none.
+    """XLA options of the solver's kernels: `_CPU_OPTIONS` on CPU, else none.
 
     An XLA that no longer knows an option gets none (checked once, on a one-line
     program), so that a newer jaxlib costs speed, never a failure.
@@ -133,7 +133,7 @@ def kernel_compiler_options() -> dict:
 
 
 def kernel_jit(fn):
-    """``jax.jit(fn)`` with the kernels' compiler options (:func:`kernel_compiler_options`)."""
+    """``jax.jit(fn)`` with the kernels' compiler options (`kernel_compiler_options`)."""
     return jax.jit(fn, compiler_options=kernel_compiler_options())
 
 
@@ -169,7 +169,7 @@ def _touch(path: pathlib.Path) -> None:
 
 
 def _prune(directory: pathlib.Path, name: str) -> None:
-    """Deletes the entries of kernel ``name`` beyond the :data:`KEEP_PER_NAME` most
+    """Deletes the entries of kernel ``name`` beyond the `KEEP_PER_NAME` most
     recently used (modification time, renewed at each load)."""
     entries = []
     for path in directory.glob(f"{name}-{'?' * 32}.bin"):
@@ -197,18 +197,18 @@ _DONE.set_result(None)
 class StoredProgram:
     """A function, jitted, whose traced program is kept beside the compilation cache.
 
-    With the persistent cache on (:func:`enable_compilation_cache`, or JAX's
+    With the persistent cache on (`enable_compilation_cache`, or JAX's
     ``jax_compilation_cache_dir``), a new process would still trace and lower every
     kernel before the cache can give it the compiled code: seconds per kernel (the
     lane group's segment: most of its first call on a warm cache). A
     ``StoredProgram`` exports its function once per argument signature
-    (:func:`jax.export.export`, the lowered StableHLO), writes it to
+    (`jax.export.export`, the lowered StableHLO), writes it to
     ``<cache>/jaxbez-programs/``, and a later process loads it and calls it through
-    :meth:`jax.export.Exported.call`, which needs no tracing of the original Python;
+    `jax.export.Exported.call`, which needs no tracing of the original Python;
     the compiled code then comes from the cache as before. Without the cache, or
     where the arguments cannot be serialised (a pytree type without a registered
     serialisation), it is the jitted function itself. Either way it is compiled with
-    :func:`kernel_compiler_options`.
+    `kernel_compiler_options`.
 
     The file name hashes the program's ``name``, its ``key`` (e.g. the config), the
     argument signature (tree, shapes, dtypes), a hash of the package's source files,
@@ -258,7 +258,7 @@ class StoredProgram:
         """The output's shapes and dtypes (``jax.ShapeDtypeStruct`` leaves) for ``args``.
 
         From the stored program where there is one (no tracing), else
-        :func:`jax.eval_shape`.
+        `jax.eval_shape`.
         """
         program = self._program(args)
         if program is None or program[0] is None:

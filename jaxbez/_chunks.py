@@ -37,10 +37,10 @@ def map_padded(
     """``fn`` on every padded chunk of ``size`` rows of ``trees``, at once on threads.
 
     ``fn`` (a jitted function: one compilation for the chunk shape) gets each tree at
-    the chunk's rows (:func:`padded_chunks`) and returns a pytree of arrays with
+    the chunk's rows (`padded_chunks`) and returns a pytree of arrays with
     leading axis ``size``. XLA runs one call on about one core, so independent chunks
     run at once on the ``executor``'s threads (a solve's; a new one if ``None``), the
-    wait watched (:func:`jaxbez._threads.wait_all`, ``kernel`` names it); the results
+    wait watched (`jaxbez._threads.wait_all`, ``kernel`` names it); the results
     are the same as in a loop.
 
     Returns:

@@ -2,7 +2,7 @@
 
 XLA runs one compiled call on about one core, so jaxbez runs independent calls (the
 pool's lane groups, padded chunks of a batch) at once on threads: one
-:class:`Executor` per solve, with one thread per CPU (:func:`worker_count`).
+`Executor` per solve, with one thread per CPU (`worker_count`).
 
 Two compiled calls at once can deadlock XLA's CPU runtime (jaxlib 0.10): a batched
 Cholesky or symmetric eigendecomposition whose batch is large enough is split over
@@ -11,20 +11,20 @@ for the pieces on the pool thread it runs on; when every pool thread is such a w
 call, no piece ever runs (every thread asleep, no error;
 ``experiments/repro_xla_hang.py``, ``docs/devnotes.md``). Two guards:
 
-* :func:`factorisation_guard`: a call whose factorisations may be split (a batch of
-  :data:`SPLIT_ELEMENTS` matrix elements or more) runs with at most ``cpu_threads() -
+* `factorisation_guard`: a call whose factorisations may be split (a batch of
+  `SPLIT_ELEMENTS` matrix elements or more) runs with at most ``cpu_threads() -
   1`` such calls at once in the process, so that one pool thread stays free for the
   pieces; smaller calls (the paper preset's) run freely;
-* every wait on a compiled call is watched (:func:`wait_all`): a call that makes no
+* every wait on a compiled call is watched (`wait_all`): a call that makes no
   progress, measured as no CPU time used by the whole process, for
-  :func:`watchdog_seconds` raises :class:`HangError` naming the kernel and the
+  `watchdog_seconds` raises `HangError` naming the kernel and the
   workaround instead of waiting forever. The executor's threads are daemon threads, so
   that a process whose call wedged can still exit.
 
 Environment:
     ``JAXBEZ_THREADS``: threads for compiled calls (default: the CPUs this process
     may use; ``1`` runs one compiled call at a time, the workaround for a hang).
-    ``JAXBEZ_WATCHDOG_SECONDS``: seconds without progress before :class:`HangError`
+    ``JAXBEZ_WATCHDOG_SECONDS``: seconds without progress before `HangError`
     (default 300; ``0`` turns the watchdog off).
 """
 
@@ -95,13 +95,13 @@ def _positive(name: str, text: str, kind):
 
 
 def worker_count() -> int:
-    """Threads for compiled calls: ``JAXBEZ_THREADS``, else :func:`cpu_threads`."""
+    """Threads for compiled calls: ``JAXBEZ_THREADS``, else `cpu_threads`."""
     text = os.environ.get(THREADS_VARIABLE, "").strip()
     return _positive(THREADS_VARIABLE, text, int) if text else cpu_threads()
 
 
 def watchdog_seconds() -> float:
-    """Seconds without progress before :class:`HangError` (``0``: never)."""
+    """Seconds without progress before `HangError` (``0``: never)."""
     text = os.environ.get(WATCHDOG_VARIABLE, "").strip()
     return _positive(WATCHDOG_VARIABLE, text, float) if text else DEFAULT_WATCHDOG_SECONDS
 
@@ -115,7 +115,7 @@ def factorisation_guard(elements: int):
     """A context for a compiled call whose largest batched factorisation (Cholesky,
     eigendecomposition) has ``elements`` matrix elements in all.
 
-    From :data:`SPLIT_ELEMENTS` on, it holds one of ``cpu_threads() - 1`` process-wide
+    From `SPLIT_ELEMENTS` on, it holds one of ``cpu_threads() - 1`` process-wide
     slots (at least one) for the call's duration; below, it does nothing.
     """
     if elements < SPLIT_ELEMENTS:
@@ -140,8 +140,8 @@ def wait_all(futures: Iterable[Future], *, kernel: str, seconds: float | None = 
     Args:
         futures: futures of compiled calls.
         kernel: the kernel's name, for the error.
-        seconds: no-progress time before :class:`HangError` (default
-            :func:`watchdog_seconds`; ``0``: wait forever).
+        seconds: no-progress time before `HangError` (default
+            `watchdog_seconds`; ``0``: wait forever).
 
     Raises:
         HangError: the process used no CPU time for ``seconds`` while a call was
@@ -171,10 +171,10 @@ class Executor:
 
     ``concurrent.futures.ThreadPoolExecutor`` joins its threads at interpreter exit,
     so a call wedged inside XLA would keep the process from exiting after
-    :class:`HangError`; these threads are daemons. Otherwise the same ``submit``.
+    `HangError`; these threads are daemons. Otherwise the same ``submit``.
 
     Args:
-        workers: threads (default :func:`worker_count`).
+        workers: threads (default `worker_count`).
         name: the threads' name prefix.
     """
 

@@ -1,13 +1,14 @@
 """Why scenarios fail, and statistics for comparing solvers on the same scenarios.
 
-* :func:`failure_causes` gives every failure a cause from the proofs of
-  :mod:`jaxbez.feasibility` (:func:`~jaxbez.feasibility.clearance_bound`,
-  :func:`~jaxbez.feasibility.kinematic_bound`) and from what other solvers and restarts
+* [`failure_causes`][jaxbez.analysis.failure_causes] gives every failure a cause from the proofs of
+  [`jaxbez.feasibility`][] ([`clearance_bound`][jaxbez.feasibility.clearance_bound],
+  [`kinematic_bound`][jaxbez.feasibility.kinematic_bound]) and from what other solvers and restarts
   found;
-* :func:`wilson_interval`, :func:`agreement`, :func:`objective_differences` and
-  :func:`distribution` are the statistics of the paper's experiment.
+* [`wilson_interval`][jaxbez.analysis.wilson_interval], [`agreement`][jaxbez.analysis.agreement],
+  [`objective_differences`][jaxbez.analysis.objective_differences] and
+  [`distribution`][jaxbez.analysis.distribution] are the statistics of the paper's experiment.
 
-The proofs live in :mod:`jaxbez.feasibility` (the solver's screen uses the clearance
+The proofs live in [`jaxbez.feasibility`][] (the solver's screen uses the clearance
 bound too); their names here are deprecated aliases. numpy on host arrays.
 """
 
@@ -39,7 +40,7 @@ _MOVED = ("Clearance", "clearance_bound", "kinematic_bound", "proven_infeasible"
 
 
 def __getattr__(name: str):
-    """The proofs' former names here: deprecated aliases of :mod:`jaxbez.feasibility`'s."""
+    """The proofs' former names here: deprecated aliases of [`jaxbez.feasibility`][]'s."""
     if name in _MOVED:
         warnings.warn(
             f"jaxbez.analysis.{name} is deprecated; use jaxbez.feasibility.{name}.",
@@ -131,7 +132,8 @@ CAUSES = (
     "unexplained",
     "contradiction",
 )
-"""Failure causes of :func:`failure_causes`, in the order they are tested."""
+"""Failure causes of [`failure_causes`][jaxbez.analysis.failure_causes], in the order they are
+tested."""
 
 
 def failure_causes(
@@ -145,10 +147,12 @@ def failure_causes(
 ) -> np.ndarray:
     """A cause for every failed scenario of one solver.
 
-    Tested in the order of :data:`CAUSES`; the first that holds is the cause:
+    Tested in the order of [`CAUSES`][jaxbez.analysis.CAUSES]; the first that holds is the cause:
 
-    * ``infeasible-clearance``: :func:`~jaxbez.feasibility.clearance_bound` ``< E_min`` (proof);
-    * ``infeasible-kinematics``: :func:`~jaxbez.feasibility.kinematic_bound` ``> 1`` (proof);
+    * ``infeasible-clearance``: [`clearance_bound`][jaxbez.feasibility.clearance_bound] ``< E_min``
+      (proof);
+    * ``infeasible-kinematics``: [`kinematic_bound`][jaxbez.feasibility.kinematic_bound] ``> 1``
+      (proof);
     * ``solver``: another solver or a restart found verified paths;
     * ``nearly-infeasible``: clearance bound below ``(1 + near_band) E_min``;
     * ``unexplained``: none of these.
@@ -159,15 +163,15 @@ def failure_causes(
 
     Args:
         success: ``(B,)`` bool, this solver's verified successes.
-        clearance: ``(B,)`` :func:`~jaxbez.feasibility.clearance_bound` (m).
+        clearance: ``(B,)`` [`clearance_bound`][jaxbez.feasibility.clearance_bound] (m).
         min_separation: ``(B,)`` or scalar ``E_min`` (m).
-        kinematic: ``(B,)`` :func:`~jaxbez.feasibility.kinematic_bound`.
+        kinematic: ``(B,)`` [`kinematic_bound`][jaxbez.feasibility.kinematic_bound].
         found_elsewhere: ``(B,)`` bool, any other solver or restart succeeded
             (verified).
         near_band: relative band above ``E_min`` that counts as nearly infeasible.
 
     Returns:
-        ``(B,)`` strings: ``""`` for successes, else a name in :data:`CAUSES`.
+        ``(B,)`` strings: ``""`` for successes, else a name in [`CAUSES`][jaxbez.analysis.CAUSES].
     """
     success = np.asarray(success, bool)
     clearance, kinematic = np.asarray(clearance, float), np.asarray(kinematic, float)

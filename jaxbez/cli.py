@@ -127,7 +127,7 @@ def _pairs(items, option: str) -> dict[str, str]:
 
 
 def _sweep_spec(args: argparse.Namespace):
-    """The :class:`jaxbez.sweep.SweepSpec` of the command line (or of ``--spec``)."""
+    """The [`jaxbez.sweep.SweepSpec`][] of the command line (or of ``--spec``)."""
     from jaxbez.solver import SolverConfig
     from jaxbez.sweep import SweepSpec, load_spec
 

@@ -1,16 +1,16 @@
 """Proofs that a scenario is infeasible, from its data alone (no solve).
 
-* :func:`clearance_bound` -- an upper bound on the separation that any paths within
-  the acceleration bound can reach, from the end positions and velocities; below
-  ``E_min`` the scenario is infeasible by construction. The solver screens every
-  batch with it (:class:`jaxbez.SolverConfig`'s ``screen``);
-* :func:`kinematic_bound` -- a linear relaxation of each vehicle's speed and
-  acceleration budget; above 1 no path of that vehicle meets its bound;
-* :func:`proven_infeasible` -- either proof holds.
+* [`clearance_bound`][jaxbez.feasibility.clearance_bound] -- an upper bound on the separation that
+  any paths within the acceleration bound can reach, from the end positions and velocities; below
+  ``E_min`` the scenario is infeasible by construction. The solver screens every batch with it
+  ([`jaxbez.SolverConfig`][]'s ``screen``);
+* [`kinematic_bound`][jaxbez.feasibility.kinematic_bound] -- a linear relaxation of each vehicle's
+  speed and acceleration budget; above 1 no path of that vehicle meets its bound;
+* [`proven_infeasible`][jaxbez.feasibility.proven_infeasible] -- either proof holds.
 
 The clearance grid is jit-compiled and runs in padded chunks of a fixed size (one
 compilation for every batch size); the kinematic bound is scipy's ``linprog`` on the
-host. :mod:`jaxbez.analysis` re-exports all three with the failure statistics.
+host. [`jaxbez.analysis`][] re-exports all three with the failure statistics.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ __all__ = [
 
 
 class Clearance(NamedTuple):
-    """:func:`clearance_bound`'s result; every field has the batch shape ``(B,)``.
+    """[`clearance_bound`][jaxbez.feasibility.clearance_bound]'s result; every field has the batch
+    shape ``(B,)``.
 
     Attributes:
         bound: an upper bound (m) on the smallest path-to-path distance that any
@@ -85,7 +86,7 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
         num_times: grid points per end time.
 
     Returns:
-        :class:`Clearance`.
+        [`Clearance`][jaxbez.feasibility.Clearance].
     """
     s = _numpy_fields(scenarios)
     if s["start"].shape[1] < 2:
@@ -122,7 +123,8 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
 def _clearance_grid(
     start, final, start_velocity, final_velocity, max_accel, min_separation, duration, *, num_times
 ):
-    """:func:`clearance_bound`'s minimum over the grid, every pair and end: ``(B,)``, ``(B, 4)``."""
+    """[`clearance_bound`][jaxbez.feasibility.clearance_bound]'s minimum over the grid, every pair
+    and end: ``(B,)``, ``(B, 4)``."""
     anchors = jnp.stack([start, final], axis=2)  # (B, m, 2, d)
     tangents = jnp.stack([start_velocity, -final_velocity], axis=2)
     horizon = jnp.minimum(jnp.sqrt(2 * min_separation / max_accel), duration)
@@ -224,9 +226,9 @@ def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
     """``(B,)`` bool: a proof of infeasibility holds (clearance or kinematics).
 
     Args:
-        clearance: ``(B,)`` :func:`clearance_bound` (m).
+        clearance: ``(B,)`` [`clearance_bound`][jaxbez.feasibility.clearance_bound] (m).
         min_separation: ``(B,)`` or scalar ``E_min`` (m).
-        kinematic: ``(B,)`` :func:`kinematic_bound`.
+        kinematic: ``(B,)`` [`kinematic_bound`][jaxbez.feasibility.kinematic_bound].
     """
     clearance, kinematic = np.asarray(clearance, float), np.asarray(kinematic, float)
     return (clearance < np.asarray(min_separation, float)) | (kinematic > 1.0 + KINEMATIC_SLACK)

@@ -8,7 +8,7 @@ in the solver's pooled loop some lane nearly always needs the full ladder, so ev
 iteration paid ``max_backtracking_steps + 1`` sequential evaluations
 (``docs/solver.md``).
 
-:func:`scale_by_parallel_backtracking` evaluates the whole ladder in one vectorised
+`scale_by_parallel_backtracking` evaluates the whole ladder in one vectorised
 call and returns the step the sequential search would have returned: the largest
 step of the ladder that meets the condition, else the smallest one (or zero if its
 value is not finite). Same API (``optax.GradientTransformationExtraArgs`` with
@@ -30,7 +30,7 @@ __all__ = ["ParallelBacktrackingState", "scale_by_parallel_backtracking"]
 
 
 class ParallelBacktrackingState(NamedTuple):
-    """State of :func:`scale_by_parallel_backtracking` (what its last update chose).
+    """State of `scale_by_parallel_backtracking` (what its last update chose).
 
     Attributes:
         learning_rate: ``()`` the chosen step size (0 if no finite value).

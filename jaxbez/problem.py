@@ -2,7 +2,7 @@
 
 Decision variables are the free interior control points ``P2 .. P(n-2)`` of every
 vehicle, ``free (..., m, n-3, d)`` in metres; the four fixed points come from the
-scenario (:func:`jaxbez.scenarios.fixed_control_points`). Every function is pure and
+scenario ([`jaxbez.scenarios.fixed_control_points`][]). Every function is pure and
 works for one scenario or a batch (scenario batch shape ``(...)`` matching ``free``'s
 leading axes), under ``jit``, ``vmap`` and ``grad``.
 
@@ -21,8 +21,8 @@ airspace       ``|P_i - c|^2 / R^2 - 1`` for the free points (both modes)
 separation     ``1 - sep / E_min``                   ``1 - lower / E_min``
 =============  ===================================  ===================================
 
-``sep`` is :func:`jaxbez.distance.separation` (no error margin, like the paper's
-polygon search) and ``lower`` is :func:`jaxbez.distance.certified_separation`, a
+``sep`` is `jaxbez.distance.separation` (no error margin, like the paper's
+polygon search) and ``lower`` is [`jaxbez.distance.certified_separation`][], a
 proven lower bound of the path-to-path distance; one row per vehicle pair.
 """
 
@@ -67,7 +67,7 @@ class Constraints(NamedTuple):
         return jnp.concatenate(list(self), axis=-1)
 
     def slices(self) -> dict[str, slice]:
-        """Where each block sits in :meth:`flat`."""
+        """Where each block sits in [`flat`][jaxbez.problem.Constraints.flat]."""
         out, start = {}, 0
         for name, block in zip(BLOCKS, self, strict=True):
             out[name] = slice(start, start + block.shape[-1])
@@ -102,7 +102,8 @@ def control_points(free: Array, scenario: Scenario) -> Array:
 
 
 def free_points(ctrl: Array) -> Array:
-    """Inverse of :func:`control_points`: ``(..., m, n+1, d)`` -> ``(..., m, n-3, d)``."""
+    """Inverse of [`control_points`][jaxbez.problem.control_points]: ``(..., m, n+1, d)`` -> ``(...,
+    m, n-3, d)``."""
     ctrl = jnp.asarray(ctrl, dtype=jnp.float64)
     if ctrl.ndim < 3 or ctrl.shape[-2] < 5:
         raise ValueError(f"ctrl must have shape (..., m, n+1, d) with n >= 4; got {ctrl.shape}.")
@@ -228,18 +229,18 @@ def constraints(
         bound_depth: subdivision depth of the Bernstein bounds (certified mode).
         separation_depth: subdivision depth of the separation estimate or bound.
         separation_keep: certified mode only: ``None`` evaluates every segment pair
-            (:func:`jaxbez.distance.certified_separation`); an int evaluates exactly
+            ([`jaxbez.distance.certified_separation`][]); an int evaluates exactly
             only the ``separation_keep`` closest piece pairs
-            (:func:`jaxbez.distance.pruned_certified_separation`), still a proven
+            ([`jaxbez.distance.pruned_certified_separation`][]), still a proven
             bound, which makes fine depths affordable.
         include_separation: ``False`` leaves the separation block empty (0 rows),
             for callers that bring their own (the solver's in-loop distance).
 
     Returns:
-        :class:`Constraints` with blocks of ``(..., rows)``: speed_min, speed_max and
-        accel have ``m K`` rows (sampled, ``K = num_samples``) or ``m 2**bound_depth
-        (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``;
-        separation ``m (m-1) / 2``.
+        [`Constraints`][jaxbez.problem.Constraints] with blocks of ``(..., rows)``: speed_min,
+        speed_max and accel have ``m K`` rows (sampled, ``K = num_samples``) or ``m 2**bound_depth
+        (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``; separation ``m
+        (m-1) / 2``.
     """
     if mode not in ("sampled", "certified"):
         raise ValueError(f"mode must be 'sampled' or 'certified'; got {mode!r}.")

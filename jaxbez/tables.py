@@ -1,11 +1,11 @@
 """Results as tables: one row per scenario, for pandas, pyarrow and Parquet files.
 
-:func:`columns` is the one map from a batch of scenarios and its
-:class:`~jaxbez.Solution` to named columns; :func:`to_dataframe` and :func:`to_arrow`
-wrap it, and the sweep engine writes the same columns (``docs/sweeps.md``). The
-scenario's required distance is ``min_separation`` (m); the distance the returned paths
-achieve is ``achieved_separation``. Scenarios that were not attempted (``INFEASIBLE``,
-``INVALID_INPUT``) have NaN ``cost``, ``energy`` and ``length``, so that means over
+[`columns`][jaxbez.tables.columns] is the one map from a batch of scenarios and its
+[`Solution`][jaxbez.Solution] to named columns; [`to_dataframe`][jaxbez.tables.to_dataframe] and
+[`to_arrow`][jaxbez.tables.to_arrow] wrap it, and the sweep engine writes the same columns
+(``docs/sweeps.md``). The scenario's required distance is ``min_separation`` (m); the distance the
+returned paths achieve is ``achieved_separation``. Scenarios that were not attempted
+(``INFEASIBLE``, ``INVALID_INPUT``) have NaN ``cost``, ``energy`` and ``length``, so that means over
 rows are means over attempts.
 """
 
@@ -33,13 +33,13 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
     """Named ``(B,)`` numpy columns of a solved batch, in table order.
 
     Args:
-        scenarios: the solved :class:`~jaxbez.scenarios.Scenario`, batch shape ``(B,)``.
-        solution: what :func:`jaxbez.solve` returned for them.
+        scenarios: the solved [`Scenario`][jaxbez.scenarios.Scenario], batch shape ``(B,)``.
+        solution: what [`jaxbez.solve`][] returned for them.
 
     Returns:
         ``scenario`` (the row's index in the batch), ``num_vehicles``, the scenario
-        parameters :data:`SCENARIO_COLUMNS`, ``final_heading_deg`` (degrees), then
-        ``status`` (the :class:`~jaxbez.Status` name), ``success`` (the certified
+        parameters `SCENARIO_COLUMNS`, ``final_heading_deg`` (degrees), then
+        ``status`` (the [`Status`][jaxbez.Status] name), ``success`` (the certified
         check passed), ``proven_infeasible``, ``cost``, ``energy`` (m^2/s), ``length``
         (m), ``achieved_separation`` (m, a certified lower bound), ``max_violation``,
         ``stationarity``, ``inner_iterations``, ``outer_iterations``,
@@ -85,7 +85,7 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
 
 
 def to_dataframe(scenarios: Scenario, solution: Solution):
-    """A pandas DataFrame, one row per scenario (:func:`columns`).
+    """A pandas DataFrame, one row per scenario ([`columns`][jaxbez.tables.columns]).
 
     Examples:
         >>> import jaxbez
@@ -99,7 +99,8 @@ def to_dataframe(scenarios: Scenario, solution: Solution):
 
 
 def to_arrow(scenarios: Scenario, solution: Solution):
-    """A ``pyarrow.Table``, one row per scenario (:func:`columns`), e.g. for Parquet."""
+    """A ``pyarrow.Table``, one row per scenario ([`columns`][jaxbez.tables.columns]), e.g. for
+    Parquet."""
     import pyarrow as pa
 
     return pa.table(columns(scenarios, solution))

@@ -1,9 +1,9 @@
 """An independent certified check of paths: what counts as a success.
 
-:func:`verify` re-derives every constraint of the problem from the scenario and the
-control points alone. It does not import :mod:`jaxbez.problem` (nor the solver), so
-that a bug in the solver's constraint code cannot hide behind the same bug in the
-check (``shared/DESIGN.md``). Every bound holds for **every** ``tau``:
+[`verify`][jaxbez.verify.verify] re-derives every constraint of the problem from the scenario and
+the control points alone. It does not import [`jaxbez.problem`][] (nor the solver), so that a bug in
+the solver's constraint code cannot hide behind the same bug in the check (``shared/DESIGN.md``).
+Every bound holds for **every** ``tau``:
 
 ==============  =================================================================
 constraint      check (``margin >= 0`` passes; dimensionless unless noted)
@@ -19,7 +19,7 @@ airspace        ``1 - max_i |P_i - c|^2 / R^2`` over **all** control points (the
                 convex hull then lies in the sphere)
 separation      ``lower / E_min - 1``, ``lower`` the branch-and-bound certified
                 minimum path-to-path distance of every pair
-                (:func:`jaxbez.distance.min_distance`)
+                ([`jaxbez.distance.min_distance`][])
 ==============  =================================================================
 """
 
@@ -43,7 +43,8 @@ MARGINS = ("speed_min", "speed_max", "accel", "airspace", "separation")
 
 
 class Verification(NamedTuple):
-    """Per-scenario margins of :func:`verify`; every field has the batch shape ``(B,)``.
+    """Per-scenario margins of [`verify`][jaxbez.verify.verify]; every field has the batch shape
+    ``(B,)``.
 
     Attributes:
         boundary_error: largest deviation of the end points (m) or end velocities
@@ -93,7 +94,7 @@ def verify(
             margin).
 
     Returns:
-        :class:`Verification`.
+        [`Verification`][jaxbez.verify.Verification].
 
     Raises:
         TypeError: ``scenarios`` is not a Scenario.

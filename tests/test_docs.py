@@ -62,7 +62,71 @@ def test_user_pages_cite_no_issue_numbers(page):
     assert not found, f"{page.name}: {found} (history goes to docs/devnotes.md)"
 
 
+RAW_ROLE = re.compile(r":(?:py:)?(?:func|class|meth|attr|mod|data|exc|obj|const):`")
+
+
+def _docstrings():
+    """``(where, docstring)`` of every module, class, function and attribute docstring in
+    the package, read from the source (private names too: they render when re-exported)."""
+    import ast
+
+    for path in sorted((ROOT / "jaxbez").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if not isinstance(body, list):
+                continue
+            for child in body:
+                if isinstance(child, ast.Expr) and isinstance(child.value, ast.Constant):
+                    if isinstance(child.value.value, str):
+                        yield f"{path.relative_to(ROOT)}:{child.lineno}", child.value.value
+
+
+def test_no_docstring_has_a_raw_sphinx_role():
+    """mkdocstrings renders Markdown cross-references (``[`solve`][jaxbez.solve]``); a
+    Sphinx role would show as raw text in the API reference."""
+    found = [where for where, text in _docstrings() if RAW_ROLE.search(text)]
+    assert not found, f"raw Sphinx roles in docstrings: {found[:10]}"
+
+
+def _returns_items():
+    """``(path, name, annotation)`` of every Returns item in the package's docstrings, parsed
+    by griffe with the API reference's options (mkdocs.yml)."""
+    import griffe
+
+    package = griffe.load(
+        "jaxbez",
+        search_paths=[str(ROOT)],
+        docstring_parser="google",
+        docstring_options={"returns_multiple_items": False, "warn_missing_types": False},
+        resolve_aliases=False,
+    )
+    stack = [package]
+    while stack:
+        for member in list(stack.pop().members.values()):
+            if member.is_alias:
+                continue
+            for section in member.docstring.parsed if member.docstring else ():
+                if section.kind.value == "returns":
+                    for item in section.value:
+                        yield member.path, item.name, str(item.annotation or "")
+            if member.is_module or member.is_class:
+                stack.append(member)
+
+
+def test_every_returns_section_parses_as_a_description():
+    """A Returns section's first line is read as ``type: description`` up to its first
+    colon: "A :class:`X` with ..." rendered as a return value named "A"."""
+    items = list(_returns_items())
+    assert len(items) > 50
+    bad = [(path, name) for path, name, _ in items if name]
+    assert not bad, f"Returns sections parsed with a name (a colon in their first line): {bad}"
+
+
 def test_the_checks_catch_what_they_should():
+    assert RAW_ROLE.search("see :func:`jaxbez.solve`") and RAW_ROLE.search(":class:`~x.Y`")
+    assert not RAW_ROLE.search("see [`solve`][jaxbez.solve]")
+    assert sum(1 for _ in _docstrings()) > 300
     assert _names("use `jaxbez.solve` and jaxbez.solver.SQP.") == {
         "jaxbez.solve",
         "jaxbez.solver.SQP",

@@ -10,11 +10,11 @@ Conventions (``shared/DESIGN.md``):
 * scalar polynomials (e.g. ``|P'(s)|**2``) are Bernstein coefficient vectors of
   shape ``(..., n+1)``;
 * the curve operations accept degree 0 (one control point: a constant, such as
-  the hodograph of a straight line); the path quantities :func:`arc_length` and
-  :func:`energy` need at least two control points.
+  the hodograph of a straight line); the path quantities [`arc_length`][jaxbez.bezier.arc_length]
+  and [`energy`][jaxbez.bezier.energy] need at least two control points.
 
 Every function here is pure and works on any number of leading batch axes, under
-:func:`jax.jit`, :func:`jax.vmap` and :func:`jax.grad`. The degree ``n`` and the
+`jax.jit`, `jax.vmap` and `jax.grad`. The degree ``n`` and the
 dimension ``d`` are read from array shapes, so they are static under ``jit``.
 Input is checked on the host where the values are known (``ValueError`` with the
 reason); under ``jit`` only shape checks can run, since values are abstract.

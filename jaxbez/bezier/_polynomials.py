@@ -76,9 +76,9 @@ def squared_derivative_forms(
     ``sum_d P[:, d] @ M[k] @ P[:, d] = einsum("ij,id,jd->", M[k], P, P)``. Two kinds:
 
     * ``num_samples=None``: the Bernstein coefficients of ``|P^(r)|^2`` (degree
-      ``2 (n - r)``) on each of the ``2**depth`` pieces of :func:`subdivide`, piece
-      by piece (what ``subdivide(product(D, D)[..., None], depth)`` gives for the
-      hodograph ``D``): they bound the squared derivative on every piece;
+      ``2 (n - r)``) on each of the ``2**depth`` pieces of [`subdivide`][jaxbez.bezier.subdivide],
+      piece by piece (what ``subdivide(product(D, D)[..., None], depth)`` gives for the hodograph
+      ``D``): they bound the squared derivative on every piece;
     * ``num_samples=K``: its values at ``K`` equally spaced parameters, ends
       included.
 

@@ -2,32 +2,32 @@
 
 Three tools for the path-to-path separation ``min over (s, t) |a(s) - b(t)|``:
 
-* :func:`min_distance` -- a **certified** enclosure ``lower <= true minimum <= upper``
-  by branch and bound on subdivided control polygons. Use it to check paths.
-* :func:`separation` -- a **differentiable** estimate from a fixed-depth subdivision
+* [`min_distance`][jaxbez.distance.min_distance] -- a **certified** enclosure ``lower <= true
+  minimum <= upper`` by branch and bound on subdivided control polygons. Use it to check paths.
+* `separation` -- a **differentiable** estimate from a fixed-depth subdivision
   (the closest pair of control-polygon segments), with the error bound
-  :func:`separation_margin`: ``separation - margin <= true minimum <= separation +
-  margin``. Use it inside an optimiser: ``separation - margin >= E_min`` implies the
+  [`separation_margin`][jaxbez.distance.separation_margin]: ``separation - margin <= true minimum <=
+  separation + margin``. Use it inside an optimiser: ``separation - margin >= E_min`` implies the
   continuous constraint.
-* :func:`certified_separation` and :func:`pruned_certified_separation` -- a
-  **differentiable certified lower bound** (each segment pair charged only the
-  deviation of its own pieces); the pruned version examines only the closest piece
-  pairs exactly, which makes fine depths affordable.
-* :func:`local_min_distance` -- a cheap **differentiable upper bound**: the closest
-  pair of a sample grid refined by projected Newton steps on ``(s, t)``; exact when
-  the grid lands in the global minimum's basin. The solver's in-loop separation.
-* :func:`paper_min_distance` -- the paper's procedure (Section III-B), kept for
-  comparison: neither exact nor a bound.
+* [`certified_separation`][jaxbez.distance.certified_separation] and
+  [`pruned_certified_separation`][jaxbez.distance.pruned_certified_separation] -- a **differentiable
+  certified lower bound** (each segment pair charged only the deviation of its own pieces); the
+  pruned version examines only the closest piece pairs exactly, which makes fine depths affordable.
+* [`local_min_distance`][jaxbez.distance.local_min_distance] -- a cheap **differentiable upper
+  bound**: the closest pair of a sample grid refined by projected Newton steps on ``(s, t)``; exact
+  when the grid lands in the global minimum's basin. The solver's in-loop separation.
+* [`paper_min_distance`][jaxbez.distance.paper_min_distance] -- the paper's procedure (Section
+  III-B), kept for comparison: neither exact nor a bound.
 
 Shapes: curves ``a (..., n+1, d)`` and ``b (..., m+1, d)`` (degrees may differ, batch
 axes broadcast); distances in the unit of the control points (metres for paths).
 The algorithms and their bounds are written up in ``docs/distance.md``.
 
-The package's modules, from the bottom: :mod:`~jaxbez.distance.segments` (segment
-geometry), :mod:`~jaxbez.distance.pairs` (vehicle pairs),
-:mod:`~jaxbez.distance.branch_and_bound`, :mod:`~jaxbez.distance.separation`,
-:mod:`~jaxbez.distance.tracking` (local minima and the solver's trackers) and
-:mod:`~jaxbez.distance.paper_procedure`. The names below are re-exported from them.
+The package's modules, from the bottom: `segments` (segment
+geometry), `pairs` (vehicle pairs),
+`branch_and_bound`, `separation`,
+`tracking` (local minima and the solver's trackers) and
+`paper_procedure`. The names below are re-exported from them.
 """
 
 from jaxbez.distance.branch_and_bound import DistanceResult, min_distance, pairwise_min_distance

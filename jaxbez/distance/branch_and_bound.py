@@ -1,9 +1,9 @@
 """Certified minimum distance between two curves: branch and bound on sub-curves.
 
-:func:`min_distance` (checked, batched, with a retry of the pairs that did not
-converge) and :func:`search`, the branch and bound of one curve pair, unchecked, to be
-``vmap``-ped inside other compiled code (the solver's final check).
-``docs/distance.md`` has the algorithm and its bounds.
+[`min_distance`][jaxbez.distance.branch_and_bound.min_distance] (checked, batched, with a retry of
+the pairs that did not converge) and `search`, the branch and bound of one curve pair, unchecked, to
+be ``vmap``-ped inside other compiled code (the solver's final check). ``docs/distance.md`` has the
+algorithm and its bounds.
 """
 
 from __future__ import annotations
@@ -219,12 +219,13 @@ def _branch(st: SearchState, a, b, scale, tol, *, capacity, batch) -> SearchStat
 def search(a, b, tol, *, capacity, batch, max_iterations, initial_depth) -> DistanceResult:
     """Branch and bound for one curve pair ``a (n+1, d)``, ``b (m+1, d)``; no checks.
 
-    What :func:`min_distance` runs for each pair (without its retry), to be
-    ``vmap``-ped inside other compiled code. ``tol`` (metres, ``()``) may be traced;
-    the budgets are static (see :func:`min_distance`).
+    What [`min_distance`][jaxbez.distance.branch_and_bound.min_distance] runs for each pair (without
+    its retry), to be ``vmap``-ped inside other compiled code. ``tol`` (metres, ``()``) may be
+    traced; the budgets are static (see
+    [`min_distance`][jaxbez.distance.branch_and_bound.min_distance]).
 
     Returns:
-        A :class:`DistanceResult` of shape ``()``.
+        A [`DistanceResult`][jaxbez.distance.branch_and_bound.DistanceResult] of shape ``()``.
     """
     scale = jnp.maximum(jnp.max(jnp.abs(a)), jnp.max(jnp.abs(b)))
     state = _initial_state(a, b, scale, capacity=capacity, initial_depth=initial_depth)
@@ -303,12 +304,11 @@ def min_distance(
             large budget for all; see ``docs/distance.md``.
 
     Returns:
-        A :class:`DistanceResult` of the broadcast batch shape, with
-        ``lower <= true minimum <= upper = |a(s) - b(t)|`` and, when
-        ``converged``, ``upper - lower <= tol``. Under ``jax.grad`` (and ``jvp``),
-        ``lower`` and ``upper`` have the envelope gradient: that of ``|a(s) - b(t)|``
-        at the closest points found, with ``(s, t)`` held fixed (exact where the
-        closest pair is unique; the search is not differentiated).
+        A [`DistanceResult`][jaxbez.distance.branch_and_bound.DistanceResult] of the broadcast batch
+        shape, with ``lower <= true minimum <= upper = |a(s) - b(t)|`` and, when ``converged``,
+        ``upper - lower <= tol``. Under ``jax.grad`` (and ``jvp``), ``lower`` and ``upper`` have the
+        envelope gradient: that of ``|a(s) - b(t)|`` at the closest points found, with ``(s, t)``
+        held fixed (exact where the closest pair is unique; the search is not differentiated).
 
     Raises:
         ValueError: bad shapes, mismatched dimensions, non-positive ``tol``, or
@@ -383,11 +383,12 @@ def pairwise_min_distance(ctrl: ControlPoints, **kwargs) -> DistanceResult:
 
     Args:
         ctrl: ``(..., m, n+1, d)`` control points of ``m`` curves.
-        **kwargs: passed to :func:`min_distance` (``tol``, budgets).
+        **kwargs: passed to [`min_distance`][jaxbez.distance.branch_and_bound.min_distance]
+            (``tol``, budgets).
 
     Returns:
-        A :class:`DistanceResult` with batch shape ``(..., m (m-1) / 2)``; pair ``k``
-        is ``(pair_indices(m)[0][k], pair_indices(m)[1][k])``.
+        A [`DistanceResult`][jaxbez.distance.branch_and_bound.DistanceResult] with batch shape
+        ``(..., m (m-1) / 2)``; pair ``k`` is ``(pair_indices(m)[0][k], pair_indices(m)[1][k])``.
     """
     ctrl = require_group(ctrl)
     i, j = pair_indices(ctrl.shape[-3])

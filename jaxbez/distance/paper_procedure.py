@@ -58,7 +58,8 @@ def paper_search(a: Array, b: Array, depth: int) -> tuple[Array, Array, Array]:
 
     The closest pair among the ``2**depth + 1`` piece end points of each curve, for
     curves ``a (..., n+1, d)``, ``b (..., m+1, d)`` of one batch shape; usable inside
-    ``jit`` (:func:`paper_min_distance` picks the depth on the host).
+    ``jit`` ([`paper_min_distance`][jaxbez.distance.paper_procedure.paper_min_distance] picks the
+    depth on the host).
 
     Returns:
         ``(distance, s, t)``, each ``(...)``.

@@ -1,11 +1,13 @@
 """Differentiable separations: the estimate, its error bound, certified lower bounds.
 
-* :func:`separation` -- the closest pair of segments of the two refined control
-  polygons, with the error bound :func:`separation_margin`;
-* :func:`certified_separation` and :func:`pruned_certified_separation` -- lower
+* `separation` -- the closest pair of segments of the two refined control
+  polygons, with the error bound
+  [`separation_margin`][jaxbez.distance.separation.separation_margin];
+* [`certified_separation`][jaxbez.distance.separation.certified_separation] and
+  [`pruned_certified_separation`][jaxbez.distance.separation.pruned_certified_separation] -- lower
   bounds that charge each segment pair the deviation of its own pieces;
-* :func:`polygon_deviation` -- the Nairn-Peters-Lutterkort bound between a curve and
-  its refined control polygon.
+* [`polygon_deviation`][jaxbez.distance.separation.polygon_deviation] -- the Nairn-Peters-Lutterkort
+  bound between a curve and its refined control polygon.
 """
 
 from __future__ import annotations
@@ -121,7 +123,7 @@ def polygon_deviation(ctrl: ControlPoints, *, depth: int = 0) -> Array:
 
 
 def separation_margin(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
-    """Error bound of :func:`separation`: ``polygon_deviation(a) + polygon_deviation(b)``.
+    """Error bound of `separation`: ``polygon_deviation(a) + polygon_deviation(b)``.
 
     Every point of each curve is within its deviation of its refined polygon and
     back, so the two minimum distances differ by at most the sum. Enforcing
@@ -215,7 +217,8 @@ def _vmap_pairs(fn, a, b):
 def pruned_certified_separation(
     a: ControlPoints, b: ControlPoints, *, depth: int = 5, keep: int = 16
 ) -> Array:
-    """Coarse-to-fine :func:`certified_separation` at a fine depth, for the optimiser.
+    """Coarse-to-fine [`certified_separation`][jaxbez.distance.separation.certified_separation] at a
+    fine depth, for the optimiser.
 
     All ``4**depth`` piece pairs get a cheap box lower bound; only the ``keep``
     closest pairs get exact segment distances (minus their NPL deviations). The
@@ -247,12 +250,13 @@ def certified_separation(a: ControlPoints, b: ControlPoints, *, depth: int = 3) 
     """A differentiable, certified lower bound of the minimum distance.
 
     ``min over segment pairs (p, q) of [dist(p, q) - dev(piece of p) - dev(piece of q)]``
-    where ``dev`` is each piece's own :func:`polygon_deviation`. The piece pair that
-    holds the true closest points bounds the distance from below, so the minimum over
-    all pairs does too: ``certified_separation <= true minimum``. It is never lower
-    than ``separation - separation_margin`` (which uses the worst piece everywhere)
-    and much tighter when the paths come closest where they bend little. The gradient
-    flows through the minimising pair (segment distance and the two deviations).
+    where ``dev`` is each piece's own
+    [`polygon_deviation`][jaxbez.distance.separation.polygon_deviation]. The piece pair that holds
+    the true closest points bounds the distance from below, so the minimum over all pairs does too:
+    ``certified_separation <= true minimum``. It is never lower than ``separation -
+    separation_margin`` (which uses the worst piece everywhere) and much tighter when the paths come
+    closest where they bend little. The gradient flows through the minimising pair (segment distance
+    and the two deviations).
 
     Args:
         a: ``(..., n+1, d)`` control points.
@@ -268,7 +272,8 @@ def certified_separation(a: ControlPoints, b: ControlPoints, *, depth: int = 3) 
 
 
 def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, Array]:
-    """:func:`separation` and :func:`separation_margin` for every pair of a group.
+    """`separation` and [`separation_margin`][jaxbez.distance.separation.separation_margin] for
+    every pair of a group.
 
     Args:
         ctrl: ``(..., m, n+1, d)`` control points of ``m`` curves.
@@ -276,7 +281,7 @@ def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, 
 
     Returns:
         ``(separation, margin)``, each ``(..., m (m-1) / 2)``, pairs ordered as
-        :func:`pair_indices`.
+        [`pair_indices`][jaxbez.distance.pair_indices].
     """
     ctrl = require_group(ctrl)
     depth = as_count(depth, "depth", 0, 12)
@@ -287,10 +292,12 @@ def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, 
 
 
 def pairwise_certified_separation(ctrl: ControlPoints, *, depth: int = 3) -> Array:
-    """:func:`certified_separation` for every pair of ``ctrl (..., m, n+1, d)``.
+    """[`certified_separation`][jaxbez.distance.separation.certified_separation] for every pair of
+    ``ctrl (..., m, n+1, d)``.
 
     Returns:
-        ``(..., m (m-1) / 2)`` certified lower bounds, pairs ordered as :func:`pair_indices`.
+        ``(..., m (m-1) / 2)`` certified lower bounds, pairs ordered as
+        [`pair_indices`][jaxbez.distance.pair_indices].
     """
     ctrl = require_group(ctrl)
     depth = as_count(depth, "depth", 0, 12)

@@ -1,12 +1,11 @@
 """Local minima of the distance between two curves, and trackers that follow them.
 
-:func:`local_min_distance` is a cheap differentiable upper bound (a sample grid's
-closest pairs refined by projected Newton steps on ``(s, t)``). The solver's in-loop
-separation uses the one-pair functions below: :func:`initial_trackers` finds a few
-distinct local minima, :func:`update_trackers` (with a grid search) and
-:func:`refine_trackers` (Newton only) move them with the curves between iterations,
-and :func:`tracked_distances` gives the distance at each. One pair ``a (n+1, d)``,
-``b (m+1, d)``, unchecked: ``vmap`` them.
+[`local_min_distance`][jaxbez.distance.tracking.local_min_distance] is a cheap differentiable upper
+bound (a sample grid's closest pairs refined by projected Newton steps on ``(s, t)``). The solver's
+in-loop separation uses the one-pair functions below: `initial_trackers` finds a few distinct local
+minima, `update_trackers` (with a grid search) and `refine_trackers` (Newton only) move them with
+the curves between iterations, and `tracked_distances` gives the distance at each. One pair ``a
+(n+1, d)``, ``b (m+1, d)``, unchecked: ``vmap`` them.
 """
 
 from __future__ import annotations
@@ -110,7 +109,8 @@ def refine_pairs(a, b, starts, refine_steps):
 
 
 def local_min_pair(a, b, num_samples, num_starts, refine_steps):
-    """:func:`local_min_distance` of one pair ``a (n+1, d)``, ``b (m+1, d)``, unchecked.
+    """[`local_min_distance`][jaxbez.distance.tracking.local_min_distance] of one pair ``a (n+1,
+    d)``, ``b (m+1, d)``, unchecked.
 
     Returns:
         ``(distance, s, t)``, each ``()``; differentiable in ``a`` and ``b`` with the
@@ -131,7 +131,7 @@ def tracked_distances(a, b, trackers, refine_steps):
     and stays in its slot, so that row ``k`` follows one local minimum: a smooth
     function of the control points while that minimum exists (the minimum over
     slots is not, where two minima swap). The gradient holds the refined
-    parameters fixed, as in :func:`local_min_distance`.
+    parameters fixed, as in [`local_min_distance`][jaxbez.distance.tracking.local_min_distance].
     """
     stop = jax.lax.stop_gradient
     refined, _ = refine_pairs(stop(a), stop(b), stop(trackers), refine_steps)
@@ -166,7 +166,7 @@ def update_trackers(a, b, trackers, num_samples, refine_steps, same=1e-3):
 
 
 def refine_trackers(a, b, trackers, refine_steps):
-    """Refines ``trackers (K, 2)`` by Newton steps only: :func:`update_trackers`
+    """Refines ``trackers (K, 2)`` by Newton steps only: `update_trackers`
     without its grid search (cheaper; no new basin can take a slot). Not
     differentiated."""
     a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
@@ -248,9 +248,9 @@ def local_min_distance(
     true minimum; it equals it when
     the grid's closest pair lies in the basin of the global minimum (for paths a
     few curve-widths apart at the paper's scale, nearly always; a certified check
-    with :func:`min_distance` afterwards catches the rest). The gradient holds the
-    closest parameters fixed (envelope theorem), exact where the minimiser is
-    unique and interior or at a corner.
+    with [`min_distance`][jaxbez.distance.min_distance] afterwards catches the rest). The gradient
+    holds the closest parameters fixed (envelope theorem), exact where the minimiser is unique and
+    interior or at a corner.
 
     Args:
         a: ``(..., n+1, d)`` control points.

@@ -1,11 +1,11 @@
 """The paper's experiment: ``jaxbez paper``.
 
-* :mod:`~jaxbez.paper.results`: :class:`PaperConfig`, :class:`SolverRun`,
-  :class:`PaperResult`;
-* :mod:`~jaxbez.paper.run`: :func:`run_paper` computes a result (solves, checks,
+* `results`: `PaperConfig`, `SolverRun`,
+  `PaperResult`;
+* `run`: `run_paper` computes a result (solves, checks,
   analysis) and writes nothing;
-* :mod:`~jaxbez.paper.columns`, :mod:`~jaxbez.paper.figures` and
-  :mod:`~jaxbez.paper.report`: the files; :func:`write_outputs` writes them all.
+* `columns`, `figures` and
+  `report`: the files; `write_outputs` writes them all.
 
 Examples:
     >>> from jaxbez.paper import PaperConfig, run_paper, write_outputs

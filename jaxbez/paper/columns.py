@@ -1,6 +1,6 @@
 """The tables of the paper's experiment: ``results.csv`` (and Parquet) and
-``paths_<solver>.npz``, written from a :class:`~jaxbez.paper.results.PaperResult`, and
-read back (:func:`load_paths`)."""
+``paths_<solver>.npz``, written from a `PaperResult`, and
+read back (`load_paths`)."""
 
 from __future__ import annotations
 
@@ -61,8 +61,8 @@ NPZ_FIELDS = {
     "radius": "radius",
     "centre": "centre",
 }
-"""The key of each :class:`~jaxbez.scenarios.Scenario` field in ``paths_<solver>.npz``
-(the paper's symbols), used by both :func:`write_paths` and :func:`load_paths`."""
+"""The key of each [`Scenario`][jaxbez.scenarios.Scenario] field in ``paths_<solver>.npz``
+(the paper's symbols), used by both `write_paths` and `load_paths`."""
 
 
 _SHARED = ("min_speed", "max_speed", "max_accel", "min_separation", "radius", "centre")
@@ -141,7 +141,7 @@ def load_paths(path):
     """Reads a ``paths_<solver>.npz`` back: ``(scenarios, ctrl, success)``.
 
     Args:
-        path: the file written by :func:`write_paths`.
+        path: the file written by `write_paths`.
 
     Returns:
         The ``B`` scenarios rebuilt from the file alone, ``ctrl (B, m, n+1, d)`` (m)

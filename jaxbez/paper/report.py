@@ -1,25 +1,25 @@
 """The files of the paper's experiment: ``results.csv``, ``paths_<solver>.npz``,
-figures and ``report.md``, from a :class:`~jaxbez.paper.results.PaperResult`.
+figures and ``report.md``, from a `PaperResult`.
 
-:func:`write_outputs` writes them all into a folder and times the writing:
+`write_outputs` writes them all into a folder and times the writing:
 
 * ``report.md``: success rates with 95 % Wilson intervals against the paper's
   87.6 %, agreement matrices, objective differences, iteration and
   function-evaluation distributions against the paper's 150-300, the failure
   causes with counts, timings;
 * ``results.csv`` (and ``results.parquet`` when pyarrow is installed): one row per
-  scenario and solver (columns in :data:`CSV_COLUMNS`);
+  scenario and solver (columns in `CSV_COLUMNS`);
 * ``paths_<solver>.npz``: ``ctrl (B, m, n+1, d)`` (m), ``success (B,)`` (verified)
-  and the scenarios under the paper's names (:data:`NPZ_FIELDS`; the limits, the
+  and the scenarios under the paper's names (`NPZ_FIELDS`; the limits, the
   radius and the centre once where every run shares them, e.g. ``f_min ()`` and
-  ``centre (d,)``); :func:`load_paths` reads one back;
-* figures (:data:`FIGURES`): ``iterations.png`` (the paper's Fig. 5),
+  ``centre (d,)``); `load_paths` reads one back;
+* figures (`FIGURES`): ``iterations.png`` (the paper's Fig. 5),
   ``paths_3d.png`` (Fig. 7), ``control_points.png`` (Fig. 8),
   ``failure_causes.png``, ``success_rates.png``, ``clearance.png`` (success against
   the clearance bound).
 
 Host-side I/O only: numpy, csv, matplotlib (imported inside
-:func:`write_figures`), pyarrow when installed.
+[`write_figures`][jaxbez.sweep.write_figures]), pyarrow when installed.
 """
 
 from __future__ import annotations
@@ -305,7 +305,7 @@ def write_outputs(out, result: PaperResult) -> list[pathlib.Path]:
 
     Args:
         out: the output folder.
-        result: what :func:`jaxbez.paper.run_paper` returned.
+        result: what `jaxbez.paper.run_paper` returned.
 
     Returns:
         The paths written: tables, paths, figures, then ``report.md`` (which states

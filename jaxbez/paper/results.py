@@ -1,7 +1,7 @@
-"""What the paper's experiment ran and found: :class:`PaperConfig`, :class:`PaperResult`.
+"""What the paper's experiment ran and found: `PaperConfig`, `PaperResult`.
 
-The types shared by :func:`jaxbez.paper.run_paper` (which computes a
-:class:`PaperResult`) and :mod:`jaxbez.paper.report` (which writes it to files).
+The types shared by `jaxbez.paper.run_paper` (which computes a
+`PaperResult`) and `jaxbez.paper.report` (which writes it to files).
 """
 
 from __future__ import annotations
@@ -19,19 +19,19 @@ __all__ = ["PaperConfig", "PaperResult", "SolverRun"]
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class PaperConfig:
-    """What :func:`jaxbez.paper.run_paper` runs (keyword-only; the defaults are the paper's).
+    """What `jaxbez.paper.run_paper` runs (keyword-only; the defaults are the paper's).
 
     Attributes:
         runs: number of random scenarios (the paper: 252).
-        seed: seed of :func:`jaxbez.scenarios.generate`.
+        seed: seed of [`jaxbez.scenarios.generate`][].
         preset: scenario preset (``paper`` is the paper's Table I).
         references: reference solvers to compare with, from
-            :data:`jaxbez.reference.METHODS` (``()`` for none).
+            `jaxbez.reference.METHODS` (``()`` for none).
         starts: initial guesses per scenario of the JAX solve.
         restart_starts: initial guesses of the restart of scenarios that some
             solver failed (0: no restart).
         processes: scipy worker processes (default: all cores).
-        batch_size: lanes of the JAX solve (:class:`jaxbez.SolverConfig`).
+        batch_size: lanes of the JAX solve ([`jaxbez.SolverConfig`][]).
         progress: progress bars and stage messages.
     """
 
@@ -86,9 +86,9 @@ class SolverRun(NamedTuple):
         name: ``jax``, ``slsqp``, ``trust-constr`` or ``ipopt``.
         ctrl: ``(B, m, n+1, d)`` returned paths (m).
         cost, energy, length: objective, energy (m^2/s), arc length (m).
-        status: :class:`jaxbez.Status` codes (why the optimiser stopped).
+        status: [`jaxbez.Status`][] codes (why the optimiser stopped).
         success: the solver's own certified check.
-        check: the independent :class:`jaxbez.verify.Verification`.
+        check: the independent [`jaxbez.verify.Verification`][].
         iterations, outer_iterations, function_evaluations: counts
             (``outer_iterations`` is 0 for scipy).
         time_s: seconds per scenario.
@@ -116,20 +116,20 @@ class SolverRun(NamedTuple):
 
 
 class PaperResult(NamedTuple):
-    """What :func:`jaxbez.paper.run_paper` computed.
+    """What `jaxbez.paper.run_paper` computed.
 
     Attributes:
-        config: the :class:`PaperConfig`.
+        config: the `PaperConfig`.
         scenarios: the ``B`` scenarios.
-        runs: solver name -> :class:`SolverRun`, ``jax`` first.
+        runs: solver name -> `SolverRun`, ``jax`` first.
         restart: ``(B,)`` bool, a verified success of the restart (False where
             not restarted).
         restart_wall_s: seconds of the restart.
-        clearance: :class:`jaxbez.feasibility.Clearance`.
-        kinematic: ``(B,)`` :func:`jaxbez.feasibility.kinematic_bound`.
+        clearance: [`jaxbez.feasibility.Clearance`][].
+        kinematic: ``(B,)`` [`jaxbez.feasibility.kinematic_bound`][].
         causes: solver name -> ``(B,)`` failure causes (``""`` for successes).
         wall_s: seconds of the whole experiment (solves, checks and analysis; the
-            files are written afterwards, by :func:`jaxbez.paper.write_outputs`).
+            files are written afterwards, by `jaxbez.paper.write_outputs`).
     """
 
     config: PaperConfig

@@ -1,15 +1,15 @@
 """The paper's experiment (Section V), side by side with a scipy reference: ``jaxbez paper``.
 
-:func:`run_paper` draws ``runs`` scenarios of a preset (default ``paper``, the
-paper's Table I, 252 runs), solves them with :func:`jaxbez.solve` and with each
-scipy reference (:func:`jaxbez.reference.solve_scipy_batch`; SLSQP stands in for
+`run_paper` draws ``runs`` scenarios of a preset (default ``paper``, the
+paper's Table I, 252 runs), solves them with [`jaxbez.solve`][] and with each
+scipy reference ([`jaxbez.reference.solve_scipy_batch`][]; SLSQP stands in for
 fmincon's SQP), checks **every** returned path with the independent verifier
-(:func:`jaxbez.verify.verify`: a success is what it accepts), restarts the
+([`jaxbez.verify.verify`][]: a success is what it accepts), restarts the
 scenarios that some solver failed and that are not proven infeasible from
 ``restart_starts`` initial guesses, gives every failure a cause
-(:func:`jaxbez.analysis.failure_causes`), and returns a
-:class:`~jaxbez.paper.results.PaperResult`. It writes nothing:
-:func:`jaxbez.paper.write_outputs` writes the report, tables, paths and figures.
+([`jaxbez.analysis.failure_causes`][]), and returns a
+`PaperResult`. It writes nothing:
+`jaxbez.paper.write_outputs` writes the report, tables, paths and figures.
 
 Solver names in results and files: ``jax``, ``slsqp``, ``trust-constr``, ``ipopt``.
 """
@@ -97,12 +97,12 @@ def run_paper(config: PaperConfig | None = None) -> PaperResult:
     """Runs the paper's experiment: solves, verifies, restarts and explains failures.
 
     Args:
-        config: a :class:`~jaxbez.paper.results.PaperConfig` (default: the paper's
+        config: a `PaperConfig` (default: the paper's
             252 runs, SLSQP).
 
     Returns:
-        :class:`~jaxbez.paper.results.PaperResult` (nothing is written; see
-        :func:`jaxbez.paper.write_outputs`).
+        `PaperResult` (nothing is written; see
+        `jaxbez.paper.write_outputs`).
 
     Examples:
         >>> from jaxbez.paper import PaperConfig, run_paper, write_outputs

@@ -6,10 +6,14 @@ one path ``(n+1, d)`` or the paths of one scenario ``(m, n+1, d)``, a colour and
 label (one, or one per path), and say what shape they expected when given another
 (``docs/plotting.md``).
 
-Paths (``_paths``): :func:`plot_curve`, :func:`plot_speed_bounds`,
-:func:`plot_profiles`, :func:`plot_paths_3d`, :func:`plot_control_points`. The paper's
-experiment (``_experiment``): :func:`plot_iterations`, :func:`plot_causes`,
-:func:`plot_success_rates`, :func:`plot_clearance`.
+Paths (``_paths``): [`plot_curve`][jaxbez.plotting.plot_curve],
+[`plot_speed_bounds`][jaxbez.plotting.plot_speed_bounds],
+[`plot_profiles`][jaxbez.plotting.plot_profiles], [`plot_paths_3d`][jaxbez.plotting.plot_paths_3d],
+[`plot_control_points`][jaxbez.plotting.plot_control_points]. The paper's experiment
+(``_experiment``): [`plot_iterations`][jaxbez.plotting.plot_iterations],
+[`plot_causes`][jaxbez.plotting.plot_causes],
+[`plot_success_rates`][jaxbez.plotting.plot_success_rates],
+[`plot_clearance`][jaxbez.plotting.plot_clearance].
 """
 
 from jaxbez.plotting._experiment import (

@@ -126,7 +126,7 @@ def plot_clearance(bound, successes, min_separation, *, ax=None):
     """Verified success against the clearance bound, one row of markers per solver.
 
     Args:
-        bound: ``(B,)`` :func:`jaxbez.feasibility.clearance_bound` (m).
+        bound: ``(B,)`` [`jaxbez.feasibility.clearance_bound`][] (m).
         successes: solver name -> ``(B,)`` bool.
         min_separation: ``E_min`` (m), drawn as a line: left of it, infeasible.
         ax: axes; a new one when ``None``.

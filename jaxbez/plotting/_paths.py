@@ -1,6 +1,6 @@
 """Figures of paths: curves, speed enclosures, speed and acceleration profiles, 3D paths.
 
-matplotlib is imported inside each function (through :func:`_axes` or directly).
+matplotlib is imported inside each function (through `_axes` or directly).
 """
 
 from __future__ import annotations

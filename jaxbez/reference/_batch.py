@@ -23,10 +23,10 @@ METHODS = (*SCIPY_METHODS, "ipopt")
 def solve_reference(
     scenario: Scenario, *, method: str = "SLSQP", config: SolverConfig | None = None, **options
 ) -> ReferenceResult:
-    """One scenario by the reference ``method`` (one of :data:`METHODS`).
+    """One scenario by the reference ``method`` (one of [`METHODS`][jaxbez.solver.METHODS]).
 
-    ``"ipopt"`` calls :func:`~jaxbez.reference.solve_ipopt`, the others
-    :func:`~jaxbez.reference.solve_scipy`; ``options`` go to that function.
+    ``"ipopt"`` calls [`solve_ipopt`][jaxbez.reference.solve_ipopt], the others
+    [`solve_scipy`][jaxbez.reference.solve_scipy]; ``options`` go to that function.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}.")
@@ -88,22 +88,22 @@ def solve_scipy_batch(
     """A reference solver for every scenario of a batch ``(B,)``, on all cores.
 
     The name is historical: ``method="ipopt"`` runs
-    :func:`~jaxbez.reference.solve_ipopt` (CasADi), the others
-    :func:`~jaxbez.reference.solve_scipy`.
+    [`solve_ipopt`][jaxbez.reference.solve_ipopt] (CasADi), the others
+    [`solve_scipy`][jaxbez.reference.solve_scipy].
 
     Args:
         scenarios: batch shape ``(B,)``.
-        method: one of :data:`METHODS`.
-        config: as in :func:`solve_scipy`.
+        method: one of [`METHODS`][jaxbez.solver.METHODS].
+        config: as in [`solve_scipy`][jaxbez.reference.solve_scipy].
         processes: worker processes (default: the CPU count; 1 runs in this
             process). Each worker compiles the JAX functions once.
         progress: show a progress bar.
         **options: keyword arguments of the per-scenario solver
-            (:func:`solve_scipy`: ``maxiter``, ``ftol``; :func:`solve_ipopt`:
-            ``maxiter``, ``tol``, ``max_exchanges``).
+            ([`solve_scipy`][jaxbez.reference.solve_scipy]: ``maxiter``, ``ftol``;
+            [`solve_ipopt`][jaxbez.reference.solve_ipopt]: ``maxiter``, ``tol``, ``max_exchanges``).
 
     Returns:
-        ``B`` :class:`ReferenceResult` in scenario order.
+        ``B`` [`ReferenceResult`][jaxbez.reference.ReferenceResult] in scenario order.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}.")

@@ -1,9 +1,9 @@
 """What every reference solver shares: the scaled problem in JAX, the result, the check.
 
 The references minimise the same scaled objective under the same rows as
-:func:`jaxbez.solve` (:mod:`jaxbez.solver.rows`: same mode, margin and initial
+[`jaxbez.solve`][] (`jaxbez.solver.rows`: same mode, margin and initial
 guess) with the separation from the cold local distance search, and decide success
-by the same certified check (:func:`jaxbez.solver.certify`), never by their own exit
+by the same certified check ([`jaxbez.solver.certify`][]), never by their own exit
 flag.
 """
 
@@ -33,10 +33,10 @@ class ReferenceResult(NamedTuple):
         cost, energy, length: the minimised objective, energy (m^2/s), length (m).
         max_violation: largest certified residual (0 passes). achieved_separation:
             certified lower bound of the paths' smallest distance (m).
-        status: :class:`~jaxbez.solver.Status` mapped from the solver's exit status
+        status: [`Status`][jaxbez.solver.Status] mapped from the solver's exit status
             (other SLSQP modes, e.g. "positive directional derivative in line
             search" or "incompatible constraints", are ``STALLED``; IPOPT: see
-            :func:`~jaxbez.reference.solve_ipopt`).
+            [`solve_ipopt`][jaxbez.reference.solve_ipopt]).
         success: the certified check passed.
         iterations, function_evaluations: scipy's ``nit`` and ``nfev`` (IPOPT:
             its iterations and objective evaluations, summed over the exchange
@@ -63,7 +63,7 @@ class ReferenceResult(NamedTuple):
 
     @property
     def min_separation(self) -> float:
-        """Deprecated: :attr:`achieved_separation`, as ``Solution``'s."""
+        """Deprecated: `achieved_separation`, as ``Solution``'s."""
         warnings.warn(
             "ReferenceResult.min_separation is now achieved_separation; the old name "
             "goes in the next release.",
@@ -86,7 +86,7 @@ def cost_and_grad(z, x0, scenario, config):
 
 @functools.partial(jax.jit, static_argnums=3)
 def rows(z, x0, scenario, config):
-    """``(G,)`` the cold rows (:func:`jaxbez.solver.rows.cold_rows`) at ``z (N,)``."""
+    """``(G,)`` the cold rows (`jaxbez.solver.rows.cold_rows`) at ``z (N,)``."""
     return solver_rows.cold_rows(z, solver_rows.scaling(x0, scenario, config), scenario, config)
 
 
@@ -113,7 +113,8 @@ def result_at(
     solver_status: int,
     message: str,
 ) -> ReferenceResult:
-    """The :class:`ReferenceResult` of the free points ``free (m, n-3, d)`` (m), checked."""
+    """The [`ReferenceResult`][jaxbez.reference.ReferenceResult] of the free points ``free (m, n-3,
+    d)`` (m), checked."""
     batch = jax.tree.map(lambda x: jnp.asarray(x)[None], scenario)
     max_violation, min_sep = certify(
         free[None], batch, bound_depth=config.bound_depth, tol=config.certify_tol

@@ -3,17 +3,17 @@
 What a practitioner would use instead of jaxbez (and what fmincon's default
 interior-point algorithm resembles): an interior-point method (Waechter & Biegler,
 *Math. Program.* 106, 2006) with the exact Hessian of the Lagrangian, on the same
-problem as :func:`jaxbez.solve` and :func:`~jaxbez.reference.solve_scipy`: the scaled
-energy and the kinematic rows of :mod:`jaxbez.solver.rows` (same mode, margin and
+problem as [`jaxbez.solve`][] and [`solve_scipy`][jaxbez.reference.solve_scipy]: the scaled
+energy and the kinematic rows of `jaxbez.solver.rows` (same mode, margin and
 initial guess), and the separation of every vehicle pair
-(:mod:`jaxbez.reference._ipopt_problem` builds it).
+(`jaxbez.reference._ipopt_problem` builds it).
 
 The separation is semi-infinite (every pair of curve points); it is handled by an
 *exchange loop*: each round solves with ``slots`` rows per pair, each anchored at a
 pair of curve parameters and following that local minimum of the distance (start:
 each pair's closest points at the initial guess). After a round every anchor moves to
 its local minimum at the answer (Newton), a fresh local distance search
-(:func:`jaxbez.solver.rows.cold_separation`) adds the closest points of every pair
+(`jaxbez.solver.rows.cold_separation`) adds the closest points of every pair
 still closer than allowed, and IPOPT starts again from its answer and multipliers;
 the loop ends when the anchors no longer move.
 
@@ -88,7 +88,7 @@ def _closest(z, x0, scenario, config):
 
 @functools.lru_cache(maxsize=64)
 def _nlp(vehicles: int, degree: int, dim: int, num_rows: int, slots: int, options: tuple):
-    """IPOPT on :func:`problem_expressions` (built once per sizes and options)."""
+    """IPOPT on `problem_expressions` (built once per sizes and options)."""
     ca = _casadi()
     nlp = problem_expressions(vehicles, degree, dim, num_rows, slots)
     settings = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
@@ -114,7 +114,7 @@ def _merge(anchors: np.ndarray) -> None:
 def _exchange(anchors: np.ndarray, s: float, t: float, *, violated: bool) -> None:
     """Moves a pair's anchors ``(slots, 5)`` to its closest points ``(s, t)``, in place.
 
-    The nearest active anchor within :data:`NEAR` moves there (the minimum it
+    The nearest active anchor within `NEAR` moves there (the minimum it
     follows moved); otherwise, if the pair is ``violated``, a new basin takes a free
     slot (or the nearest one when none is free).
     """
@@ -144,7 +144,7 @@ def solve_ipopt(
 
     Args:
         scenario: one scenario, e.g. ``scenarios[k]``.
-        config: the modelling options shared with :func:`jaxbez.solve` (``mode``,
+        config: the modelling options shared with [`jaxbez.solve`][] (``mode``,
             margin, depths, ``feasibility_tol`` for the exchange loop); the
             objective must be ``"energy"`` (its rows and cost are then exact
             quadratics). Default ``SolverConfig()``.
@@ -156,7 +156,7 @@ def solve_ipopt(
         slots: separation rows per vehicle pair (tracked local minima).
 
     Returns:
-        :class:`~jaxbez.reference.ReferenceResult`. ``status``: ``CONVERGED`` when
+        [`ReferenceResult`][jaxbez.reference.ReferenceResult]. ``status``: ``CONVERGED`` when
         IPOPT's last round succeeded and no pair is closer than allowed;
         ``MAX_ITERATIONS`` when the iterations ran out; ``NON_FINITE`` for a
         non-finite answer; else ``STALLED`` (IPOPT failed, e.g. a local

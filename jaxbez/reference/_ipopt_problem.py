@@ -1,14 +1,13 @@
 """The IPOPT reference's problem in CasADi: exact quadratics and separation rows.
 
-The energy and every kinematic row of :mod:`jaxbez.solver.rows` are exact quadratics
+The energy and every kinematic row of `jaxbez.solver.rows` are exact quadratics
 of the scaled free points ``z (N,)`` (``|P'|^2``, ``|P''|^2`` and ``|x - centre|^2``
 are quadratic forms): their values, gradients and Hessians at ``z = 0``
-(:func:`exact_quadratics`, by JAX) define them exactly. They enter one parametric
-CasADi problem (:func:`problem_expressions`) as parameters (:func:`parameters`), so
-that IPOPT's problem is built once per shape, not per scenario. Each vehicle pair has
-``slots`` separation rows, each anchored at a pair of curve parameters
-(:func:`make_anchor`) and following the pair's local minimum from there
-(:func:`_separation_row`).
+(`exact_quadratics`, by JAX) define them exactly. They enter one parametric
+CasADi problem (`problem_expressions`) as parameters ([`parameters`][jaxbez.scenarios.parameters]),
+so that IPOPT's problem is built once per shape, not per scenario. Each vehicle pair has ``slots``
+separation rows, each anchored at a pair of curve parameters (`make_anchor`) and following the
+pair's local minimum from there (`_separation_row`).
 """
 
 from __future__ import annotations
@@ -99,7 +98,7 @@ def _separation_row(ca, a, b, anchor, bound):
 
     The row is ``(1 + margin)^2 - |a(s1) - b(t1)|^2`` (units of ``E_min^2``) at the
     parameters ``(s1, t1)`` one Newton step on ``|a(s) - b(t)|^2`` from the anchor
-    ``(s0, t0)``, the step bounded smoothly by :data:`MAX_SHIFT`: as the curves move
+    ``(s0, t0)``, the step bounded smoothly by `MAX_SHIFT`: as the curves move
     the row follows the pair's local minimum (to second order in the shift), where
     a row at fixed parameters lags behind it (an exchange loop on fixed points
     converged only linearly). The row stays the
@@ -135,10 +134,10 @@ def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slo
     """The parametric CasADi problem for these sizes: ``{"x", "p", "f", "g"}`` (SX).
 
     Variables ``z (m F,)``, vehicle-major (``F = (n-3) d`` per vehicle). Parameters:
-    the quadratics of :func:`vehicle_quadratics` (each kinematic row is a quadratic
+    the quadratics of `vehicle_quadratics` (each kinematic row is a quadratic
     of its own vehicle's ``F`` variables), the fixed control points and the origin
     of the free ones (units of ``E_min``), metres per unit of ``z`` over ``E_min``,
-    ``(1 + margin)^2`` and every pair's ``slots`` anchors (:func:`_separation_row`).
+    ``(1 + margin)^2`` and every pair's ``slots`` anchors (`_separation_row`).
     Constraints ``g(z) <= 0``: ``R`` kinematic rows per vehicle, then ``slots``
     separation rows per pair.
     """
@@ -179,7 +178,7 @@ def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slo
 
 
 def vehicle_quadratics(quadratics, scenario: Scenario, config: SolverConfig):
-    """:func:`exact_quadratics`' rows regrouped per vehicle, on that vehicle's variables.
+    """`exact_quadratics`' rows regrouped per vehicle, on that vehicle's variables.
 
     Returns:
         ``(c0, g, H, k0 (m, R), K1 (m, R, F), K2 (m, R, F, F))`` with ``F`` the
@@ -197,13 +196,13 @@ def vehicle_quadratics(quadratics, scenario: Scenario, config: SolverConfig):
 
 
 def parameters(quadratics, geometry, anchors: np.ndarray, margin: float) -> np.ndarray:
-    """The parameter vector of :func:`problem_expressions` (CasADi's ``vec`` is column-major).
+    """The parameter vector of `problem_expressions` (CasADi's ``vec`` is column-major).
 
     Args:
-        quadratics: :func:`vehicle_quadratics`.
+        quadratics: `vehicle_quadratics`.
         geometry: ``(fixed (m, 4, d), origin (m, n-3, d), length)`` in units of
             ``E_min``.
-        anchors: ``(P, slots, 5)``, see :func:`_separation_row`.
+        anchors: ``(P, slots, 5)``, see `_separation_row`.
         margin: ``config.constraint_margin``.
     """
     c0, g, hess, k0, k1, k2 = quadratics

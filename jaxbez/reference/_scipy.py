@@ -1,8 +1,7 @@
 """The scipy reference: one scenario at a time by ``scipy.optimize.minimize``.
 
-:func:`solve_scipy` minimises the problem of :mod:`jaxbez.reference._common` (the
-JAX solver's scaled objective and cold rows) with jit-compiled JAX gradients and
-Jacobians:
+[`solve_scipy`][jaxbez.reference.solve_scipy] minimises the problem of `jaxbez.reference._common`
+(the JAX solver's scaled objective and cold rows) with jit-compiled JAX gradients and Jacobians:
 
 * ``method="SLSQP"`` (default): sequential least-squares quadratic programming
   (Kraft 1988), the stand-in for fmincon's SQP / "active-set" algorithm that the
@@ -78,14 +77,14 @@ def solve_scipy(
     Args:
         scenario: one scenario, e.g. ``scenarios[k]``.
         method: ``"SLSQP"`` or ``"trust-constr"``.
-        config: the modelling options shared with :func:`jaxbez.solve` (``mode``,
+        config: the modelling options shared with [`jaxbez.solve`][] (``mode``,
             ``objective``, margin, depths); default ``SolverConfig()``.
         x0: ``(m, n-3, d)`` initial free points (m); default the 45-degree guess.
         maxiter: iteration budget.
         ftol: SLSQP's objective tolerance (trust-constr: ``gtol`` and ``xtol``).
 
     Returns:
-        :class:`ReferenceResult`.
+        [`ReferenceResult`][jaxbez.reference.ReferenceResult].
     """
     cfg = SolverConfig() if config is None else config
     if method not in SCIPY_METHODS:

@@ -1,7 +1,7 @@
 """Scenarios: boundary conditions, limits and airspace of multi-UAV path problems.
 
-A :class:`Scenario` holds a batch of problems (batch shape ``(...)``, usually ``(B,)``)
-of ``m`` vehicles in ``d`` dimensions, in SI units (``shared/DESIGN.md``):
+A [`Scenario`][jaxbez.scenarios.Scenario] holds a batch of problems (batch shape ``(...)``, usually
+``(B,)``) of ``m`` vehicles in ``d`` dimensions, in SI units (``shared/DESIGN.md``):
 
 =====================  ================  ==========================================
 field                  shape             meaning
@@ -24,10 +24,12 @@ Building a ``Scenario`` validates it on the host (``ValueError`` naming the fiel
 the scenario index). JAX transformations rebuild scenarios without validation, so a
 ``Scenario`` can be passed through ``jit`` and ``vmap`` like any pytree.
 
-:func:`generate` draws random scenarios from a preset (``PRESETS``; :func:`parameters`
-checks its overrides), deterministically for a seed on every machine;
-:func:`concatenate` joins batches; :func:`save` and :func:`load` keep batches in ``.npz``
-files (:func:`to_arrays` and :func:`from_arrays` are the one field-to-key map).
+[`generate`][jaxbez.scenarios.generate] draws random scenarios from a preset (``PRESETS``;
+[`parameters`][jaxbez.scenarios.parameters] checks its overrides), deterministically for a seed on
+every machine; [`concatenate`][jaxbez.scenarios.concatenate] joins batches;
+[`save`][jaxbez.scenarios.save] and [`load`][jaxbez.scenarios.load] keep batches in ``.npz`` files
+([`to_arrays`][jaxbez.scenarios.to_arrays] and [`from_arrays`][jaxbez.scenarios.from_arrays] are the
+one field-to-key map).
 
 The package's private modules: ``_scenario`` (the pytree and its validation),
 ``_presets`` and ``_files``; the names below are the API.

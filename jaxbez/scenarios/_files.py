@@ -10,7 +10,8 @@ import numpy as np
 from jaxbez.scenarios._scenario import _DATA_FIELDS, Scenario
 
 FIELDS = _DATA_FIELDS
-"""The data fields of a :class:`Scenario`, in pytree order (``degree`` is static)."""
+"""The data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order (``degree`` is
+static)."""
 
 
 def to_arrays(
@@ -22,8 +23,8 @@ def to_arrays(
         scenario: any batch shape.
         names: file key of each field (default: the field names).
         shared: fields to write once, without their batch axes, where every
-            scenario of the batch has the same value (:func:`from_arrays` broadcasts
-            them back); written whole where they differ.
+            scenario of the batch has the same value ([`from_arrays`][jaxbez.scenarios.from_arrays]
+            broadcasts them back); written whole where they differ.
 
     Returns:
         ``{key: array}`` for every field, plus ``"degree"``.
@@ -48,7 +49,8 @@ def from_arrays(
     degree: int | None = None,
     source: str = "the arrays",
 ) -> Scenario:
-    """The inverse of :func:`to_arrays` (validated; shared fields broadcast back).
+    """The inverse of [`to_arrays`][jaxbez.scenarios.to_arrays] (validated; shared fields broadcast
+    back).
 
     Args:
         arrays: a mapping with one key per field (an ``np.load`` result works).
@@ -80,6 +82,6 @@ def save(path, scenario: Scenario) -> None:
 
 
 def load(path) -> Scenario:
-    """Reads a scenario batch written by :func:`save` (validated)."""
+    """Reads a scenario batch written by [`save`][jaxbez.scenarios.save] (validated)."""
     with np.load(pathlib.Path(path)) as data:
         return from_arrays(data, source=str(path))

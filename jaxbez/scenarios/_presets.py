@@ -1,4 +1,4 @@
-"""Random scenario presets (``PRESETS``) and :func:`generate`."""
+"""Random scenario presets (``PRESETS``) and [`generate`][jaxbez.scenarios.generate]."""
 
 from __future__ import annotations
 
@@ -148,7 +148,7 @@ def _swarm(key, num, p):
     Each row is ``formation_spacing`` behind and above the one ahead. Rows at one
     altitude would put every follower in trail behind a leader: the leader's path
     passes within reach of the follower's end point, and the acceleration bound then
-    proves the scenario infeasible (:func:`jaxbez.feasibility.clearance_bound`).
+    proves the scenario infeasible ([`jaxbez.feasibility.clearance_bound`][]).
     """
     m = p["num_vehicles"]
     keys = jax.random.split(key, 5)
@@ -298,7 +298,7 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
             calls with one seed and different ``max_accel`` or ``final_heading`` share
             their start points (common random numbers).
         num: number of scenarios (batch shape ``(num,)``).
-        preset: a name in :data:`PRESETS` (see their comments there and in
+        preset: a name in `PRESETS` (see their comments there and in
             ``docs/problem.md``).
         **overrides: preset parameters to change, a number for every scenario or an
             array of shape ``(num,)``, one value per scenario (``num_vehicles``,
@@ -308,12 +308,12 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
             uniformly), ``final_heading_spread=10.0``, ``start_heading``.
 
     Returns:
-        A validated :class:`Scenario` with batch shape ``(num,)``, ``d = 3``.
+        A validated [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(num,)``, ``d = 3``.
 
     Raises:
         ValueError: unknown preset, an override the preset does not use or with a
-            bad value (named), or a draw that violates :func:`validate` (e.g. an
-            override that puts fixed points outside).
+            bad value (named), or a draw that violates [`validate`][jaxbez.scenarios.validate] (e.g.
+            an override that puts fixed points outside).
 
     Examples:
         >>> scenarios = generate(0, 252, "paper")

@@ -1,4 +1,5 @@
-"""The :class:`Scenario` pytree: fields, validation, the fixed control points."""
+"""The [`Scenario`][jaxbez.scenarios.Scenario] pytree: fields, validation, the fixed control
+points."""
 
 from __future__ import annotations
 
@@ -292,7 +293,8 @@ def _check_precision(values: dict, degree: int, batch: tuple[int, ...]) -> None:
 
 
 def check_batch(scenarios, name: str = "scenarios") -> Scenario:
-    """Checks that ``scenarios`` is a :class:`Scenario` with batch shape ``(B,)``.
+    """Checks that ``scenarios`` is a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape
+    ``(B,)``.
 
     Raises:
         TypeError: it is not a Scenario.
@@ -328,11 +330,12 @@ def concatenate(batches) -> Scenario:
     """Joins batches of scenarios along the batch axis, validated.
 
     Args:
-        batches: a sequence of :class:`Scenario`, each with batch shape ``(B_i,)``, of
-            one degree, vehicle count and dimension.
+        batches: a sequence of [`Scenario`][jaxbez.scenarios.Scenario], each with batch shape
+            ``(B_i,)``, of one degree, vehicle count and dimension.
 
     Returns:
-        A :class:`Scenario` with batch shape ``(sum B_i,)``, validated like any other.
+        A [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(sum B_i,)``, validated like
+        any other.
 
     Raises:
         TypeError: an entry is not a Scenario.

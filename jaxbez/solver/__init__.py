@@ -1,7 +1,7 @@
 """The batched solver: many scenarios, several starts, one compiled solve.
 
 ``jaxbez.solve(scenarios, config=SolverConfig())`` solves the problem of
-:mod:`jaxbez.problem` for every scenario of a batch ``(B,)``, with ``num_starts``
+[`jaxbez.problem`][] for every scenario of a batch ``(B,)``, with ``num_starts``
 initial guesses each, on a pool of lanes of one ``jit``-compiled, ``vmap``-ped loop.
 After the loop every result is re-checked with **certified** constraints: ``success``
 is that check, never the optimiser's own view; ``status`` says why the optimiser
@@ -10,18 +10,20 @@ stopped.
 Two solving methods (``SolverConfig(method=...)``; ``docs/solver.md`` says how to
 choose):
 
-* :class:`AugmentedLagrangian` (default): a safeguarded augmented Lagrangian whose
-  inner minimiser (:class:`GaussNewton`) takes damped Gauss-Newton steps with an
-  Armijo search that tries all its steps at once;
-* :class:`SQP`: sequential quadratic programming with the Lagrangian's exact Hessian
+* [`AugmentedLagrangian`][jaxbez.solver.AugmentedLagrangian] (default): a safeguarded augmented
+  Lagrangian whose inner minimiser ([`GaussNewton`][jaxbez.solver.GaussNewton]) takes damped
+  Gauss-Newton steps with an Armijo search that tries all its steps at once;
+* [`SQP`][jaxbez.solver.SQP]: sequential quadratic programming with the Lagrangian's exact Hessian
   and an interior-point QP per step.
 
-Public here: :func:`solve`, :class:`SolverConfig`, the methods, :class:`Solution`,
-:class:`Status`, :func:`certify`, the derivatives of the optimum
-(:func:`optimal_cost`, :func:`optimal_free`, :func:`optimal_ctrl`,
-:func:`sensitivity`, :func:`derivative_status`, :class:`Derivative`), and
-:mod:`jaxbez.solver.rows` (the scaled problem the reference solvers share). The
-package's other modules are private; ``docs/architecture.md`` describes them.
+Public here: [`solve`][jaxbez.solver.solve], [`SolverConfig`][jaxbez.solver.SolverConfig], the
+methods, [`Solution`][jaxbez.solver.Solution], [`Status`][jaxbez.solver.Status],
+[`certify`][jaxbez.solver.certify], the derivatives of the optimum
+([`optimal_cost`][jaxbez.solver.optimal_cost], [`optimal_free`][jaxbez.solver.optimal_free],
+[`optimal_ctrl`][jaxbez.solver.optimal_ctrl], [`sensitivity`][jaxbez.solver.sensitivity],
+[`derivative_status`][jaxbez.solver.derivative_status], [`Derivative`][jaxbez.solver.Derivative]),
+and `jaxbez.solver.rows` (the scaled problem the reference solvers share). The package's other
+modules are private; ``docs/architecture.md`` describes them.
 """
 
 from jaxbez.solver import rows

@@ -1,22 +1,23 @@
 """Derivatives of the optimum with respect to the scenario, from outside the solve.
 
-:func:`jaxbez.solve` is a host-driven loop and is not differentiated. Its
-:class:`~jaxbez.solver.solution.Solution` carries what the derivatives need: the
+[`jaxbez.solve`][] is a host-driven loop and is not differentiated. Its
+`Solution` carries what the derivatives need: the
 returned point ``x*``, the multipliers ``lambda*`` (in the cost's units) and the
 trackers. The functions here take ``(scenarios, solution)`` and return values that
 ``jax.grad``, ``jacfwd``, ``jacrev``, ``vmap`` and ``jit`` differentiate with
 respect to every field of the scenarios (the solution is a constant):
 
-* :func:`optimal_cost`: the envelope theorem, ``d f*/d theta = d_theta L(x*,
-  lambda*, theta)`` (:mod:`jaxbez.solver.lagrangian`), a ``custom_jvp``;
-* :func:`optimal_free` (and :func:`optimal_ctrl`): the implicit function theorem on
-  the KKT conditions of the active set, a ``custom_jvp`` whose tangent is a dense
-  linear map per scenario (``N = m (n-3) d`` unknowns, 18 for the paper preset);
+* [`optimal_cost`][jaxbez.solver.optimal_cost]: the envelope theorem, ``d f*/d theta = d_theta L(x*,
+  lambda*, theta)`` (`jaxbez.solver.lagrangian`), a ``custom_jvp``;
+* [`optimal_free`][jaxbez.solver.optimal_free] (and [`optimal_ctrl`][jaxbez.solver.optimal_ctrl]):
+  the implicit function theorem on the KKT conditions of the active set, a ``custom_jvp`` whose
+  tangent is a dense linear map per scenario (``N = m (n-3) d`` unknowns, 18 for the paper preset);
   reverse mode by JAX's transposition of that linear map;
-* :func:`sensitivity`: ``d cost*/d field`` per scenario, a ``Scenario``-shaped pytree;
-* :func:`derivative_status`: per scenario, whether the derivatives exist and can be
-  trusted (:class:`Derivative`). Where they cannot, they are NaN for that scenario
-  only; the values themselves are always those of the solution.
+* [`sensitivity`][jaxbez.solver.sensitivity]: ``d cost*/d field`` per scenario, a
+  ``Scenario``-shaped pytree;
+* [`derivative_status`][jaxbez.solver.derivative_status]: per scenario, whether the derivatives
+  exist and can be trusted ([`Derivative`][jaxbez.solver.Derivative]). Where they cannot, they are
+  NaN for that scenario only; the values themselves are always those of the solution.
 """
 
 from __future__ import annotations
@@ -49,12 +50,21 @@ __all__ = [
 class Derivative(enum.IntEnum):
     """Whether the derivatives of a scenario's optimum exist and can be trusted."""
 
-    OK = 0  # a certified, converged KKT point with a regular, strictly complementary active set
-    NOT_A_SUCCESS = 1  # the certified check failed, or the scenario was not attempted
-    NOT_CONVERGED = 2  # the optimiser stopped without meeting its KKT test
-    WEAKLY_ACTIVE = 3  # a row at its bound with a zero multiplier: x* has a kink here
-    SINGULAR = 4  # dependent active rows, an indefinite reduced Hessian, or a tracked
-    # closest point that is not isolated: the KKT system has no unique solution
+    OK = 0
+    """A certified, converged KKT point with a regular, strictly complementary active set."""
+
+    NOT_A_SUCCESS = 1
+    """The certified check failed, or the scenario was not attempted."""
+
+    NOT_CONVERGED = 2
+    """The optimiser stopped without meeting its KKT test."""
+
+    WEAKLY_ACTIVE = 3
+    """A row at its bound with a zero multiplier: x* has a kink here."""
+
+    SINGULAR = 4
+    """Dependent active rows, an indefinite reduced Hessian, or a tracked closest point that is not
+    isolated: the KKT system has no unique solution."""
 
 
 # Defaults of the active set (docs/differentiation.md): a row is active where its
@@ -124,7 +134,7 @@ def _padded_size(total: int) -> int:
 
 def _padded(batch, total: int):
     """Every leaf of ``batch`` with its leading axis ``total`` padded to
-    :func:`_padded_size` by repeating row 0 (traced is fine: the padding is not
+    `_padded_size` by repeating row 0 (traced is fine: the padding is not
     differentiated into, and the result is sliced back to ``total`` rows)."""
     extra = _padded_size(total) - total
 
@@ -169,7 +179,8 @@ def _active_sets(scenarios, free, multipliers, trackers, config, max_active):
 
 
 def _codes(success: Array, status: Array, active) -> Array:
-    """``(B,)`` :class:`Derivative` codes (the first that applies, in enum order)."""
+    """``(B,)`` [`Derivative`][jaxbez.solver.Derivative] codes (the first that applies, in enum
+    order)."""
     code = jnp.full(success.shape, int(Derivative.OK), jnp.int32)
     if active is not None:
         code = jnp.where(active.weak, int(Derivative.WEAKLY_ACTIVE), code)
@@ -189,15 +200,16 @@ def derivative_status(
     config: SolverConfig | None = None,
     max_active: int | None = None,
 ) -> Array:
-    """``(B,)`` :class:`Derivative` codes: may the optimum of each scenario be differentiated?
+    """``(B,)`` [`Derivative`][jaxbez.solver.Derivative] codes: may the optimum of each scenario be
+    differentiated?
 
-    :func:`optimal_free` is NaN-differentiated where the code is not ``OK``;
-    :func:`optimal_cost` where it is ``NOT_A_SUCCESS`` or ``NOT_CONVERGED`` (the
-    envelope theorem holds without strict complementarity).
+    [`optimal_free`][jaxbez.solver.optimal_free] is NaN-differentiated where the code is not ``OK``;
+    [`optimal_cost`][jaxbez.solver.optimal_cost] where it is ``NOT_A_SUCCESS`` or ``NOT_CONVERGED``
+    (the envelope theorem holds without strict complementarity).
 
     Args:
         scenarios: batch ``(B,)``, the scenarios that were solved.
-        solution: what :func:`jaxbez.solve` returned for them.
+        solution: what [`jaxbez.solve`][] returned for them.
         config: the config of that solve (the rows depend on it).
         max_active: candidate active rows per scenario (default ``2 N``).
     """
@@ -244,11 +256,12 @@ def optimal_cost(
     ``scenarios`` is the envelope theorem's, ``d_theta L(x*, lambda*, theta)``, at
     the returned point with the solution's multipliers and (refined) trackers, for
     the energy or the length objective (``config.objective``). NaN for a scenario
-    that is not a certified, ``CONVERGED`` success (:func:`derivative_status`).
+    that is not a certified, ``CONVERGED`` success
+    ([`derivative_status`][jaxbez.solver.derivative_status]).
 
     Args:
         scenarios: batch ``(B,)``: the scenarios that were solved (traced is fine).
-        solution: what :func:`jaxbez.solve` returned for them (a constant).
+        solution: what [`jaxbez.solve`][] returned for them (a constant).
         config: the config of that solve.
 
     Returns:
@@ -284,9 +297,9 @@ def sensitivity(
     Each leaf has the field's shape ``(B, ...)``: ``sensitivity(...).max_accel[b]``
     is ``d cost*_b / d max_accel_b`` (m^2/s per m/s^2 for the energy). The
     pytree is not validated (derivatives need not be valid scenario data); read
-    its fields, or :meth:`~jaxbez.scenarios.Scenario.as_numpy` it. NaN for the
-    scenarios :func:`optimal_cost` marks. The derivative kernels are compiled for
-    batch sizes padded to a power of two (at least 8): a new batch size in the same
+    its fields, or [`as_numpy`][jaxbez.scenarios.Scenario.as_numpy] it. NaN for the
+    scenarios [`optimal_cost`][jaxbez.solver.optimal_cost] marks. The derivative kernels are
+    compiled for batch sizes padded to a power of two (at least 8): a new batch size in the same
     range reuses the compilation.
     """
     if _traced(scenarios):  # inside the caller's transformation: differentiate in it
@@ -352,13 +365,13 @@ def optimal_free(
 
     Its value is ``solution.free``. Its derivative ``d x*/d theta`` solves the
     KKT conditions of the active set perturbed by ``d theta``
-    (:func:`jaxbez.solver.lagrangian.active_set`): forward mode (``jax.jvp``,
+    (`jaxbez.solver.lagrangian.active_set`): forward mode (``jax.jvp``,
     ``jacfwd``) and reverse mode (``jax.vjp``, ``grad``, ``jacrev``) alike. NaN for
-    a scenario whose :func:`derivative_status` is not ``OK``.
+    a scenario whose [`derivative_status`][jaxbez.solver.derivative_status] is not ``OK``.
 
     Args:
         scenarios: batch ``(B,)``: the scenarios that were solved (traced is fine).
-        solution: what :func:`jaxbez.solve` returned for them (a constant).
+        solution: what [`jaxbez.solve`][] returned for them (a constant).
         config: the config of that solve.
         max_active: candidate active rows per scenario (default ``2 N``).
 
@@ -387,7 +400,7 @@ def optimal_ctrl(
     config: SolverConfig | None = None,
     max_active: int | None = None,
 ) -> Array:
-    """``(B, m, n+1, d)`` the optimal control points: :func:`optimal_free` with the
-    fixed points of the scenarios (differentiable in both)."""
+    """``(B, m, n+1, d)`` the optimal control points: [`optimal_free`][jaxbez.solver.optimal_free]
+    with the fixed points of the scenarios (differentiable in both)."""
     free = optimal_free(scenarios, solution, config=config, max_active=max_active)
     return problem.control_points(free, scenarios)

@@ -1,4 +1,5 @@
-"""The augmented-Lagrangian method (the default): :class:`AugmentedLagrangian`.
+"""The augmented-Lagrangian method (the default):
+[`AugmentedLagrangian`][jaxbez.solver.AugmentedLagrangian].
 
 A safeguarded Powell-Hestenes-Rockafellar augmented Lagrangian for ``g(z) <= 0``
 (ALGENCAN's multiplier and penalty rules, KKT-based stopping; Andreani, Birgin,
@@ -7,7 +8,7 @@ Martinez and Schuverdt, SIAM J. Optim. 18, 2007), written for one instance:
 * ``init``: the initial penalty (the cost against the infeasibility), the cost's
   Hessian;
 * ``step``: the KKT test and the outer (multiplier and penalty) update at the
-  current point, then one inner step (:mod:`jaxbez.solver._gauss_newton`) on the
+  current point, then one inner step (`jaxbez.solver._gauss_newton`) on the
   merit function with the updated multipliers.
 
 The inner and outer iterations are one flat loop: every step takes one inner step,
@@ -73,9 +74,9 @@ jax.export.register_namedtuple_serialization(
 class AugmentedLagrangian(Method):
     """The default method: a safeguarded augmented Lagrangian (keyword-only).
 
-    Every iteration takes one inner step (``inner``, a :class:`GaussNewton`) on the
-    augmented Lagrangian; an instance whose inner problem is solved updates its
-    multipliers and penalty in the same iteration (``docs/solver.md``, "Algorithm").
+    Every iteration takes one inner step (``inner``, a [`GaussNewton`][jaxbez.solver.GaussNewton])
+    on the augmented Lagrangian; an instance whose inner problem is solved updates its multipliers
+    and penalty in the same iteration (``docs/solver.md``, "Algorithm").
 
     Examples:
         >>> import jaxbez
@@ -267,7 +268,7 @@ def _merit_along(
     """``direction -> (rates (T,) -> merit (T,))``: the augmented Lagrangian on a line.
 
     The merit at ``z + rate * direction`` for all rates at once: the rows in closed
-    form (:func:`jaxbez.solver._tracked.tracked_rows_along`), the energy exactly (it
+    form (`jaxbez.solver._tracked.tracked_rows_along`), the energy exactly (it
     is quadratic: its value, slope and curvature), the arc length evaluated at each
     rate.
     """

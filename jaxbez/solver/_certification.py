@@ -1,11 +1,11 @@
 """The certified check of returned points, and the costs reported with them.
 
-``success`` in a :class:`~jaxbez.solver.solution.Solution` is this check, never the
+``success`` in a `Solution` is this check, never the
 optimiser's own view: speed and acceleration through Bernstein coefficients on
 ``2**bound_depth`` pieces, the airspace on the control points, and a branch-and-bound
 lower bound of every vehicle pair's path distance
-(:func:`jaxbez.distance.branch_and_bound.search`). The independent verifier,
-:mod:`jaxbez.verify`, shares none of this code.
+(`jaxbez.distance.branch_and_bound.search`). The independent verifier,
+[`jaxbez.verify`][], shares none of this code.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def _compiled_finish(config: SolverConfig):
 
 
 def prepare_finish(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> None:
-    """Has :func:`finish`'s program compiled in the background, for ``S`` instances like
+    """Has `finish`'s program compiled in the background, for ``S`` instances like
     ``x0 (S, m, n-3, d)`` and ``scenario (S,)`` (their shapes only), while they are solved."""
     chunk = np.minimum(np.arange(config.group_size), x0.shape[0] - 1)
     example = take((x0, scenario), chunk)
@@ -130,12 +130,12 @@ def finish(
         scenario: ``(S,)`` one scenario per instance.
         invalid: ``(S,)`` bool, instances with invalid input (never a success).
         config: the solver options.
-        executor: the solve's :class:`~jaxbez._threads.Executor` (a new one if ``None``).
+        executor: the solve's `Executor` (a new one if ``None``).
 
     Returns:
         numpy ``(ctrl, energy, length, max_violation, min_separation, cost_unit)``,
         leading axis ``S``: ``cost_unit`` is the scaled cost's unit (the objective at
-        the start, :class:`~jaxbez.solver.scaling.Scaling`), for the multipliers.
+        the start, `Scaling`), for the multipliers.
     """
     compiled = _compiled_finish(config.compiled())
     out = map_padded(

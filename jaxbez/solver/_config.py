@@ -1,4 +1,5 @@
-"""The solver's options: :class:`SolverConfig`, and the methods it can run."""
+"""The solver's options: [`SolverConfig`][jaxbez.solver.SolverConfig], and the methods it can
+run."""
 
 from __future__ import annotations
 
@@ -20,12 +21,13 @@ METHODS = {cls.name: cls for cls in (AugmentedLagrangian, SQP)}
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SolverConfig:
-    """Budgets, tolerances, the method and modelling options of :func:`solve` (keyword-only).
+    """Budgets, tolerances, the method and modelling options of [`solve`][jaxbez.solver.solve]
+    (keyword-only).
 
     The defaults solve the ``paper`` preset. Every option, with its allowed values and
     meaning, is in the table of ``docs/solver.md`` ("Options"), generated from these
     declarations; the method's own options are its dataclass's
-    (:class:`~jaxbez.solver.AugmentedLagrangian`, :class:`~jaxbez.solver.SQP`).
+    ([`AugmentedLagrangian`][jaxbez.solver.AugmentedLagrangian], [`SQP`][jaxbez.solver.SQP]).
 
     ``inner=`` is deprecated: ``inner="sqp"`` is ``method="sqp"`` and
     ``inner="gauss-newton"`` the default method.
@@ -262,7 +264,8 @@ class SolverConfig:
 
     @classmethod
     def from_document(cls, document: dict) -> SolverConfig:
-        """A config from :meth:`to_document`'s form (missing keys: defaults).
+        """A config from [`to_document`][jaxbez.solver.SolverConfig.to_document]'s form (missing
+        keys: defaults).
 
         Also taken: the method as a name (``{"method": "sqp"}``), dotted keys for its
         options (``{"method.qp_iterations": 10}``, as the command line gives them), and

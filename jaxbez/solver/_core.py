@@ -1,15 +1,14 @@
 """What every solving method shares: the lane's state, the evaluation, the KKT test.
 
-A *method* (:class:`Method`: :class:`~jaxbez.solver.AugmentedLagrangian`,
-:class:`~jaxbez.solver.SQP`) is a frozen dataclass of hyperparameters with a pure
-``init``/``step`` pair for one instance (one scenario and one start, no batch
-axes). Its state is a :class:`State`: the :class:`Lane` that the pool and the
-driver read (point, multipliers, status, counts, trackers), and the method's own
-fields. Every step starts with :func:`evaluate` (the trackers follow the curves, the
-rows, their Jacobian, the cost and its gradient at the current point) and tests
-:func:`kkt`; :func:`terminate` gives the status.
+A *method* ([`Method`][jaxbez.solver.Method]:
+[`AugmentedLagrangian`][jaxbez.solver.AugmentedLagrangian], [`SQP`][jaxbez.solver.SQP]) is a frozen
+dataclass of hyperparameters with a pure ``init``/``step`` pair for one instance (one scenario and
+one start, no batch axes). Its state is a `State`: the `Lane` that the pool and the driver read
+(point, multipliers, status, counts, trackers), and the method's own fields. Every step starts with
+[`evaluate`][jaxbez.bezier.evaluate] (the trackers follow the curves, the rows, their Jacobian, the
+cost and its gradient at the current point) and tests `kkt`; `terminate` gives the status.
 
-Variables are scaled (:mod:`jaxbez.solver.rows`): ``z (N,)`` with ``N = m (n-3) d``.
+Variables are scaled (`jaxbez.solver.rows`): ``z (N,)`` with ``N = m (n-3) d``.
 """
 
 from __future__ import annotations
@@ -58,7 +57,7 @@ class Lane(NamedTuple):
         z: ``(N,)`` scaled free variables.
         multipliers: ``(G,)`` the rows' multipliers, in the scaled cost's units.
         stationarity: ``()`` inf-norm of the Lagrangian's gradient at the last step.
-        status: ``()`` :class:`~jaxbez.solver.Status` code, or ``RUNNING``.
+        status: ``()`` [`Status`][jaxbez.solver.Status] code, or ``RUNNING``.
         outer: ``()`` multiplier updates (0 for a method without outer iterations).
         steps: ``()`` iterations.
         evaluations: ``()`` evaluations of the rows (line-search trials included).
@@ -76,7 +75,7 @@ class Lane(NamedTuple):
 
 
 class State(NamedTuple):
-    """One instance's state: the shared :class:`Lane` and the method's own fields."""
+    """One instance's state: the shared `Lane` and the method's own fields."""
 
     lane: Lane
     own: Any
@@ -97,10 +96,11 @@ class Start(NamedTuple):
 
 
 class Evaluation(NamedTuple):
-    """The problem at the current point, as every step begins (:func:`evaluate`).
+    """The problem at the current point, as every step begins
+    ([`evaluate`][jaxbez.bezier.evaluate]).
 
     Attributes:
-        scale: the instance's :class:`~jaxbez.solver.rows.Scaling`.
+        scale: the instance's `Scaling`.
         trackers: ``(P, K, 2)`` the trackers moved with the curves to ``z``.
         lin: the rows at ``z`` and their Jacobian (at these trackers).
         cost: ``()`` the scaled cost at ``z``; grad_cost: ``(N,)`` its gradient.
@@ -120,9 +120,9 @@ class Evaluation(NamedTuple):
 class Method:
     """A solving method: hyperparameters (a frozen dataclass) and a pure ``init``/``step``.
 
-    A subclass sets :attr:`name` and implements ``init(lane, start, config) -> own``
+    A subclass sets `name` and implements ``init(lane, start, config) -> own``
     (its own state at the start, a NamedTuple) and ``step(state, here, config) ->
-    State`` (one iteration from the :class:`Evaluation` ``here`` at the current
+    State`` (one iteration from the `Evaluation` ``here`` at the current
     point; the caller keeps instances that have stopped). Methods are hashable, so
     that they key the compiled kernels.
     """
@@ -153,8 +153,8 @@ def init(x0: Array, scenario: Scenario, config: SolverConfig) -> State:
     """The state of an instance that starts at ``x0 (m, n-3, d)`` (m), for
     ``config.method``.
 
-    Non-finite scenario data or ``x0`` give :attr:`Status.INVALID_INPUT` (the
-    instance is not attempted).
+    Non-finite scenario data or ``x0`` give
+    [`Status.INVALID_INPUT`][jaxbez.solver.Status.INVALID_INPUT] (the instance is not attempted).
     """
     x0, input_ok = sanitize(x0, scenario)
     scale = rows.scaling(x0, scenario, config)
@@ -191,7 +191,7 @@ def evaluate(
     as the Jacobian.
 
     Args:
-        lane: the instance's :class:`Lane`.
+        lane: the instance's `Lane`.
         x0: ``(m, n-3, d)`` the instance's start (m): the origin of ``z``.
         scenario: the instance's scenario (no batch axes).
         config: the solver options.

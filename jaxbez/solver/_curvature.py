@@ -2,21 +2,21 @@
 
 The rows' part of the Lagrangian's Hessian ``d^2 f + sum_r w_r d^2 g_r`` (``w`` the
 multipliers): what the SQP method's model and the derivatives of the optimum
-(:func:`jaxbez.solver._lagrangian.lagrangian_hessian`) add to the cost's Hessian, and
+(`jaxbez.solver._lagrangian.lagrangian_hessian`) add to the cost's Hessian, and
 what the augmented Lagrangian's Gauss-Newton model leaves out. For one scenario (no
-batch axes), in the scaled variables ``z`` (:class:`~jaxbez.solver.rows.Scaling`):
+batch axes), in the scaled variables ``z`` (`Scaling`):
 
 * **kinematic rows** are quadratic forms of the control points
-  (:mod:`jaxbez.solver._kinematic`): ``g_r = sum_ij F_rij <c_i, c_j> + const``, so
+  (`jaxbez.solver._kinematic`): ``g_r = sum_ij F_rij <c_i, c_j> + const``, so
   their weighted curvature is ``length^2 (sum_r w_r (F_r + F_r^T)) (x) I_d`` on the
-  free points, per vehicle (:func:`kinematic_curvature`, ``(m, L, L)``, constant in
+  free points, per vehicle (`kinematic_curvature`, ``(m, L, L)``, constant in
   ``z``);
 * **separation rows** ``1 - |a(s) - b(t)| / E_min`` at the trackers: the curvature of
   the tracked *local minimum* of the distance, the trackers following the curves
   (the implicit function theorem on the closest points' stationarity,
   ``phi_xx - phi_xs phi_ss^-1 phi_sx``, parameters at an end of ``[0, 1]`` held),
   from the exact second derivatives of one row in its 2 (n-3) d + 2 local variables
-  (:func:`separation_curvature`). Rows whose closest points touch or are not
+  (`separation_curvature`). Rows whose closest points touch or are not
   isolated add no curvature (their second derivative is not defined).
 """
 
@@ -53,10 +53,10 @@ def kinematic_curvature(
     """``(m, L, L)``: ``sum_r w_r d^2 g_r / dz_v^2`` per vehicle ``v`` (``L = (n-3) d``).
 
     Args:
-        scaling: the instance's :class:`Scaling`.
+        scaling: the instance's `Scaling`.
         scenario: one scenario.
         weights: ``(m R,)`` one weight per kinematic row, vehicle-major (the order
-            of :func:`jaxbez.solver.kinematic.kinematic_rows`).
+            of `jaxbez.solver.kinematic.kinematic_rows`).
         config: ``mode``, ``bound_depth``, ``num_samples`` are read.
     """
     model = kinematic_model(scenario, config)
@@ -140,7 +140,7 @@ def separation_curvature(
 
     Args:
         z: ``(N,)`` the point.
-        scaling: the instance's :class:`Scaling`.
+        scaling: the instance's `Scaling`.
         scenario: one scenario (at least two vehicles).
         trackers: ``(P, K, 2)`` the rows' closest-point parameters.
         weights: ``(P K,)`` one weight per separation row.
@@ -206,7 +206,7 @@ def row_curvature(
 ) -> Array:
     """``(N, N)``: ``sum_r w_r d^2 g_r / dz^2`` over all rows (kinematic, separation).
 
-    ``weights (G,)`` in the order of :func:`jaxbez.solver.rows.tracked_rows`.
+    ``weights (G,)`` in the order of `jaxbez.solver.rows.tracked_rows`.
     """
     num_vehicles = scenario.num_vehicles
     kinematic_count = weights.shape[0] - trackers.shape[0] * trackers.shape[1]

@@ -1,11 +1,11 @@
 """``jaxbez.solve``: screen, start, run the pool, certify, pick the best start.
 
 The top of the solver package: it validates the input, proves what it can
-infeasible (:func:`jaxbez.feasibility.clearance_bound`), builds the initial guesses,
+infeasible ([`jaxbez.feasibility.clearance_bound`][]), builds the initial guesses,
 runs every instance (scenario x start) on the lane pool
-(:func:`jaxbez.solver._pool.run_pool`), certifies every returned point
-(:func:`jaxbez.solver._certification.finish`) and assembles the
-:class:`~jaxbez.solver.solution.Solution`.
+(`jaxbez.solver._pool.run_pool`), certifies every returned point
+(`jaxbez.solver._certification.finish`) and assembles the
+`Solution`.
 """
 
 from __future__ import annotations
@@ -44,11 +44,12 @@ def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
 def _run_screened(
     x0: np.ndarray, scenario: Scenario, screened: np.ndarray, config, progress, executor: Executor
 ):
-    """:func:`~jaxbez.solver._pool.run_pool` on the instances not ``screened``; the others
+    """`run_pool` on the instances not ``screened``; the others
     are not attempted.
 
     A screened instance keeps its initial guess (``z = 0``), gets
-    :attr:`Status.INFEASIBLE`, no iterations and an infinite stationarity.
+    [`Status.INFEASIBLE`][jaxbez.solver.Status.INFEASIBLE], no iterations and an infinite
+    stationarity.
     """
     run = np.flatnonzero(~screened)
     state = _kernel.initial_state(config.compiled(), x0[:1], take(scenario, np.arange(1)))
@@ -75,7 +76,7 @@ def scenario_keys(scenarios: Scenario) -> np.ndarray:
 
     ``crc32`` of the scenario's float64 bytes (the same on every machine), so that a
     scenario's random starts depend on the scenario and the seed only, not on the
-    batch it comes in: :func:`initial_guesses` folds it into ``jax.random.key(seed)``.
+    batch it comes in: `initial_guesses` folds it into ``jax.random.key(seed)``.
     """
     fields = [np.asarray(getattr(scenarios, name), np.float64) for name in FIELDS]
     data = np.concatenate([f.reshape(f.shape[0], -1) for f in fields], axis=1)
@@ -109,7 +110,7 @@ def initial_guesses(
 
     Computed per scenario in padded chunks of ``group_size`` (one compiled width), so
     that a scenario's guesses do not depend on its batch; the random starts' keys come
-    from the scenario's data and ``seed`` (:func:`scenario_keys`).
+    from the scenario's data and ``seed`` (`scenario_keys`).
     """
     compiled = _compiled_guesses(config.num_starts, config.seed, config.random_spread)
     host = jax.tree.map(np.asarray, scenarios)
@@ -150,7 +151,8 @@ def _warm_start(x0, guesses: np.ndarray) -> np.ndarray:
 
 
 def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
-    """The :class:`Solution` of an empty batch: every field with leading axis 0."""
+    """The [`Solution`][jaxbez.solver.Solution] of an empty batch: every field with leading axis
+    0."""
     m, d, n = scenarios.num_vehicles, scenarios.dim, scenarios.degree
     placeholder = jax.tree.map(lambda x: np.zeros((1, *x.shape[1:]), x.dtype), scenarios)
     lane = _kernel.initial_state(config.compiled(), np.zeros((1, m, n - 3, d)), placeholder).lane
@@ -181,8 +183,9 @@ def solve(
     """Solves a batch of scenarios, each from ``config.num_starts`` initial guesses.
 
     Args:
-        scenarios: a :class:`~jaxbez.scenarios.Scenario` with batch shape ``(B,)``.
-        config: a :class:`SolverConfig`; the defaults solve the ``paper`` preset.
+        scenarios: a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(B,)``.
+        config: a [`SolverConfig`][jaxbez.solver.SolverConfig]; the defaults solve the ``paper``
+            preset.
         x0: optional warm start, ``(B, m, n-3, d)`` free control points (m): each
             scenario's first start (instead of the 45-degree guess; the others
             follow as usual). A start with non-finite values is
@@ -194,18 +197,17 @@ def solve(
             sweep's bar counts its scenarios with it).
 
     Returns:
-        A :class:`Solution` with leading axis ``B`` (an empty batch gives an empty
-        Solution, every field with leading axis 0). No exception is raised because
-        some scenarios fail: see ``status`` and ``success``. The ``B * num_starts``
-        instances run on the ``batch_size`` lanes of one compiled, vmapped loop, in
-        groups of ``group_size`` (continuous batching: finished lanes take pending
-        instances between segments of ``segment_steps`` iterations); one compilation
-        per config, for every batch size. An instance's result depends on its
-        scenario, its start and the config only, not on the batch.
+        A [`Solution`][jaxbez.solver.Solution] with leading axis ``B`` (an empty batch gives an
+        empty Solution, every field with leading axis 0). No exception is raised because some
+        scenarios fail: see ``status`` and ``success``. The ``B * num_starts`` instances run on the
+        ``batch_size`` lanes of one compiled, vmapped loop, in groups of ``group_size`` (continuous
+        batching: finished lanes take pending instances between segments of ``segment_steps``
+        iterations); one compilation per config, for every batch size. An instance's result depends
+        on its scenario, its start and the config only, not on the batch.
 
     Raises:
         TypeError: ``scenarios`` is not a Scenario, or ``solve`` is traced
-            (``jit``, ``grad``, ``vmap``: use :func:`jaxbez.optimal_cost` and its
+            (``jit``, ``grad``, ``vmap``: use [`jaxbez.optimal_cost`][] and its
             siblings to differentiate the optimum).
         ValueError: its batch shape is not ``(B,)``, or ``x0``'s shape is wrong.
 
@@ -271,8 +273,8 @@ def _run(x0, instances, screened, config: SolverConfig, executor: Executor, on_p
 
 
 def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) -> Solution:
-    """The :class:`Solution`: every scenario's best start, the cheapest that passed the
-    check, else the least violating."""
+    """The [`Solution`][jaxbez.solver.Solution]: every scenario's best start, the cheapest that
+    passed the check, else the least violating."""
     total, starts = scenarios.batch_shape[0], config.num_starts
     ctrl, energy, length, max_violation, min_sep, cost_unit = checked
     cost = energy if config.objective == "energy" else length

@@ -1,12 +1,12 @@
 """The augmented Lagrangian's inner step: damped Gauss-Newton with a parallel Armijo search.
 
-:class:`GaussNewton` holds the step's hyperparameters; :func:`gauss_newton_step`
+[`GaussNewton`][jaxbez.solver.GaussNewton] holds the step's hyperparameters; `gauss_newton_step`
 takes one step on a merit function. The direction is ``-(H + damping I)^-1 grad``
 with ``H`` the Gauss-Newton model of the merit's Hessian (the cost's Hessian plus
 ``penalty J_A^T J_A`` over the rows active in the augmented Lagrangian) and a
 Levenberg-Marquardt damping; the step along it is Armijo backtracking with every
 trial step at once, in closed form
-(:func:`jaxbez.linesearch.scale_by_parallel_backtracking`, the step optax's
+(`jaxbez.linesearch.scale_by_parallel_backtracking`, the step optax's
 sequential ``scale_by_backtracking_linesearch`` would take).
 
 The step does not know the problem: it is given the merit's value and gradient at
@@ -32,7 +32,7 @@ __all__ = ["GaussNewton", "InnerStep", "damped_newton_direction", "gauss_newton_
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class GaussNewton:
-    """The inner minimiser of :class:`~jaxbez.solver.AugmentedLagrangian`: a damped
+    """The inner minimiser of [`AugmentedLagrangian`][jaxbez.solver.AugmentedLagrangian]: a damped
     Gauss-Newton direction and an Armijo backtracking line search, all its trial steps
     at once (keyword-only; ``docs/solver.md``).
 
@@ -110,7 +110,7 @@ def line_search_step(
         max_backtracking: halvings after the full step.
 
     Returns:
-        :class:`InnerStep`: the point moves only if the merit fell; the damping
+        `InnerStep`: the point moves only if the merit fell; the damping
         falls after a full step and grows after a short or rejected one.
     """
     search = scale_by_parallel_backtracking(max_backtracking, decrease_factor=0.5, slope_rtol=1e-4)
@@ -147,14 +147,14 @@ def gauss_newton_step(
     """A damped Gauss-Newton step with Armijo backtracking.
 
     The direction is ``-(hess + damping I)^-1 grad``
-    (:func:`damped_newton_direction`); the rest is :func:`line_search_step`'s.
+    (`damped_newton_direction`); the rest is `line_search_step`'s.
 
     Args:
         z: ``(N,)`` the current point.
         value: ``()`` the merit at ``z``; grad: ``(N,)`` its gradient.
         hess: ``(N, N)`` the Gauss-Newton model of the merit's Hessian.
         damping: ``()`` the current Levenberg-Marquardt damping.
-        line_value_fn: as :func:`line_search_step`.
+        line_value_fn: as `line_search_step`.
         objective: ``"energy"`` (a convex model: Cholesky) or ``"length"``.
         max_backtracking: halvings after the full step.
     """

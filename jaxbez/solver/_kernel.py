@@ -1,20 +1,21 @@
 """The compiled kernels the pool calls: start lanes, run a segment, check lanes.
 
 A *lane* holds one instance (scenario x start) of the pool; the kernels take every
-lane's :class:`~jaxbez.solver._core.State`, start point ``x0 (L, m, n-3, d)`` and
-scenario ``(L,)``. They are built once per :meth:`SolverConfig.compiled` key (and
-``jax.jit`` compiles once per lane count, which the config fixes):
+lane's `State`, start point ``x0 (L, m, n-3, d)`` and
+scenario ``(L,)``. They are built once per
+[`SolverConfig.compiled`][jaxbez.solver.SolverConfig.compiled] key (and ``jax.jit`` compiles once
+per lane count, which the config fixes):
 
-* :func:`compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
-* :func:`compiled_segment` runs up to ``segment_steps`` iterations of the running
+* `compiled_start` starts the lanes flagged ``fresh`` on their (new) instance;
+* `compiled_segment` runs up to ``segment_steps`` iterations of the running
   lanes of one group of ``group_size`` lanes (a ``while_loop`` of ``vmap`` of the
-  shared evaluation and the method's step, :mod:`jaxbez.solver._core`);
+  shared evaluation and the method's step, `jaxbez.solver._core`);
   finished lanes do nothing;
-* :func:`compiled_check`, the repair's test: does the cold dense separation
-  (:func:`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
+* `compiled_check`, the repair's test: does the cold dense separation
+  (`jaxbez.solver.rows.cold_rows`) see a violated row at ``z``?
 
 What to do with the results (packing, refill, repair) is the host's:
-:mod:`jaxbez.solver.pool`.
+`jaxbez.solver.pool`.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def compiled_start(config: SolverConfig):
     """jit: ``(state, x0, scenario, fresh) -> state`` with the ``fresh`` lanes started.
 
     Only the fresh lanes are started (initial trackers and the cost's Hessian cost
-    about an iteration), gathered in chunks of :data:`RESTART_CHUNK`.
+    about an iteration), gathered in chunks of `RESTART_CHUNK`.
     """
 
     def start(state, x0, scenario, fresh):
@@ -124,7 +125,7 @@ def compiled_segment(config: SolverConfig):
 def compiled_check(config: SolverConfig):
     """jit(vmap): ``(z, x0, scenario) -> (L,)`` bool, a cold row above ``feasibility_tol``.
 
-    The rows are :func:`jaxbez.solver.rows.cold_rows` (the kinematic rows and one
+    The rows are `jaxbez.solver.rows.cold_rows` (the kinematic rows and one
     separation row per pair from a fresh local distance search, what the scipy
     reference uses).
     """
@@ -138,14 +139,14 @@ def compiled_check(config: SolverConfig):
 
 @functools.lru_cache(maxsize=16)
 def _init(config: SolverConfig):
-    """jit: one instance's :func:`jaxbez.solver._core.init`, shared by :func:`initial_state`
+    """jit: one instance's `jaxbez.solver._core.init`, shared by `initial_state`
     and the start kernel, so that JAX traces it once (its trace is cached by shapes)."""
     return jax.jit(lambda x, s: _core.init(x, s, config))
 
 
 @functools.lru_cache(maxsize=16)
 def _compiled_init(config: SolverConfig):
-    """:func:`_init` as a stored program (a warm cache gives its shapes untraced)."""
+    """`_init` as a stored program (a warm cache gives its shapes untraced)."""
     return StoredProgram("init", _init(config), repr(config))
 
 

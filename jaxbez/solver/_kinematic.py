@@ -1,12 +1,12 @@
 """The kinematic rows of one scenario in closed form: speed, acceleration, airspace.
 
 ``|P'|^2`` and ``|P''|^2`` are quadratic forms of the control points
-(:func:`jaxbez.bezier.squared_derivative_forms`): in ``certified`` mode the Bernstein
+([`jaxbez.bezier.squared_derivative_forms`][]): in ``certified`` mode the Bernstein
 coefficients of ``2**bound_depth`` pieces, in ``sampled`` mode samples. So every row
 is a linear function of the control points' Gram matrix plus a constant, and its
 gradient is one small matrix product. ``R`` rows per vehicle, vehicle-major (row
 ``v R + r``): speed minimum, speed maximum, acceleration, airspace.
-:func:`kinematic_order` maps them to :meth:`jaxbez.problem.Constraints.flat`'s block
+`kinematic_order` maps them to [`jaxbez.problem.Constraints.flat`][]'s block
 order.
 """
 
@@ -55,7 +55,7 @@ def kinematic_sizes(n: int, config: SolverConfig) -> list[int]:
 def kinematic_order(num_vehicles: int, n: int, config: SolverConfig) -> np.ndarray:
     """``order[k]``: the tracked (vehicle-major) row of block-order kinematic row ``k``.
 
-    Block order is :meth:`jaxbez.problem.Constraints.flat`'s: speed_min, speed_max,
+    Block order is [`jaxbez.problem.Constraints.flat`][]'s: speed_min, speed_max,
     accel, airspace, each vehicle-major.
     """
     sizes = kinematic_sizes(n, config)

@@ -1,9 +1,9 @@
 """The Lagrangian of one scenario at a returned point, in metres, and its KKT system.
 
-What the adjoint (:mod:`jaxbez.solver.adjoint`) differentiates. The variables are
+What the adjoint (`jaxbez.solver.adjoint`) differentiates. The variables are
 the free points ``x (N,)``, ``N = m (n-3) d``, in metres; the parameters ``theta``
 are the scenario's fields; the rows are those of
-:attr:`~jaxbez.solver.solution.Solution.multipliers`, in its order and units:
+`multipliers`, in its order and units:
 
     L(x, lambda, theta) = f(x, theta) + sum_r lambda_r (g_r(x, theta) + margin)
 
@@ -11,7 +11,7 @@ with ``f`` the objective (m^2/s or m) and ``g`` the solver's rows (kinematic in
 closed form, and the separation ``1 - |a(s) - b(t)| / E_min`` at the trackers
 ``(s, t)``). For first derivatives the trackers are held fixed (by the envelope
 theorem the closest points' motion does not enter); for second derivatives they
-follow the curves to first order (:func:`jaxbez.distance.tracking.follow_trackers`),
+follow the curves to first order (`jaxbez.distance.tracking.follow_trackers`),
 which gives the Hessian of the true local minimum distance.
 
 Every function is for one scenario (no batch axes); the adjoint ``vmap``-s them.
@@ -46,7 +46,7 @@ __all__ = [
 
 
 def _metres(free: Array) -> Scaling:
-    """The :class:`Scaling` whose variables are the free points in metres."""
+    """The `Scaling` whose variables are the free points in metres."""
     return Scaling(jnp.zeros_like(free), jnp.ones((), free.dtype), 1.0)
 
 
@@ -71,7 +71,7 @@ def solution_rows(
 ) -> Array:
     """``(G,)`` the rows ``g + margin`` at the free points ``(m, n-3, d)`` (m).
 
-    In :attr:`Solution.multipliers`' order: kinematic rows in block order, then the
+    In `Solution.multipliers`' order: kinematic rows in block order, then the
     ``P K`` separation rows at ``trackers (P, K, 2)`` (held fixed, or following the
     curves with ``follow``).
     """
@@ -101,9 +101,9 @@ def lagrangian_hessian(
 ) -> Array:
     """``(N, N)`` the Lagrangian's Hessian in the free points, trackers following the curves.
 
-    Equal to ``jax.hessian`` of :func:`lagrangian` with ``follow=True`` (tested), at a
+    Equal to ``jax.hessian`` of `lagrangian` with ``follow=True`` (tested), at a
     fraction of its cost: the cost's Hessian plus the rows' curvature in closed form
-    (:func:`jaxbez.solver._curvature.row_curvature`, which the SQP method's model uses
+    (`jaxbez.solver._curvature.row_curvature`, which the SQP method's model uses
     too), with the closest points of every separation row following the curves (the
     implicit function theorem on their stationarity; parameters at an end of ``[0, 1]``
     do not move).
@@ -240,8 +240,8 @@ def active_set(
     Args:
         free: ``(m, n-3, d)`` returned free points (m).
         scenario: one scenario.
-        multipliers: ``(G,)`` the multipliers of :class:`Solution`.
-        trackers: ``(P, K, 2)`` trackers (refined, :func:`refined_trackers`).
+        multipliers: ``(G,)`` the multipliers of [`Solution`][jaxbez.solver.Solution].
+        trackers: ``(P, K, 2)`` trackers (refined, `refined_trackers`).
         config: the solve's config.
         max_active: ``A``, candidate rows (the strongest).
         multiplier_tol: a row is active where ``multiplier * |grad g| >
@@ -249,7 +249,7 @@ def active_set(
         activity_tol: a row with ``g + margin > -activity_tol`` is at its bound.
 
     Returns:
-        An :class:`ActiveSet`.
+        An `ActiveSet`.
     """
     x = free.reshape(-1)
 

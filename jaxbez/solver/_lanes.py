@@ -1,7 +1,7 @@
-"""The lane pool's bookkeeping on the host: :class:`Lanes`.
+"""The lane pool's bookkeeping on the host: `Lanes`.
 
 ``L`` lanes hold instances (scenario x start) of a solve. Between segments of the
-compiled loop (:mod:`jaxbez.solver._pool`) the host packs the lanes that still run
+compiled loop (`jaxbez.solver._pool`) the host packs the lanes that still run
 into the first groups, restarts the lanes a repair sends round again, refills the
 free lanes with pending instances, and harvests the lanes that finished. Moving a lane
 changes nothing in its arithmetic (the group code does not depend on the lane's
@@ -22,11 +22,11 @@ from jaxbez.solver._solution import RUNNING
 __all__ = ["COUNTS", "Lanes", "Packed"]
 
 COUNTS = ("outer", "steps", "evaluations")
-"""The :class:`~jaxbez.solver._core.Lane` counts a restarted lane continues from."""
+"""The `Lane` counts a restarted lane continues from."""
 
 
 class Packed(NamedTuple):
-    """What :meth:`Lanes.pack` did.
+    """What `Lanes.pack` did.
 
     Attributes:
         fresh: ``(L,)`` bool, lanes to start on their (new or restarted) instance.
@@ -43,7 +43,7 @@ class Lanes:
     """The instance on each lane, its state, start point and scenario (host arrays).
 
     Args:
-        state: the lanes' :class:`~jaxbez.solver._core.State` (numpy leaves, leading
+        state: the lanes' `State` (numpy leaves, leading
             axis ``L``; idle lanes are not ``RUNNING``).
         x0: ``(L, m, n-3, d)`` the lanes' start points.
         scenario: ``(L,)`` the lanes' scenarios.
@@ -68,8 +68,8 @@ class Lanes:
             pending: the first instance not yet given a lane (they are taken in order).
 
         Returns:
-            :class:`Packed`. A restarted lane keeps its counts (:data:`COUNTS`); its
-            start is ``starts[item]`` (which :meth:`restart` updated).
+            `Packed`. A restarted lane keeps its counts (`COUNTS`); its
+            start is ``starts[item]`` (which `restart` updated).
         """
         lanes, total = self.count, starts.shape[0]
         running = np.flatnonzero((self.item >= 0) & ~self.again)
@@ -116,7 +116,7 @@ class Lanes:
 
         Their instances' entries of ``starts`` become the points the lanes stopped at
         (in metres: the lane's start plus ``length_scale`` times its scaled ``z``), and
-        the next :meth:`pack` starts them there with fresh trackers and multipliers.
+        the next `pack` starts them there with fresh trackers and multipliers.
         """
         items = self.item[lanes]
         z = np.asarray(self.state.lane.z)[lanes].reshape(starts[items].shape)

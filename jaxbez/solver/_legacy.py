@@ -1,6 +1,6 @@
-"""Helpers of :class:`~jaxbez.solver.SolverConfig`'s document form: dotted keys as nested
-tables (:func:`nested`), and the options of earlier versions (``inner=``, the removed
-methods, the flat keys that moved into the methods; :func:`legacy`, read with a
+"""Helpers of [`SolverConfig`][jaxbez.solver.SolverConfig]'s document form: dotted keys as nested
+tables (`nested`), and the options of earlier versions (``inner=``, the removed
+methods, the flat keys that moved into the methods; `legacy`, read with a
 DeprecationWarning)."""
 
 from __future__ import annotations

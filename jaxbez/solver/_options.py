@@ -1,8 +1,8 @@
 """Options declared once: a dataclass field with its default, range, reason and meaning.
 
-Every hyperparameter of :class:`~jaxbez.solver.SolverConfig` and of the solving
-methods is an :func:`option`; :func:`check` validates an instance from those
-declarations and :func:`markdown_table` writes the reference table of the docs
+Every hyperparameter of [`SolverConfig`][jaxbez.solver.SolverConfig] and of the solving
+methods is an `option`; `check` validates an instance from those
+declarations and `markdown_table` writes the reference table of the docs
 (``docs/generated/options.md``, tested to be up to date), so a field is written in
 one place only.
 """
@@ -67,7 +67,8 @@ def option(
         why: why the interval ends where it does.
         choices: the allowed values (strings).
         host: only the host side reads it (the pool, the screen, the starts): it
-            does not change the compiled code (:meth:`SolverConfig.compiled`).
+            does not change the compiled code
+            ([`SolverConfig.compiled`][jaxbez.solver.SolverConfig.compiled]).
     """
     metadata = dict(doc=doc, bounds=bounds, why=why, choices=tuple(choices), host=host)
     return dataclasses.field(default=default, metadata=metadata)
@@ -78,7 +79,7 @@ def _kind(field: dataclasses.Field) -> str:
 
 
 def check(instance) -> None:
-    """Validates every :func:`option` field of a dataclass instance.
+    """Validates every `option` field of a dataclass instance.
 
     Raises:
         ValueError: naming the field, the allowed values and why.
@@ -110,7 +111,7 @@ def check(instance) -> None:
 
 
 def markdown_table(cls, *, prefix: str = "") -> str:
-    """The reference table of a dataclass's :func:`option` fields (Markdown).
+    """The reference table of a dataclass's `option` fields (Markdown).
 
     Columns: the option (with ``prefix``), its default, the allowed values and why,
     and its meaning.

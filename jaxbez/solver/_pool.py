@@ -1,23 +1,23 @@
 """The lane pool: the solver's only host loop (continuous batching, repair, packing).
 
 ``S`` instances run on the ``config.lanes`` lanes of the compiled kernels
-(:mod:`jaxbez.solver._kernel`), in groups of ``group_size`` lanes. The lanes run in
+(`jaxbez.solver._kernel`), in groups of ``group_size`` lanes. The lanes run in
 segments of ``segment_steps`` iterations; between segments (on the host, not per
 iteration) the lanes still running are packed into the first groups, new instances
 fill the lanes after them, and every finished lane hands its result back
-(:class:`~jaxbez.solver._lanes.Lanes`): a batch does not wait for its slowest
+(`Lanes`): a batch does not wait for its slowest
 instance before new work starts, and the pool's tail runs on as few groups as it
 needs (the others are skipped).
 
 Repair (``config.repair``): a lane that stops ``CONVERGED`` although the cold dense
-separation (:func:`jaxbez.solver._kernel.compiled_check`) says a constraint is
+separation (`jaxbez.solver._kernel.compiled_check`) says a constraint is
 violated (its trackers missed a basin of the distance) starts over once, from its
 current point: fresh trackers, zero multipliers. Its counts carry over and the
 budgets are shared by both passes, so a repair never makes the loop longer than
 ``max_steps``. The kernels do not know about repairs.
 
-Every compiled call runs on the solve's :class:`~jaxbez._threads.Executor`, its wait
-watched (a wedged call raises :class:`~jaxbez._threads.HangError`).
+Every compiled call runs on the solve's `Executor`, its wait
+watched (a wedged call raises `HangError`).
 """
 
 from __future__ import annotations
@@ -53,10 +53,10 @@ def _host(tree):
 def check_lanes(
     z, lane_x0, lane_scenario, selected: np.ndarray, config: SolverConfig, executor: Executor
 ) -> np.ndarray:
-    """:func:`~jaxbez.solver._kernel.compiled_check` on the ``selected`` lanes only.
+    """`compiled_check` on the ``selected`` lanes only.
 
     The selected lanes (a few per segment) are gathered into padded chunks of
-    :data:`CHECK_CHUNK`, so that the check costs what they need, not a full pool.
+    `CHECK_CHUNK`, so that the check costs what they need, not a full pool.
 
     Returns:
         ``(L,)`` bool, True where a selected lane's point violates a cold row.
@@ -83,7 +83,7 @@ def run_groups(segment, state, lane_x0, lane_scenario, groups: int, width: int, 
     calls run at once on the executor's threads (XLA runs one call on about one
     core), and the groups after them are left as they are. A group's largest
     factorisation is its lanes' ``N x N`` model matrices
-    (:func:`jaxbez._threads.factorisation_guard`; ``tests/test_solver_kernel.py``
+    (`jaxbez._threads.factorisation_guard`; ``tests/test_solver_kernel.py``
     checks that no kernel factorises more).
     """
     size = np.shape(state.lane.z)[-1]
@@ -122,7 +122,7 @@ def run_pool(
         executor: the solve's threads for compiled calls.
 
     Returns:
-        ``(states, starts)``: the final :class:`~jaxbez.solver._core.State` of every
+        ``(states, starts)``: the final `State` of every
         instance (numpy leaves, leading axis ``S``) and ``(S, m, n-3, d)`` the point
         its last pass started from (``x0``, or the repair's start).
     """
@@ -168,7 +168,7 @@ def prepare(x0: np.ndarray, scenario: Scenario, config: SolverConfig) -> None:
 
     For instances like ``x0 (S, m, n-3, d)`` and ``scenario (S,)`` (their shapes
     only), so that they compile while the caller's thread compiles the start kernel
-    (:meth:`jaxbez._cache.StoredProgram.prepare`); :func:`run_pool` then waits for them.
+    (`jaxbez._cache.StoredProgram.prepare`); `run_pool` then waits for them.
     """
     key = config.compiled()
     lanes = _idle_lanes(x0, scenario, config)

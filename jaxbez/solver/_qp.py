@@ -2,9 +2,9 @@
 
 ``min_d grad.d + 1/2 d^T hess d + weight sum_r max(0, g_r + J_r d)`` for one instance
 (no batch axes), on rows kept in the problem's blocks
-(:class:`~jaxbez.solver.linearization.Linearization`): :func:`elastic_qp` solves it,
-:func:`corrected_direction` re-solves it to first order with new row values (the
-SQP's second-order correction). Used by :mod:`jaxbez.solver.sqp`.
+(`Linearization`): `elastic_qp` solves it,
+`corrected_direction` re-solves it to first order with new row values (the
+SQP's second-order correction). Used by `jaxbez.solver.sqp`.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class QPSolution(NamedTuple):
         direction: ``(N,)`` the step ``d``.
         multipliers: ``(M,)`` the rows' multipliers, in ``[0, weight]``.
         violation: ``(M,)`` ``max(0, g + J d)``: the elastic terms.
-        iterate: the interior point it was read from (:func:`corrected_direction`).
+        iterate: the interior point it was read from (`corrected_direction`).
     """
 
     direction: Array
@@ -115,7 +115,7 @@ def elastic_qp(
     and ``weight - mu`` of ``t``. The Newton system is reduced to ``(hess + J^T D J)
     dd = rhs`` with ``D = 1 / (t / (weight - mu) + s / mu)``: one ``N x N`` Cholesky
     per iteration, whatever the rows' rank (duplicate rows are harmless), and ``J^T
-    D J`` in the Jacobian's blocks (:meth:`Linearization.gram`).
+    D J`` in the Jacobian's blocks (`Linearization.gram`).
 
     Args:
         hess: ``(N, N)`` positive definite.
@@ -125,7 +125,7 @@ def elastic_qp(
         iterations: interior-point iterations (fixed: no test, no branch).
 
     Returns:
-        :class:`QPSolution`.
+        `QPSolution`.
     """
     values = lin.values
     num_rows = values.shape[0]

@@ -40,7 +40,7 @@ class Scaling(NamedTuple):
 
 
 def scaling(x0: Array, scenario: Scenario, config: SolverConfig) -> Scaling:
-    """The :class:`Scaling` of an instance that starts at ``x0 (m, n-3, d)`` (m)."""
+    """The `Scaling` of an instance that starts at ``x0 (m, n-3, d)`` (m)."""
     cost0 = problem.objective(x0, scenario, config.objective)
     unit = jnp.where(jnp.isfinite(cost0) & (cost0 > 0), cost0, 1.0)
     return Scaling(x0, unit, config.length_scale)

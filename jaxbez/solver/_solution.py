@@ -1,4 +1,5 @@
-"""What :func:`jaxbez.solve` returns: the per-scenario :class:`Solution` and :class:`Status`."""
+"""What [`jaxbez.solve`][] returns: the per-scenario [`Solution`][jaxbez.solver.Solution] and
+[`Status`][jaxbez.solver.Status]."""
 
 from __future__ import annotations
 
@@ -17,16 +18,28 @@ __all__ = ["RUNNING", "Solution", "Status"]
 class Status(enum.IntEnum):
     """Why the optimiser stopped (per scenario and start)."""
 
-    CONVERGED = 0  # KKT conditions met within the tolerances
-    MAX_ITERATIONS = 1  # step or outer-iteration budget spent
-    STALLED = 2  # penalty at its cap, infeasibility no longer falling (SQP: or no step accepted)
-    NON_FINITE = 3  # a NaN/inf appeared; the last finite iterate is returned
-    INVALID_INPUT = 4  # non-finite scenario data or initial guess: not attempted
-    INFEASIBLE = 5  # proven infeasible before the solve (clearance bound): not attempted
+    CONVERGED = 0
+    """KKT conditions met within the tolerances."""
+
+    MAX_ITERATIONS = 1
+    """Step or outer-iteration budget spent."""
+
+    STALLED = 2
+    """Penalty at its cap, infeasibility no longer falling (SQP: or no step accepted)."""
+
+    NON_FINITE = 3
+    """A NaN/inf appeared; the last finite iterate is returned."""
+
+    INVALID_INPUT = 4
+    """Non-finite scenario data or initial guess: not attempted."""
+
+    INFEASIBLE = 5
+    """Proven infeasible before the solve (clearance bound): not attempted."""
 
 
 RUNNING = -1
-"""The status code of an instance that has not stopped (never in a :class:`Solution`)."""
+"""The status code of an instance that has not stopped (never in a
+[`Solution`][jaxbez.solver.Solution])."""
 
 # The statuses of a scenario that was never attempted: it has no objective of its own.
 _NOT_ATTEMPTED = (int(Status.INVALID_INPUT), int(Status.INFEASIBLE))
@@ -34,19 +47,19 @@ _NOT_ATTEMPTED = (int(Status.INVALID_INPUT), int(Status.INFEASIBLE))
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Solution:
-    """Per-scenario result of :func:`jaxbez.solve`; every field has leading axis ``B``.
+    """Per-scenario result of [`jaxbez.solve`][]; every field has leading axis ``B``.
 
     A JAX pytree (its fields are the leaves) that behaves as a batch, as
-    :class:`~jaxbez.scenarios.Scenario` does: ``len(solution)`` is ``B`` and
+    [`Scenario`][jaxbez.scenarios.Scenario] does: ``len(solution)`` is ``B`` and
     ``solution[k]`` is scenario ``k``'s result; ``solution.replace(cost=...)`` is a
-    copy with fields changed; :data:`Solution.fields` names the fields.
+    copy with fields changed; `Solution.fields` names the fields.
 
     Attributes:
         ctrl: ``(B, m, n+1, d)`` control points of the returned paths (m).
         free: ``(B, m, n-3, d)`` their free control points (m).
         cost: ``(B,)`` the objective that was minimised (``energy`` or ``length``);
             NaN where the scenario was not attempted (``INVALID_INPUT``,
-            ``INFEASIBLE``), as in :func:`jaxbez.tables.columns`.
+            ``INFEASIBLE``), as in [`jaxbez.tables.columns`][].
         energy: ``(B,)`` total ``sum_k integral |P_k'(tau)|^2 dtau`` (m^2/s); NaN
             where not attempted.
         length: ``(B,)`` total arc length (m); NaN where not attempted.
@@ -60,7 +73,7 @@ class Solution:
             still reads it, with a ``DeprecationWarning``.)
         stationarity: ``(B,)`` inf-norm of the Lagrangian's gradient (scaled
             variables) at the last multiplier estimate.
-        status: ``(B,)`` :class:`Status` codes.
+        status: ``(B,)`` [`Status`][jaxbez.solver.Status] codes.
         success: ``(B,)`` bool, the certified re-check passed.
         outer_iterations: ``(B,)`` multiplier updates (0 for the SQP method).
         inner_iterations: ``(B,)`` iterations (the augmented Lagrangian's inner steps,
@@ -72,10 +85,10 @@ class Solution:
             the dimensionless row ``g``: at a KKT point ``grad f + sum_r
             multipliers[r] grad g_r = 0`` in metres (the scaled cost's multipliers
             times its unit, the objective at the start). Row order: the kinematic
-            rows in :meth:`jaxbez.problem.Constraints.flat`'s block order
+            rows in [`jaxbez.problem.Constraints.flat`][]'s block order
             (``speed_min``, ``speed_max``, ``accel``, each ``m Q`` rows
             vehicle-major; ``airspace``, ``m (n-3)``), then ``P K`` separation rows,
-            row ``p K + k`` the distance of pair ``p`` (:func:`jaxbez.distance.pair_indices`
+            row ``p K + k`` the distance of pair ``p`` ([`jaxbez.distance.pair_indices`][]
             order) at its tracker ``k`` (see ``trackers``): ``1 - |a(s) - b(t)| /
             E_min``. All zeros where the scenario was not attempted.
         trackers: ``(B, P, K, 2)`` the final trackers of every vehicle pair: the
@@ -140,7 +153,7 @@ class Solution:
 
     @property
     def min_separation(self) -> Array:
-        """Deprecated: :attr:`achieved_separation` (a scenario's ``min_separation`` is
+        """Deprecated: `achieved_separation` (a scenario's ``min_separation`` is
         its required ``E_min``)."""
         warnings.warn(
             "Solution.min_separation is now Solution.achieved_separation (the scenario's "

@@ -1,4 +1,4 @@
-"""The SQP method: :class:`SQP`, Fletcher's Sl1QP with interior-point QPs.
+"""The SQP method: [`SQP`][jaxbez.solver.SQP], Fletcher's Sl1QP with interior-point QPs.
 
 Each iteration solves one small quadratic program per instance, the *elastic* (l1)
 QP of the problem at the current point ``z``, on candidate rows ``C``:
@@ -6,12 +6,12 @@ QP of the problem at the current point ``z``, on candidate rows ``C``:
     min_d  grad_f . d + 1/2 d^T B d + weight * sum_{r in C} max(0, g_r + J_r d),
 
 with ``B`` the Lagrangian's exact Hessian at the last multipliers, convexified on the
-active rows (:func:`jaxbez.solver._sqp_rows.model_hessian`), ``weight`` the l1
+active rows (`jaxbez.solver._sqp_rows.model_hessian`), ``weight`` the l1
 penalty and ``C`` each vehicle's ``candidate_rows`` kinematic rows that matter most
-and every separation row (:func:`jaxbez.solver._sqp_rows.candidate_rows`). The QP is
+and every separation row (`jaxbez.solver._sqp_rows.candidate_rows`). The QP is
 always feasible (the elastic terms); its solution is the step ``d`` and the new
 multipliers. It is solved by a fixed number of Mehrotra predictor-corrector
-interior-point iterations (:func:`jaxbez.solver._qp.elastic_qp`), each one ``N x N``
+interior-point iterations (`jaxbez.solver._qp.elastic_qp`), each one ``N x N``
 Cholesky of ``B + J^T D J``: robust to the duplicate and nearly dependent rows of this
 problem, with ``J^T D J`` formed in the Jacobian's blocks. The last QP's multipliers
 warm-start the next.
@@ -21,7 +21,7 @@ rows (Fletcher, *Practical Methods of Optimization*, 2nd ed., 1987, ch. 12.4 and
 14.4; Han 1977): Armijo backtracking on the predicted decrease of the l1 model, all
 trial steps at once in closed form. Where the full step is rejected a second-order
 correction is tried first (the Maratos effect of the curved speed-minimum and
-separation rows; :func:`jaxbez.solver._qp.corrected_direction`). A rejected step
+separation rows; `jaxbez.solver._qp.corrected_direction`). A rejected step
 raises the damping (a trust region in Levenberg-Marquardt form); the weight grows
 tenfold while the linearised rows cannot be met (elastic terms active). There are no
 outer iterations.
@@ -75,7 +75,7 @@ class SQPState(NamedTuple):
         weight: ``()`` the l1 penalty weight.
         hess_cost: ``(N, N)`` the cost's Hessian (exact: the energy is quadratic).
         damping: ``()`` the Levenberg-Marquardt damping of the QP's model.
-        last: the last QP's :class:`~jaxbez.solver._qp.Iterate` on all rows (the warm
+        last: the last QP's `Iterate` on all rows (the warm
             start).
     """
 
@@ -148,7 +148,7 @@ class SQP(Method):
         """One SQP iteration: the KKT test with the last QP's multipliers, then one
         elastic QP and its line search. A step that no damping makes acceptable, or a
         QP still elastic at the largest weight (a local minimum of the violation), ends
-        the run :attr:`~jaxbez.solver.Status.STALLED`."""
+        the run [`STALLED`][jaxbez.solver.Status.STALLED]."""
         lane, own = state
         g, lin, weight, multipliers, last = (
             here.lin.values,

@@ -1,12 +1,12 @@
 """What the SQP method's QP is made of: its candidate rows and its model Hessian.
 
-* :func:`candidate_rows`: each vehicle's rows that matter most (a multiplier, then
+* `candidate_rows`: each vehicle's rows that matter most (a multiplier, then
   the largest of ``g`` and its linearisation along the last step,
-  :func:`candidate_bands`), chosen from all rows at every iteration, and every
+  `candidate_bands`), chosen from all rows at every iteration, and every
   separation row;
-* :func:`model_hessian`: the Lagrangian's exact Hessian at the last multipliers
-  (:func:`jaxbez.solver._curvature.row_curvature`), convexified on the active rows
-  (:func:`convexified`).
+* `model_hessian`: the Lagrangian's exact Hessian at the last multipliers
+  (`jaxbez.solver._curvature.row_curvature`), convexified on the active rows
+  (`convexified`).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def candidate_bands(lin: Linearization, direction: Array, multipliers: Array) ->
     """``(G,)`` how much each row matters for the next QP (0: most).
 
     Band 0: rows with a multiplier in the last QP; then by ``max(g, g + J d)`` along
-    the last step ``d``, above each of :data:`BAND_LEVELS` in turn.
+    the last step ``d``, above each of `BAND_LEVELS` in turn.
     """
     g = lin.values
     score = jnp.maximum(g, g + lin.times(direction))
@@ -73,7 +73,7 @@ def candidate_rows(lin: Linearization, band: Array, count: int) -> tuple[Array, 
 
     Returns:
         ``(chosen, sub)``: ``chosen (M,)`` the rows' indices, ``M = m min(count, R) +
-        P K`` (every separation row is in), and ``sub`` the :class:`Linearization` of
+        P K`` (every separation row is in), and ``sub`` the `Linearization` of
         those rows, still in blocks.
     """
     m, per_vehicle, _ = lin.kinematic.shape
@@ -100,7 +100,7 @@ def candidate_rows(lin: Linearization, band: Array, count: int) -> tuple[Array, 
 
 def convexified(exact: Array, fallback: Array, active: Array, damping: Array) -> Array:
     """``(N, N)``: ``exact + rho active + damping I`` for the smallest ``rho`` of
-    :data:`CONVEX_RHOS` that makes it positive definite, else ``fallback + damping I``.
+    `CONVEX_RHOS` that makes it positive definite, else ``fallback + damping I``.
 
     Args:
         exact: ``(N, N)`` symmetric, possibly indefinite (the Lagrangian's Hessian).
@@ -121,7 +121,7 @@ def convexified(exact: Array, fallback: Array, active: Array, damping: Array) ->
 
 def model_hessian(lane: Lane, own, here: Evaluation, config: SolverConfig) -> Array:
     """``(N, N)`` the QP's ``B``: the Lagrangian's Hessian at the last multipliers,
-    convexified on the active rows (:func:`convexified`), plus the damping.
+    convexified on the active rows (`convexified`), plus the damping.
 
     The Lagrangian's Hessian ``H_L = H_f + sum_r lambda_r d^2 g_r`` is often
     indefinite here: a speed-minimum row is concave, its curvature times a positive
@@ -129,7 +129,7 @@ def model_hessian(lane: Lane, own, here: Evaluation, config: SolverConfig) -> Ar
     rows' null space is positive definite all the same, and then so is ``H_L + rho
     J_A^T J_A`` for ``rho`` large enough (Debreu's lemma; the Hessian of the
     augmented Lagrangian, Bertsekas 1982, 2.1), where ``J_A`` stacks the rows whose
-    multiplier is above :data:`ACTIVE_FRACTION` of the largest: the added term
+    multiplier is above `ACTIVE_FRACTION` of the largest: the added term
     vanishes on the steps that keep the active rows' linearisation, so the QP's step
     is that of the exact Hessian once the active set is right. Where no ``rho``
     works, ``H_f`` alone (first-order convergence along curved rows).

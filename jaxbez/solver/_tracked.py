@@ -1,15 +1,15 @@
 """The solver's in-loop rows: the kinematic rows and the tracked separation rows.
 
-The rows of one scenario at the scaled variables ``z`` (:mod:`jaxbez.solver.rows`),
-with their Jacobian in closed form (:class:`~jaxbez.solver._linearization.Linearization`)
+The rows of one scenario at the scaled variables ``z`` (`jaxbez.solver.rows`),
+with their Jacobian in closed form (`Linearization`)
 and along a line in closed form:
 
 * **kinematic rows**, ``R`` per vehicle, vehicle-major (row ``v R + r``)
-  (:mod:`jaxbez.solver._kinematic`);
+  (`jaxbez.solver._kinematic`);
 * **tracked separation rows**, ``K = separation_trackers`` per vehicle pair:
   ``1 - |a(s) - b(t)| / E_min`` at the parameters ``trackers (P, K, 2)`` of tracked
-  local minima of the pair's distance (:mod:`jaxbez.distance.tracking`), which
-  :func:`initial_trackers` finds and :func:`update_trackers` moves with the curves.
+  local minima of the pair's distance (`jaxbez.distance.tracking`), which
+  `initial_trackers` finds and `update_trackers` moves with the curves.
 
 Every function is pure, for one scenario (no batch axes); the solver ``vmap``-s them.
 """
@@ -161,10 +161,10 @@ def update_trackers(
 
 
 def solution_order(num_vehicles: int, n: int, config: SolverConfig, num_rows: int) -> np.ndarray:
-    """``order[k]``: the tracked row of :attr:`Solution.multipliers`' row ``k``.
+    """``order[k]``: the tracked row of `Solution.multipliers`' row ``k``.
 
     The solution lists the kinematic rows in block order
-    (:func:`kinematic_order`) and the ``num_rows - m R`` separation rows as they are.
+    (`kinematic_order`) and the ``num_rows - m R`` separation rows as they are.
     """
     kinematic = kinematic_order(num_vehicles, n, config)
     return np.concatenate([kinematic, np.arange(len(kinematic), num_rows)])
@@ -181,7 +181,7 @@ def tracked_rows(z, scaling: Scaling, scenario: Scenario, trackers, config: Solv
 def tracked_jacobian(
     z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig
 ) -> Linearization:
-    """The rows of :func:`tracked_rows` and their Jacobian in closed form."""
+    """The rows of `tracked_rows` and their Jacobian in closed form."""
     kin, jac = kinematic_rows(z, scaling, scenario, config, True)
     if scenario.num_vehicles < 2:
         return Linearization(kin, jac, jnp.zeros((0, z.shape[0]), z.dtype))
@@ -192,7 +192,7 @@ def tracked_jacobian(
 def tracked_rows_along(
     z, scaling: Scaling, scenario: Scenario, trackers, direction, rates, config: SolverConfig
 ) -> Array:
-    """``(T, G)``: :func:`tracked_rows` at ``z + rates[t] * direction`` for all ``T`` rates.
+    """``(T, G)``: `tracked_rows` at ``z + rates[t] * direction`` for all ``T`` rates.
 
     In closed form along the line: the kinematic rows are linear in the control
     points' Gram matrix, which is quadratic in the step; a distance between curve

@@ -1,9 +1,9 @@
 """The problem of one scenario as the solver sees it: scaled variables, cost and rows.
 
-What the solver and the reference solvers (:mod:`jaxbez.reference`) share, so that
+What the solver and the reference solvers ([`jaxbez.reference`][]) share, so that
 they solve the same scaled problem. The solver works in scaled variables ``z (N,)``,
 ``N = m (n-3) d``: the free points are ``scaling.free(z) = origin + length * z``
-(kilometres around the instance's start, :class:`Scaling`), and the cost is the
+(kilometres around the instance's start, `Scaling`), and the cost is the
 objective divided by its value at the start. Every function here is pure, for one
 scenario (no batch axes), and takes ``(z, scaling, scenario, config)``.
 
@@ -13,13 +13,13 @@ The rows are the constraints ``g + margin <= 0`` (``margin`` is
 * **kinematic rows**, ``R`` per vehicle: speed minimum, speed maximum, acceleration
   (Bernstein coefficients of ``2**bound_depth`` pieces in ``certified`` mode,
   samples in ``sampled`` mode) and airspace; quadratic in ``z``, since ``|P'|^2`` and
-  ``|P''|^2`` are quadratic forms of the control points. :func:`cold_kinematic_rows`
-  lists them in :meth:`jaxbez.problem.Constraints.flat`'s block order; the solver
-  keeps them vehicle-major, and :func:`kinematic_order` maps one order to the other;
+  ``|P''|^2`` are quadratic forms of the control points. `cold_kinematic_rows`
+  lists them in [`jaxbez.problem.Constraints.flat`][]'s block order; the solver
+  keeps them vehicle-major, and `kinematic_order` maps one order to the other;
 * **separation rows**, one per vehicle pair from a fresh local distance search
-  (:func:`cold_separation`): ``1 - distance / E_min``.
+  (`cold_separation`): ``1 - distance / E_min``.
 
-:func:`cold_rows` stacks both: the rows the scipy reference and the repair's check
+`cold_rows` stacks both: the rows the scipy reference and the repair's check
 use. The solver's own in-loop separation rows follow tracked local minima of each
 pair's distance instead.
 """
@@ -63,7 +63,7 @@ def cost(z: Array, scaling: Scaling, scenario: Scenario, config: SolverConfig) -
 def pair_curves(z: Array, scaling: Scaling, scenario: Scenario) -> tuple[Array, Array]:
     """The control points of every vehicle pair: ``a, b (P, n+1, d)`` (m).
 
-    Pairs in :func:`jaxbez.distance.pair_indices` order.
+    Pairs in [`jaxbez.distance.pair_indices`][] order.
     """
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     ctrl = problem.control_points(scaling.free(z), scenario)
@@ -87,7 +87,7 @@ def cold_kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverC
 def cold_separation(z, scaling: Scaling, scenario: Scenario, config: SolverConfig):
     """``(distance, s, t)``, each ``(P,)``: a fresh local distance search per pair (m).
 
-    :func:`jaxbez.distance.tracking.local_min_pair` with twice the solver's samples
+    `jaxbez.distance.tracking.local_min_pair` with twice the solver's samples
     and refinement steps; differentiable in ``z`` with the parameters held fixed.
     """
     local = functools.partial(
@@ -103,7 +103,7 @@ def cold_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig) -> 
     """``(G',)``: kinematic rows in block order, one cold separation row per pair.
 
     The separation rows come from a fresh
-    :func:`jaxbez.distance.local_min_distance` search (:func:`cold_separation`, no
+    [`jaxbez.distance.local_min_distance`][] search (`cold_separation`, no
     trackers); with the margin.
     """
     kinematic = cold_kinematic_rows(z, scaling, scenario, config)

@@ -1,12 +1,12 @@
 """Sweeps over initial conditions: chunked, resumable, local or on a Dask cluster.
 
-A sweep (:class:`SweepSpec`) is a preset, a set of axes (a grid of values per
+A sweep ([`SweepSpec`][jaxbez.sweep.SweepSpec]) is a preset, a set of axes (a grid of values per
 parameter and/or a Latin-hypercube or random design over ranges), scenarios per cell,
-a seed policy (common random numbers by default) and a :class:`~jaxbez.SolverConfig`.
-:func:`run` solves it in fixed-size chunks, writes every finished chunk atomically to
+a seed policy (common random numbers by default) and a [`SolverConfig`][jaxbez.SolverConfig].
+[`run`][jaxbez.sweep.run] solves it in fixed-size chunks, writes every finished chunk atomically to
 a Parquet dataset (one row per scenario), resumes a stopped run, and writes a per-cell
-summary (:func:`summarize`, Wilson intervals) and figures. ``jaxbez sweep`` is its
-command line; ``docs/sweeps.md`` shows both.
+summary ([`summarize`][jaxbez.sweep.summarize], Wilson intervals) and figures. ``jaxbez sweep`` is
+its command line; ``docs/sweeps.md`` shows both.
 
 Examples:
     >>> from jaxbez import sweep

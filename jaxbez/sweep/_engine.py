@@ -21,12 +21,12 @@ __all__ = ["SweepResult", "run"]
 
 
 class SweepResult(NamedTuple):
-    """What :func:`run` returns.
+    """What [`run`][jaxbez.sweep.run] returns.
 
     Attributes:
         out: the sweep's directory.
         spec: the spec.
-        summary: the per-cell DataFrame (:func:`jaxbez.sweep.summarize`).
+        summary: the per-cell DataFrame ([`jaxbez.sweep.summarize`][]).
         chunks_run: chunks computed by this call (the others were on disk).
         seconds: wall time of this call.
         figures: the figure files written.
@@ -94,7 +94,7 @@ def run(
     """Runs (or resumes) a sweep into the directory ``out``.
 
     Every cell is drawn and validated first; then the chunks that ``out`` does not
-    hold yet are solved (one :func:`jaxbez.solve` per chunk, the compiled solver
+    hold yet are solved (one [`jaxbez.solve`][] per chunk, the compiled solver
     reused) and each is written as it finishes (``DIR/results.parquet``). Stopped at
     any point (a signal, a crash, ``kill -9``), the same call continues where it
     stopped: no chunk is lost or written twice, and the dataset equals that of an
@@ -103,14 +103,14 @@ def run(
     SIGINT (Ctrl-C), SIGTERM and SIGUSR1 (what a cluster's scheduler sends at a time
     limit or a preemption) stop it cleanly when ``run`` is called from the main
     thread: the first lets no new chunk start, finishes and writes the chunks in
-    flight, then raises :class:`SweepInterrupted`; a second stops at once, dropping
-    the chunks in flight.
+    flight, then raises [`SweepInterrupted`][jaxbez.sweep.SweepInterrupted]; a second stops at once,
+    dropping the chunks in flight.
 
     Args:
-        spec: the :class:`SweepSpec`.
+        spec: the [`SweepSpec`][jaxbez.sweep.SweepSpec].
         out: the output directory (created; or an earlier run of the same spec).
         executor: ``"local"`` (this process), ``"dask"``, or an executor object
-            (:class:`jaxbez.sweep.DaskExecutor` on a cluster of your own, kept open).
+            ([`jaxbez.sweep.DaskExecutor`][] on a cluster of your own, kept open).
         workers: the dask executor's local worker processes (default 2).
         address: a dask scheduler address; ``None`` starts a local cluster.
         progress: one progress bar over the whole sweep (scenarios, solved/s, ETA),
@@ -118,7 +118,7 @@ def run(
         figures: write the figures (success against each axis, a heatmap).
 
     Returns:
-        A :class:`SweepResult`; ``DIR/summary.csv`` holds its ``summary``.
+        A [`SweepResult`][jaxbez.sweep.SweepResult]; ``DIR/summary.csv`` holds its ``summary``.
 
     Raises:
         ValueError: a bad spec or cell (naming the axis and value), or ``out`` holds

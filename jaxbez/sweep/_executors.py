@@ -1,6 +1,6 @@
 """Where a sweep's chunks run: in this process (default) or on a Dask cluster.
 
-An executor maps :func:`jaxbez.sweep._work.run_chunk` over the pending chunks and
+An executor maps `jaxbez.sweep._work.run_chunk` over the pending chunks and
 yields ``(chunk, columns)`` as chunks finish; the engine writes each one. Results do
 not depend on where a chunk ran: a chunk's scenarios come from the spec alone and a
 scenario's result from its data and the solver config (``jaxbez.solve``).
@@ -39,7 +39,7 @@ class LocalExecutor(contextlib.AbstractContextManager):
     tail. Results do not depend on it (a scenario's result depends on its data and the
     config only). At most ``concurrent`` chunks are computed or waiting at once, which
     bounds the memory; a stop request lets no new chunk start. ``progress(chunk,
-    scenarios)``, if given to :meth:`map`, is called as a chunk's scenarios finish.
+    scenarios)``, if given to `map`, is called as a chunk's scenarios finish.
 
     Args:
         concurrent: chunks in flight (default 2; 1 runs them one after another).

@@ -1,6 +1,6 @@
 """A sweep's figures: success with Wilson bars against each axis, a heatmap of two axes.
 
-matplotlib is imported inside :func:`write_figures` only.
+matplotlib is imported inside [`write_figures`][jaxbez.sweep.write_figures] only.
 """
 
 from __future__ import annotations

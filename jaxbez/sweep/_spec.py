@@ -1,4 +1,4 @@
-"""What a sweep is: :class:`SweepSpec`, its cells, seeds and TOML form."""
+"""What a sweep is: [`SweepSpec`][jaxbez.sweep.SweepSpec], its cells, seeds and TOML form."""
 
 from __future__ import annotations
 
@@ -62,10 +62,10 @@ class SweepSpec:
     headings and lead positions and differ only by the swept parameters, so that
     differences between cells are the parameters' effect and not sampling noise.
     ``"independent"`` gives cell ``c`` the seed ``SeedSequence(seed, spawn_key=(c,))``
-    (:meth:`cell_seed`): independent samples per cell.
+    ([`cell_seed`][jaxbez.sweep.SweepSpec.cell_seed]): independent samples per cell.
 
     Attributes:
-        preset: a name in :data:`jaxbez.scenarios.PRESETS`.
+        preset: a name in `jaxbez.scenarios.PRESETS`.
         grid: axis name -> values (a preset parameter, e.g. ``final_heading`` in
             degrees or ``max_accel`` in m/s^2).
         ranges: axis name -> ``(low, high)`` for the design over ranges.
@@ -75,11 +75,11 @@ class SweepSpec:
         seed: the scenarios' seed, an int in ``[0, 2**63)``.
         seeds: the seed policy, ``"common"`` or ``"independent"``.
         overrides: preset parameters fixed for the whole sweep.
-        solver: the :class:`~jaxbez.SolverConfig` of every chunk.
+        solver: the [`SolverConfig`][jaxbez.SolverConfig] of every chunk.
         chunk_size: scenarios per chunk (one ``solve`` call, one file written, the
             unit of resume and of progress on Dask); it bounds the memory of a run.
             ``None`` (the default): about an eighth of the sweep, a multiple of 256
-            between 256 and 4096 (:func:`default_chunk_size`).
+            between 256 and 4096 ([`default_chunk_size`][jaxbez.sweep.default_chunk_size]).
     """
 
     preset: str = "paper"
@@ -256,7 +256,8 @@ class SweepSpec:
 
     @classmethod
     def from_document(cls, document: dict) -> SweepSpec:
-        """A spec from a dict of the :meth:`to_document` form (missing keys: defaults)."""
+        """A spec from a dict of the [`to_document`][jaxbez.sweep.SweepSpec.to_document] form
+        (missing keys: defaults)."""
         document = dict(document)
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(document) - known)
@@ -288,6 +289,7 @@ def _flat(document: dict, prefix: str = "") -> dict:
 
 
 def load_spec(path) -> SweepSpec:
-    """A :class:`SweepSpec` from a TOML file (the format of ``DIR/sweep.toml``)."""
+    """A [`SweepSpec`][jaxbez.sweep.SweepSpec] from a TOML file (the format of
+    ``DIR/sweep.toml``)."""
     with pathlib.Path(path).open("rb") as file:
         return SweepSpec.from_document(tomllib.load(file))

@@ -1,9 +1,9 @@
 """Stopping a sweep cleanly: SIGINT (Ctrl-C), SIGTERM and SIGUSR1 (a cluster's scheduler).
 
 The first signal asks the sweep to stop: no new chunk starts, the chunks in flight are
-finished and written, and :func:`jaxbez.sweep.run` raises :class:`SweepInterrupted`.
-A second signal stops at once: the chunks in flight are dropped (nothing partial is
-ever written; a resume computes them again).
+finished and written, and [`jaxbez.sweep.run`][] raises
+[`SweepInterrupted`][jaxbez.sweep.SweepInterrupted]. A second signal stops at once: the chunks in
+flight are dropped (nothing partial is ever written; a resume computes them again).
 
 Finishing what is in flight is also what keeps the process from aborting at exit: a
 thread still inside a compiled call when the interpreter shuts down is unwound by
@@ -76,7 +76,7 @@ class StopRequest:
 @contextlib.contextmanager
 def stop_requests():
     """Installs the handlers for the duration of a sweep (main thread only) and
-    restores the previous ones; yields the :class:`StopRequest`."""
+    restores the previous ones; yields the `StopRequest`."""
     request = StopRequest()
     if threading.current_thread() is not threading.main_thread():
         yield request  # signals are delivered to the main thread only

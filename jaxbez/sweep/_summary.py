@@ -1,4 +1,4 @@
-"""Per-cell statistics of a sweep's dataset (:func:`summarize`)."""
+"""Per-cell statistics of a sweep's dataset ([`summarize`][jaxbez.sweep.summarize])."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def summarize(table, spec: SweepSpec):
 
     Args:
         table: the dataset (a ``pyarrow.Table`` or a pandas DataFrame) with at least
-            :data:`SUMMARY_COLUMNS`.
+            `SUMMARY_COLUMNS`.
         spec: the sweep's spec (the cells' parameters).
 
     Returns:
@@ -65,7 +65,7 @@ def pooled(summary, axis: str, *, bins: int | None = None):
     """Success over ``axis`` alone, pooling the other axes' cells.
 
     Args:
-        summary: :func:`summarize`'s DataFrame.
+        summary: [`summarize`][jaxbez.sweep.summarize]'s DataFrame.
         axis: an axis name.
         bins: ``None`` groups by the axis's values (grid axes); an int groups into
             that many equal-width bins (range axes), labelled by their centres.

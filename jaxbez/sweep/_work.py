@@ -62,7 +62,7 @@ def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: floa
     """The dataset's columns for one solved chunk (numpy arrays, one entry per scenario).
 
     Where the row comes from (``chunk``, ``cell``, ``index``, ``seed``), the cell's axes
-    that are not scenario fields, :func:`jaxbez.tables.columns` (less its batch
+    that are not scenario fields, [`jaxbez.tables.columns`][] (less its batch
     position ``scenario``) and ``time_s``.
     """
     cells = spec.cells()
@@ -91,7 +91,7 @@ def run_chunk(spec: SweepSpec, chunk: int, progress=None, cache: str | None = No
     every worker then compiles the solver once per machine, not once per process).
 
     Returns:
-        The chunk's columns (:func:`chunk_rows`); ``time_s`` is the chunk's wall time
+        The chunk's columns (`chunk_rows`); ``time_s`` is the chunk's wall time
         (draw and solve) divided by its rows.
     """
     if cache is not None and compilation_cache_directory() is None:

@@ -1,11 +1,11 @@
 """Helpers for pytest accuracy comparisons in a user's test suite (``docs/testing.md``).
 
-- :func:`assert_paths_verified`: the independent certified verifier
-  (:func:`jaxbez.verify.verify`) as an assertion whose message names the failing
-  scenarios and their constraints.
-- :func:`assert_matches_reference`: a basin-aware comparison of :func:`jaxbez.solve`
-  with a reference solver: the same objective on common successes, or evidence that
-  the two found different local minima.
+- [`assert_paths_verified`][jaxbez.testing.assert_paths_verified]: the independent certified
+  verifier ([`jaxbez.verify.verify`][]) as an assertion whose message names the failing scenarios
+  and their constraints.
+- [`assert_matches_reference`][jaxbez.testing.assert_matches_reference]: a basin-aware comparison of
+  [`jaxbez.solve`][] with a reference solver: the same objective on common successes, or evidence
+  that the two found different local minima.
 - Fixtures (the ``jaxbez`` pytest plugin, loaded when jaxbez is installed, with no
   import of JAX until a fixture is used): ``jaxbez_scenarios`` (a cached factory of
   preset scenarios) and ``paper_scenarios`` (16 scenarios of the ``paper`` preset).

@@ -1,4 +1,4 @@
-"""The assertions of :mod:`jaxbez.testing`."""
+"""The assertions of [`jaxbez.testing`][]."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def assert_paths_verified(scenarios: Scenario, ctrl, *, where=None, **options) -
         ctrl: ``(B, m, n+1, d)`` control points (m), e.g. ``solution.ctrl``.
         where: optional ``(B,)`` bool mask of the scenarios to check (e.g.
             ``solution.success``: every claimed success must pass).
-        **options: passed to :func:`jaxbez.verify.verify` (``tol``, ``bound_depth``...).
+        **options: passed to [`jaxbez.verify.verify`][] (``tol``, ``bound_depth``...).
 
     Raises:
         AssertionError: naming each failing scenario (the first ten) and its violated
@@ -88,7 +88,7 @@ class References(NamedTuple):
 
 
 def stack_references(results) -> References:
-    """A list of :class:`jaxbez.reference.ReferenceResult` (one per scenario) as arrays."""
+    """A list of [`jaxbez.reference.ReferenceResult`][] (one per scenario) as arrays."""
     results = list(results)
     if not results:
         raise ValueError("no reference results to stack.")
@@ -101,7 +101,8 @@ def stack_references(results) -> References:
 
 @dataclasses.dataclass(frozen=True)
 class Comparison:
-    """What :func:`assert_matches_reference` found (also returned when it passes).
+    """What [`assert_matches_reference`][jaxbez.testing.assert_matches_reference] found (also
+    returned when it passes).
 
     Attributes:
         common: scenarios that both solvers solved (verified).
@@ -162,21 +163,22 @@ def assert_matches_reference(
 
     Args:
         scenarios: batch shape ``(B,)``.
-        solution: :func:`jaxbez.solve`'s answer for them.
+        solution: [`jaxbez.solve`][]'s answer for them.
         reference: the reference's answers: a list of
-            :class:`jaxbez.reference.ReferenceResult` or :func:`stack_references`.
+            [`jaxbez.reference.ReferenceResult`][] or
+            [`stack_references`][jaxbez.testing.stack_references].
         rtol: relative tolerance on the objective.
         config: the config of the solve (its objective and constraints; default
             ``SolverConfig()``), used by both polishes.
         method: the reference's method for its polish, one of
-            :data:`jaxbez.reference.METHODS` (``"ipopt"`` needs CasADi).
+            `jaxbez.reference.METHODS` (``"ipopt"`` needs CasADi).
         fail_on: ``"either"`` fails when either solver stopped short of a minimum
             (a comparison of the two); ``"jaxbez"`` only when jaxbez did: a test
             *of jaxbez*, where a reference that stopped short is reported in the
-            :class:`Comparison` (``reference_short``), not failed.
+            [`Comparison`][jaxbez.testing.Comparison] (``reference_short``), not failed.
 
     Returns:
-        A :class:`Comparison`.
+        A [`Comparison`][jaxbez.testing.Comparison].
 
     Raises:
         AssertionError: naming the scenarios whose worse answer was not a minimum,
