@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from jaxbez.scenarios import Scenario, check_batch
-from jaxbez.solver import Solution, Status
+from jaxbez.solver import Solution, Status, check_solution_of
 
 __all__ = ["SCENARIO_COLUMNS", "columns", "to_arrow", "to_dataframe"]
 
@@ -47,7 +47,9 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
 
     Raises:
         TypeError: ``solution`` is not a Solution.
-        ValueError: ``scenarios`` and ``solution`` have different lengths.
+        ValueError: ``scenarios`` and ``solution`` have different lengths, or the
+            solution's paths do not start and end as these scenarios do (a solution of
+            another batch).
     """
     check_batch(scenarios)
     if not isinstance(solution, Solution):
@@ -55,6 +57,7 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
     total = scenarios.batch_shape[0]
     if solution.num_scenarios != total:
         raise ValueError(f"{total} scenarios but a solution of {solution.num_scenarios}.")
+    check_solution_of(scenarios, solution)
     status = np.asarray(solution.status)
     attempted = ~np.isin(status, _NOT_ATTEMPTED)
 

@@ -40,6 +40,7 @@ from jaxbez.scenarios import Scenario, check_batch
 __all__ = ["MARGINS", "Verification", "verify"]
 
 MARGINS = ("speed_min", "speed_max", "accel", "airspace", "separation")
+_LIMITS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
 
 
 class Verification(NamedTuple):
@@ -54,7 +55,9 @@ class Verification(NamedTuple):
             holds; ``+inf`` for separation with one vehicle).
         min_separation: certified lower bound of the smallest path-to-path
             distance (m).
-        passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``.
+        passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``
+            (and the scenario's limits positive, ``min_speed < max_speed``: a scenario
+            built without validation can break them).
     """
 
     boundary_error: Array
@@ -124,8 +127,13 @@ def verify(
         jnp.where(finite, x, jnp.inf if k == 0 else -jnp.inf) for k, x in enumerate(margins)
     )
     separation = jnp.where(finite & ~jnp.isnan(separation), separation, -jnp.inf)
+    # Squared margins cannot see a limit's sign: a scenario built without validation
+    # (a negative radius, min_speed >= max_speed) never passes.
+    limits = [getattr(scenarios, name) for name in _LIMITS]
+    sound = jnp.all(jnp.stack(limits) > 0, axis=0) & (scenarios.min_speed < scenarios.max_speed)
     passed = (
-        (boundary_error <= boundary_tol)
+        sound
+        & (boundary_error <= boundary_tol)
         & (jnp.minimum(jnp.minimum(speed_min, speed_max), jnp.minimum(accel, airspace)) >= -tol)
         & (separation >= -tol)
     )

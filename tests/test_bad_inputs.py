@@ -8,6 +8,7 @@ shapes, presets). Each asserts the exception type and the name in its message.
 
 import re
 
+import jax
 import numpy as np
 import pytest
 
@@ -65,6 +66,22 @@ def test_missing_vehicle_axis_is_explained():
         Scenario(**{**fields, **{k: fields[k][:, 0] for k in vehicle}})
     with pytest.raises(ValueError, match=r"one shape .* got start \(8, 3\), start_velocity"):
         Scenario(**{**fields, "start": fields["start"][:, 0]})
+
+
+def test_vehicle_rows_with_scalar_limits_are_ambiguous_and_refused():
+    eight = scenarios.generate(0, 8, "paper", num_vehicles=1)
+    rows = {k: np.asarray(getattr(eight, k))[:, 0] for k in ("start", "start_velocity")}
+    rows |= {k: np.asarray(getattr(eight, k))[:, 0] for k in ("final", "final_velocity")}
+    scalars = [k for k in scenarios.FIELDS if k not in rows and k != "centre"]
+    limits = {k: float(np.asarray(getattr(eight, k))[0]) for k in scalars}
+    limits["centre"] = np.zeros(3)
+    with pytest.raises(
+        ValueError, match=r"start has shape \(8, 3\) .* one scenario of 8 vehicles or 8"
+    ):
+        Scenario(**rows, **limits)
+    # Either reading, spelt out, is accepted.
+    assert Scenario(**{k: v[:, None] for k, v in rows.items()}, **limits).batch_shape == (8,)
+    assert Scenario(**{k: v[None] for k, v in rows.items()}, **limits).num_vehicles == 8
 
 
 def test_positions_that_round_the_velocity_away_are_an_error():
@@ -238,7 +255,8 @@ def test_verify_takes_an_integer_bound_depth():
 def test_derivatives_refuse_a_solution_of_other_scenarios_or_another_objective():
     solution = jaxbez.solve(BASE)
     other = scenarios.generate(1, 4, "paper")  # same shapes, other ends
-    for fn in (jaxbez.sensitivity, jaxbez.derivative_status, jaxbez.optimal_cost):
+    functions = (jaxbez.sensitivity, jaxbez.derivative_status, jaxbez.optimal_cost)
+    for fn in (*functions, jaxbez.to_dataframe, jaxbez.to_arrow):
         with pytest.raises(ValueError, match=r"do not start and end as these scenarios do"):
             fn(other, solution)
     # A length-objective solve's cost is its length: with the energy config, an error.
@@ -247,3 +265,38 @@ def test_derivatives_refuse_a_solution_of_other_scenarios_or_another_objective()
         jaxbez.sensitivity(BASE, as_length)
     codes = np.asarray(jaxbez.derivative_status(BASE, solution))  # the right pair works
     assert codes.shape == (4,)
+    assert len(jaxbez.to_dataframe(BASE, solution)) == 4
+
+
+def _unvalidated(**changes):
+    """BASE with fields changed and no validation (as a JAX transformation builds it)."""
+    leaves = [np.asarray(changes.get(name, FIELDS[name])) for name in scenarios.FIELDS]
+    return jax.tree.unflatten(jax.tree.structure(BASE), leaves)
+
+
+def test_a_scenario_built_without_validation_is_not_attempted_nor_certified():
+    start = FIELDS["start"].copy()
+    start[1, 0] = FIELDS["centre"][1] + [1.5 * FIELDS["radius"][1], 0.0, 0.0]
+    radius = FIELDS["radius"].copy()
+    radius[2] = -radius[2]  # squared in every row: it would solve as +radius
+    bad = _unvalidated(start=start, radius=radius)
+    with pytest.raises(ValueError):
+        scenarios.validate(bad)
+    np.testing.assert_array_equal(scenarios.is_valid(bad), [True, False, False, True])
+    solution = jaxbez.solve(bad)
+    status = np.asarray(solution.status)
+    assert status[1] == status[2] == int(jaxbez.Status.INVALID_INPUT)
+    assert not np.asarray(solution.success)[1:3].any()
+    assert np.isnan(np.asarray(solution.cost)[1:3]).all()
+    # The certified check re-checks the scenario: the valid scenarios' paths put on the
+    # invalid ones are still refused (the others still pass).
+    honest = jaxbez.solve(BASE)
+    assert np.asarray(honest.success).all()
+    violation, _ = jaxbez.solver.certify(np.asarray(honest.free), bad)
+    violation = np.asarray(violation)
+    assert np.isinf(violation[1:3]).all()
+    np.testing.assert_allclose(violation[[0, 3]], np.asarray(honest.max_violation)[[0, 3]])
+    # verify re-derives it independently: the outside start by its airspace margin, the
+    # negative radius by the limits' signs.
+    passed = np.asarray(jaxbez.verify.verify(bad, honest.ctrl).passed)
+    np.testing.assert_array_equal(passed, [True, False, False, True])

@@ -235,11 +235,13 @@ def test_fixed_points_outside_detected_for_velocity_push():
 
 
 def test_unbatched_scenario_and_broadcast_scalars():
-    s = Scenario(
+    two = dict(
         start=[[0.0, 0.0, 0.0], [500.0, 0.0, 0.0]],
         start_velocity=[[20.0, 0.0, 0.0]] * 2,
         final=[[4000.0, 0.0, 0.0], [4000.0, 500.0, 0.0]],
         final_velocity=[[20.0, 0.0, 0.0]] * 2,
+    )
+    limits = dict(
         duration=300.0,
         min_speed=10.0,
         max_speed=40.0,
@@ -248,10 +250,18 @@ def test_unbatched_scenario_and_broadcast_scalars():
         centre=[0.0, 0.0, 0.0],
         radius=8000.0,
     )
+    # A batch of one scenario with scalar limits (broadcast), and its unbatched element.
+    batch = Scenario(**{k: [v] for k, v in two.items()}, **limits)
+    assert batch.batch_shape == (1,) and batch.num_vehicles == 2
+    np.testing.assert_array_equal(batch.duration, [300.0])
+    s = batch[0]
     assert s.batch_shape == ()
     assert s.num_vehicles == 2
+    assert s.replace(duration=250.0).batch_shape == ()
     with pytest.raises(ValueError, match="not finite in the scenario"):
         s.replace(duration=np.inf)
+    with pytest.raises(TypeError, match=r"no fields \['speed'\]"):
+        s.replace(speed=1.0)
 
 
 def test_check_batch_names_the_argument_and_the_shape():
@@ -367,3 +377,35 @@ def test_concatenate_joins_validated_batches():
         scenarios.concatenate([a, scenarios.generate(0, 2, "paper", num_vehicles=5)])
     with pytest.raises(ValueError, match=r"batches\[0\] must have batch shape \(B,\)"):
         scenarios.concatenate([a[0], b])
+
+
+def _leaves_changed(batch, **changes):
+    leaves = [np.asarray(changes.get(n, getattr(batch, n))) for n in scenarios.FIELDS]
+    return jax.tree.unflatten(jax.tree.structure(batch), leaves)
+
+
+def test_is_valid_agrees_with_validate_per_condition():
+    batch = scenarios.generate(3, 6, "paper")
+    assert np.asarray(scenarios.is_valid(batch)).all()
+    f = {n: np.asarray(getattr(batch, n)).copy() for n in scenarios.FIELDS}
+    cases = {
+        "duration": dict(duration=np.where(np.arange(6) == 1, 0.0, f["duration"])),
+        "nan": dict(final=np.where(np.arange(6)[:, None, None] == 2, np.nan, f["final"])),
+        "speeds": dict(min_speed=np.where(np.arange(6) == 3, f["max_speed"], f["min_speed"])),
+        "boundary speed": dict(start_velocity=f["start_velocity"] * 3.0),
+        "outside": dict(radius=f["radius"] * 0.05),
+    }
+    for label, change in cases.items():
+        bad = _leaves_changed(batch, **change)
+        valid = np.asarray(scenarios.is_valid(bad))
+        with pytest.raises(ValueError):
+            scenarios.validate(bad)
+        assert not valid.all(), label
+        for k in range(6):  # scenario by scenario, as validate sees it
+            one = jax.tree.map(lambda x, k=k: x[k : k + 1], bad)
+            try:
+                scenarios.validate(one)
+                refused = False
+            except ValueError:
+                refused = True
+            assert refused == (not valid[k]), (label, k)

@@ -42,6 +42,7 @@ from jaxbez.scenarios._scenario import (
     check_batch,
     concatenate,
     fixed_control_points,
+    is_valid,
     validate,
 )
 
@@ -54,6 +55,7 @@ __all__ = [
     "fixed_control_points",
     "from_arrays",
     "generate",
+    "is_valid",
     "load",
     "parameters",
     "save",

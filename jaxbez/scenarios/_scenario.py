@@ -49,10 +49,8 @@ class Scenario:
     degree: int = 5
 
     def __post_init__(self):
-        fields = _normalise(self)
-        for name, value in fields.items():
-            object.__setattr__(self, name, value)
-        validate(self)
+        _refuse_ambiguous_vehicles(self)
+        _normalise_and_validate(self)
 
     # -- shape helpers -----------------------------------------------------------
     @property
@@ -85,9 +83,7 @@ class Scenario:
         if not self.batch_shape:
             raise IndexError("an unbatched Scenario cannot be indexed.")
         check_batch_index(index, self.batch_shape[0], "Scenario")
-        return Scenario(
-            **{name: getattr(self, name)[index] for name in _DATA_FIELDS}, degree=self.degree
-        )
+        return _built({name: getattr(self, name)[index] for name in _DATA_FIELDS}, self.degree)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed: validated, or traced under a transformation.
@@ -99,7 +95,11 @@ class Scenario:
         """
         traced = [name for name, value in changes.items() if isinstance(value, jax.core.Tracer)]
         if not traced and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(self)):
-            return dataclasses.replace(self, **changes)
+            unknown = sorted(set(changes) - {*_DATA_FIELDS, "degree"})
+            if unknown:
+                raise TypeError(f"Scenario has no fields {unknown}.")
+            fields = {name: changes.get(name, getattr(self, name)) for name in _DATA_FIELDS}
+            return _built(fields, changes.get("degree", self.degree))
         unknown = sorted(set(changes) - set(_DATA_FIELDS))
         if unknown:
             raise ValueError(f"a traced replace changes data fields only; got {unknown}.")
@@ -145,6 +145,38 @@ jax.export.register_pytree_node_serialization(
     serialize_auxdata=lambda degree: str(degree).encode(),
     deserialize_auxdata=lambda data: int(bytes(data).decode()),
 )
+
+
+def _built(fields: dict, degree) -> Scenario:
+    """A Scenario of ``fields`` (an index or a replace of a validated one), validated."""
+    scenario = object.__new__(Scenario)
+    for name in _DATA_FIELDS:
+        object.__setattr__(scenario, name, fields[name])
+    object.__setattr__(scenario, "degree", degree)
+    _normalise_and_validate(scenario)
+    return scenario
+
+
+def _normalise_and_validate(s: Scenario) -> None:
+    for name, value in _normalise(s).items():
+        object.__setattr__(s, name, value)
+    validate(s)
+
+
+def _refuse_ambiguous_vehicles(s: Scenario) -> None:
+    """``start (m, d)`` with ``m > 1`` and every limit a scalar reads as one scenario of
+    ``m`` vehicles or as ``m`` one-vehicle scenarios: the constructor asks which."""
+    start = np.shape(s.start)
+    if len(start) != 2 or start[0] < 2:
+        return
+    if all(np.ndim(getattr(s, name)) == 0 for name in _SCALAR_FIELDS) and np.ndim(s.centre) <= 1:
+        m, d = start
+        raise ValueError(
+            f"start has shape {start} and every limit is a scalar: is it one scenario of {m} "
+            f"vehicles or {m} scenarios of one vehicle? Give the batch axis: start (1, {m}, "
+            f"{d}) for one scenario of {m} vehicles (limits of shape (1,) or scalars), or "
+            f"({m}, 1, {d}) for {m} one-vehicle scenarios."
+        )
 
 
 def _normalise(s: Scenario) -> dict[str, Array]:
@@ -270,6 +302,36 @@ def validate(s: Scenario) -> None:
             f"{values['radius'][first[:-2]]:.6g} m) in {where}: start/final positions and "
             f"velocities put it {distance[first]:.6g} m from the centre."
         )
+
+
+def is_valid(s: Scenario) -> Array:
+    """Whether each scenario meets the physical conditions of `validate`, traceable.
+
+    The same conditions (finite values, positive duration, limits and radius,
+    ``min_speed < max_speed``, boundary speeds within them, the fixed control points
+    inside the airspace) as a ``batch_shape`` bool array instead of an error, for code
+    that may meet a Scenario built without validation (by a JAX transformation, or from
+    a pytree's leaves): the solver does not attempt an invalid scenario and its
+    certified check never accepts one. The float64 precision check of the end
+    velocities is not repeated.
+    """
+    finite = [jnp.isfinite(getattr(s, name)) for name in _DATA_FIELDS]
+    ok = jnp.all(finite[_DATA_FIELDS.index("centre")], axis=-1)
+    for name, f in zip(_DATA_FIELDS, finite, strict=True):
+        if name in _VEHICLE_FIELDS:
+            ok &= jnp.all(f, axis=(-2, -1))
+        elif name != "centre":
+            ok &= f
+    for name in _SCALAR_FIELDS:
+        ok &= getattr(s, name) > 0
+    ok &= s.min_speed < s.max_speed
+    lo, hi = s.min_speed[..., None], s.max_speed[..., None]
+    for name in ("start_velocity", "final_velocity"):
+        speed = jnp.linalg.norm(getattr(s, name), axis=-1)
+        ok &= jnp.all((speed >= lo * (1 - 1e-12)) & (speed <= hi * (1 + 1e-12)), axis=-1)
+    distance = jnp.linalg.norm(fixed_control_points(s) - s.centre[..., None, None, :], axis=-1)
+    ok &= jnp.all(distance <= s.radius[..., None, None] * (1 + 1e-12), axis=(-2, -1))
+    return ok
 
 
 def _check_precision(values: dict, degree: int, batch: tuple[int, ...]) -> None:

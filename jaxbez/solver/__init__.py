@@ -41,7 +41,7 @@ from jaxbez.solver._config import METHODS, SolverConfig
 from jaxbez.solver._core import Method
 from jaxbez.solver._driver import solve
 from jaxbez.solver._gauss_newton import GaussNewton
-from jaxbez.solver._solution import Solution, Status
+from jaxbez.solver._solution import Solution, Status, check_solution_of
 from jaxbez.solver._sqp import SQP
 
 __all__ = [
@@ -55,6 +55,7 @@ __all__ = [
     "SolverConfig",
     "Status",
     "certify",
+    "check_solution_of",
     "derivative_status",
     "optimal_cost",
     "optimal_ctrl",

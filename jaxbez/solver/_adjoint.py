@@ -31,11 +31,11 @@ import numpy as np
 
 from jaxbez import problem
 from jaxbez._types import Array
-from jaxbez.scenarios import Scenario, check_batch, fixed_control_points
+from jaxbez.scenarios import Scenario, check_batch
 from jaxbez.solver import _lagrangian as lag
 from jaxbez.solver._config import SolverConfig
 from jaxbez.solver._kinematic import kinematic_sizes
-from jaxbez.solver._solution import Solution, Status
+from jaxbez.solver._solution import Solution, Status, check_solution_of
 
 __all__ = [
     "Derivative",
@@ -104,16 +104,7 @@ def _checked(scenarios: Scenario, solution: Solution, config: SolverConfig | Non
 
 def _check_same_problem(scenarios: Scenario, solution: Solution, config: SolverConfig):
     """A solution of other scenarios (same shapes) or of another objective is an error."""
-    ctrl = np.asarray(solution.ctrl)
-    fixed = np.asarray(fixed_control_points(scenarios))  # P0, P1, P(n-1), Pn
-    ends = ctrl[..., [0, 1, -2, -1], :]
-    scale = max(1.0, float(np.max(np.abs(fixed))))
-    other = np.flatnonzero(np.any(np.abs(ends - fixed) > 1e-9 * scale, axis=(1, 2, 3)))
-    if len(other):
-        raise ValueError(
-            f"the solution's paths do not start and end as these scenarios do (scenarios "
-            f"{other[:10].tolist()}): pass the scenarios that were solved."
-        )
+    check_solution_of(scenarios, solution)
     cost = np.asarray(solution.cost)
     kind = np.asarray(getattr(solution, config.objective))
     attempted = np.isfinite(cost)

@@ -4,7 +4,9 @@
 optimiser's own view: speed and acceleration through Bernstein coefficients on
 ``2**bound_depth`` pieces, the airspace on the control points, and a branch-and-bound
 lower bound of every vehicle pair's path distance
-(`jaxbez.distance.branch_and_bound.search`). The independent verifier,
+(`jaxbez.distance.branch_and_bound.search`); and the scenario itself
+([`jaxbez.scenarios.is_valid`][]: one built without validation, with a fixed point
+outside the airspace or a negative radius, is never a success). The independent verifier,
 [`jaxbez.verify`][], shares none of this code.
 """
 
@@ -23,7 +25,7 @@ from jaxbez._checks import check_free
 from jaxbez._chunks import map_padded, take
 from jaxbez._types import Array
 from jaxbez.distance import branch_and_bound
-from jaxbez.scenarios import Scenario
+from jaxbez.scenarios import Scenario, is_valid
 from jaxbez.solver._scaling import scaling
 
 if TYPE_CHECKING:
@@ -52,7 +54,8 @@ def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple
     else:
         min_separation = jnp.array(jnp.inf)
     max_violation = jnp.maximum(worst, 0.0)
-    return jnp.where(jnp.isfinite(max_violation), max_violation, jnp.inf), min_separation
+    accepted = jnp.isfinite(max_violation) & is_valid(scenario)
+    return jnp.where(accepted, max_violation, jnp.inf), min_separation
 
 
 @functools.partial(jax.jit, static_argnames=("bound_depth",))
@@ -67,7 +70,8 @@ def certify(
 
     Speed and acceleration through Bernstein coefficients on ``2**bound_depth``
     pieces, the airspace on the control points, and every vehicle pair's
-    branch-and-bound distance lower bound (tolerance ``tol`` metres).
+    branch-and-bound distance lower bound (tolerance ``tol`` metres); a scenario that
+    [`jaxbez.scenarios.is_valid`][] refuses gets an infinite violation.
 
     Args:
         free: ``(B, m, n-3, d)`` free control points (m).

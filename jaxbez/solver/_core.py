@@ -21,7 +21,7 @@ import jax.export
 import jax.numpy as jnp
 
 from jaxbez._types import Array
-from jaxbez.scenarios import Scenario
+from jaxbez.scenarios import Scenario, is_valid
 from jaxbez.solver import _tracked, rows
 from jaxbez.solver._linearization import Linearization
 from jaxbez.solver._solution import RUNNING, Status
@@ -143,9 +143,10 @@ jax.export.register_namedtuple_serialization(State, serialized_name="jaxbez.solv
 
 
 def sanitize(x0: Array, scenario: Scenario) -> tuple[Array, Array]:
-    """Invalid instances run on a harmless stand-in (``x0 = 0``) and are marked."""
-    leaves_ok = jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(scenario)])
-    input_ok = jnp.all(leaves_ok) & jnp.all(jnp.isfinite(x0))
+    """Invalid instances run on a harmless stand-in (``x0 = 0``) and are marked: a
+    non-finite ``x0``, or a scenario that `jaxbez.scenarios.is_valid` refuses (one
+    built without validation)."""
+    input_ok = is_valid(scenario) & jnp.all(jnp.isfinite(x0))
     return jnp.where(input_ok, x0, 0.0), input_ok
 
 

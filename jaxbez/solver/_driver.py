@@ -21,7 +21,7 @@ from jaxbez import feasibility, problem
 from jaxbez._cache import StoredProgram
 from jaxbez._chunks import map_padded, take
 from jaxbez._threads import Executor
-from jaxbez.scenarios import FIELDS, Scenario, check_batch
+from jaxbez.scenarios import FIELDS, Scenario, check_batch, is_valid
 from jaxbez.solver import _certification, _kernel, _pool, _tracked
 from jaxbez.solver._config import SolverConfig
 from jaxbez.solver._solution import _NOT_ATTEMPTED, Solution, Status
@@ -236,7 +236,9 @@ def solve(
         x0 = guesses.reshape(total * starts, *guesses.shape[2:])
         host = jax.tree.map(np.asarray, scenarios)
         instances = jax.tree.map(lambda x: np.repeat(x, starts, axis=0), host)
-        screened = np.repeat(screen(scenarios, cfg), starts)
+        # A scenario built without validation is not attempted (INVALID_INPUT), not screened.
+        valid = np.asarray(is_valid(scenarios))
+        screened = np.repeat(screen(scenarios, cfg) & valid, starts)
         state, x0 = _run(x0, instances, screened, cfg, executor, on_progress)
         invalid = state.lane.status == int(Status.INVALID_INPUT)
         x0 = np.where(invalid[:, None, None, None], 0.0, x0)  # as the solver saw it

@@ -8,11 +8,12 @@ import enum
 import warnings
 
 import jax
+import numpy as np
 
 from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
 
-__all__ = ["RUNNING", "Solution", "Status"]
+__all__ = ["RUNNING", "Solution", "Status", "check_solution_of"]
 
 
 class Status(enum.IntEnum):
@@ -178,3 +179,40 @@ class Solution:
 
 
 jax.tree_util.register_dataclass(Solution, data_fields=list(Solution.fields), meta_fields=[])
+
+
+def check_solution_of(scenarios, solution: Solution) -> None:
+    """Checks that ``solution`` is what a solve of ``scenarios`` returned.
+
+    The paths must start and end as the scenarios do: their four fixed control points
+    (``P0, P1, P(n-1), Pn``) equal the scenarios' to ``1e-9`` of the largest coordinate.
+    A solution of another batch of the same size is the mistake this catches (its
+    table rows or derivatives would be silently wrong). Concrete arrays only.
+
+    Args:
+        scenarios: a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(B,)``.
+        solution: a [`Solution`][jaxbez.Solution] with ``B`` scenarios.
+
+    Raises:
+        ValueError: the paths of some scenarios (named, the first ten) start or end
+            elsewhere.
+    """
+    from jaxbez.scenarios import fixed_control_points
+
+    ctrl = np.asarray(solution.ctrl)
+    fixed = np.asarray(fixed_control_points(scenarios))  # P0, P1, P(n-1), Pn
+    if ctrl.shape[:-2] != fixed.shape[:-2] or ctrl.shape[-1] != fixed.shape[-1]:
+        raise ValueError(
+            f"the solution's paths have shape {ctrl.shape}; these scenarios' fixed points "
+            f"{fixed.shape}: pass the scenarios that were solved."
+        )
+    ends = ctrl[..., [0, 1, -2, -1], :]
+    finite = np.isfinite(fixed)
+    scale = max(1.0, float(np.max(np.abs(fixed), initial=0.0, where=finite)))
+    differs = np.abs(ends - fixed) > 1e-9 * scale
+    other = np.flatnonzero(np.any(differs & finite, axis=tuple(range(1, differs.ndim))))
+    if len(other):
+        raise ValueError(
+            f"the solution's paths do not start and end as these scenarios do (scenarios "
+            f"{other[:10].tolist()}): pass the scenarios that were solved."
+        )
