@@ -3,10 +3,12 @@
 Three parts, each printing a markdown table (and the last two writing figures to
 ``--out``):
 
-* ``accuracy``: ``--accuracy-runs`` paper scenarios solved tightly; on the
-  ``CONVERGED`` successes whose derivative code is ``OK``, the cost gradient
+* ``accuracy``: ``--accuracy-runs`` paper scenarios, solved with the default config
+  and with ``SolverConfig.tight()``; on each config's scenarios whose derivative code
+  is ``OK``, that config's cost gradient
   (``jaxbez.sensitivity``) and ``d x*/d theta`` (``jax.jvp`` of
-  ``jaxbez.optimal_free``) against central differences of warm-started re-solves,
+  ``jaxbez.optimal_free``) against central differences of tight re-solves
+  warm-started from that config's optimum,
   for ``min_separation``, ``max_accel``, ``duration``, a start coordinate, a final
   coordinate and the formation spacing: median, 90th percentile and worst relative
   error;
@@ -38,12 +40,8 @@ import optax
 import jaxbez
 from jaxbez import scenarios
 
-TIGHT = jaxbez.SolverConfig(
-    stationarity_tol=1e-8,
-    feasibility_tol=1e-8,
-    max_steps=1000,
-    method=jaxbez.solver.AugmentedLagrangian(max_outer=80),
-)
+TIGHT = jaxbez.SolverConfig.tight()
+CONFIGS = {"default": jaxbez.SolverConfig(), "tight": TIGHT}
 # (name, field, how the field moves with a unit step, step)
 PERTURBATIONS = [
     ("min_separation", "min_separation", lambda shape: np.ones(shape), 0.05),
@@ -94,14 +92,11 @@ def take(tree, index):
     return jax.tree.map(lambda x: x[index], tree)
 
 
-def accuracy(runs: int) -> None:
+def accuracy(runs: int, configs=("default", "tight")) -> None:
+    """Each config's derivatives at its own optima against central differences of tight
+    re-solves warm-started from that optimum (the same local minimum), all perturbations
+    in one batch."""
     scen = scenarios.generate(0, runs, "paper")
-    sol = jaxbez.solve(scen, config=TIGHT)
-    codes = np.asarray(jaxbez.derivative_status(scen, sol, config=TIGHT))
-    keep = np.flatnonzero(codes == jaxbez.Derivative.OK)
-    print(f"{runs} scenarios; codes", {d.name: int((codes == d).sum()) for d in jaxbez.Derivative})
-    scen, sol = scen[keep], take(sol, keep)
-    grads = jaxbez.sensitivity(scen, sol, config=TIGHT)
     batch, directions = [], []
     for _, field, unit, step in PERTURBATIONS:
         direction = unit(np.shape(getattr(scen, field)))
@@ -111,32 +106,41 @@ def accuracy(runs: int) -> None:
                 scen.replace(**{field: np.asarray(getattr(scen, field)) + sign * step * direction})
             )
     stacked = jax.tree.map(lambda *xs: np.concatenate(xs), *batch)
-    again = jaxbez.solve(stacked, config=TIGHT, x0=np.tile(sol.free, (len(batch), 1, 1, 1)))
-    size = len(keep)
+    for label in configs:
+        config = CONFIGS[label]
+        sol = jaxbez.solve(scen, config=config)
+        again = jaxbez.solve(stacked, config=TIGHT, x0=np.tile(sol.free, (len(batch), 1, 1, 1)))
+        codes = np.asarray(jaxbez.derivative_status(scen, sol, config=config))
+        counts = {d.name: int((codes == d).sum()) for d in jaxbez.Derivative}
+        keep = np.flatnonzero(codes == jaxbez.Derivative.OK)
+        print(f"\n{label} config, {runs} scenarios; codes {counts}")
+        _accuracy_table(scen, sol, config, keep, again, directions, runs)
+
+
+def _accuracy_table(scen, sol, config, keep, again, directions, runs):
+    grads = take(jaxbez.sensitivity(scen, sol, config=config), keep)
     point_derivative = jax.jit(
-        lambda s, d: jax.jvp(lambda q: jaxbez.optimal_free(q, sol, config=TIGHT), (s,), (d,))[1]
+        lambda s, d: jax.jvp(lambda q: jaxbez.optimal_free(q, sol, config=config), (s,), (d,))[1]
     )
-    print(f"\n{size} OK scenarios | cost gradient: median, p90, worst | d x*: median, p90, worst")
-    print("|---|---|---|")
+    print("| field | cost gradient: median, 90 %, worst | d x*: median, 90 %, worst | n |")
+    print("|---|---|---|---:|")
     for k, ((name, field, _, step), direction) in enumerate(
         zip(PERTURBATIONS, directions, strict=True)
     ):
-        plus, minus = (
-            take(again, slice(2 * k * size, (2 * k + 1) * size)),
-            take(again, slice((2 * k + 1) * size, (2 * k + 2) * size)),
-        )
+        plus = take(again, 2 * k * runs + keep)
+        minus = take(again, (2 * k + 1) * runs + keep)
         both = np.asarray(plus.success & minus.success)
         fd_cost = (np.asarray(plus.cost) - np.asarray(minus.cost)) / (2 * step)
         fd_free = (np.asarray(plus.free) - np.asarray(minus.free)) / (2 * step)
-        point = point_derivative(scen, tangent(scen, field, direction))
-        cost_error = relative_error(along(grads, field, direction), fd_cost)[both]
+        point = np.asarray(point_derivative(scen, tangent(scen, field, direction)))[keep]
+        cost_error = relative_error(along(grads, field, direction[keep]), fd_cost)[both]
         free_error = relative_error(point, fd_free)[both]
         print(
-            f"| {name} | "
+            f"| `{name}` | "
             + ", ".join(f"{q:.1e}" for q in np.quantile(cost_error, [0.5, 0.9, 1]))
             + " | "
             + ", ".join(f"{q:.1e}" for q in np.quantile(free_error, [0.5, 0.9, 1]))
-            + f" | n={both.sum()} |"
+            + f" | {both.sum()} |"
         )
 
 

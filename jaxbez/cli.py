@@ -42,9 +42,6 @@ def _demo(args: argparse.Namespace) -> int:
     for piece in pieces:
         left.plot(piece[:, 0], piece[:, 1], "k.:", lw=0.8, ms=3)
     left.set_title("degree-5 paths, control polygons, depth-2 subdivision of path 1")
-    left.set_xlabel("x (m)")
-    left.set_ylabel("y (m)")
-    left.legend()
     plotting.plot_speed_bounds(ctrl[0], duration, depth=3, ax=right)
     right.set_title("path 1: speed and its certified enclosure (depth 3)")
 

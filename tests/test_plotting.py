@@ -26,9 +26,10 @@ def test_curves_one_or_several_with_colours_and_labels():
     ax = plotting.plot_curve(LINES[0, :, :2], label="one", color="k")
     assert ax.lines[0].get_label() == "one"
     ax = plotting.plot_curve(LINES, color=["r", "g", "b"], control_polygon=False)
-    assert [line.get_label() for line in ax.lines] == ["UAV 1", "UAV 2", "UAV 3"]
-    assert [line.get_color() for line in ax.lines] == ["r", "g", "b"]
-    np.testing.assert_allclose(ax.lines[2].get_ydata()[[0, -1]], [1000.0, 1800.0])
+    curves = [line for line in ax.lines if not line.get_label().startswith("_")]
+    assert [line.get_label() for line in curves] == ["UAV 1", "UAV 2", "UAV 3"]
+    assert [line.get_color() for line in curves] == ["r", "g", "b"]
+    np.testing.assert_allclose(curves[2].get_ydata()[[0, -1]], [1000.0, 1800.0])
 
 
 def test_speed_bounds_for_a_scenario_hold_the_closed_form_speed():
@@ -62,7 +63,8 @@ def test_colour_and_label_lists_must_match_the_paths():
     with pytest.raises(ValueError, match="label has 4 entries for 3 paths"):
         plotting.plot_speed_bounds(LINES, 400.0, label=list("abcd"))
     ax = plotting.plot_curve(LINES, color=(0.1, 0.2, 0.3), label="path")  # one RGB for all
-    assert [line.get_label() for line in ax.lines[::2]] == ["path 1", "path 2", "path 3"]
+    labels = [line.get_label() for line in ax.lines if not line.get_label().startswith("_")]
+    assert labels == ["path 1", "path 2", "path 3"]
 
 
 def test_profiles_draw_every_vehicle_and_the_limits():
@@ -82,6 +84,50 @@ def test_paths_3d_zoom_to_the_paths_with_the_airspace_inset():
     ax = plotting.plot_paths_3d(LINES, radius=8000.0)
     low, high = ax.get_xlim()
     assert -1000.0 < low < 0.0 and 6000.0 < high < 7000.0  # the paths, not the 16 km sphere
-    assert len(ax.figure.axes) == 2  # the inset with the sphere
+    assert len(ax.child_axes) == 1  # the inset with the sphere
     full = plotting.plot_paths_3d(LINES, radius=8000.0, zoom=False)
-    assert full.get_xlim()[1] >= 7900.0 and len(full.figure.axes) == 1
+    assert full.get_xlim()[1] >= 7900.0 and not full.child_axes
+
+
+def _overlaps(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def test_the_airspace_inset_covers_no_tick_label_nor_the_title_and_allows_tight_layout():
+    import warnings
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    plotting.plot_paths_3d(LINES, radius=8000.0, ax=ax)
+    ax.set_title("a title as long as the paper's figure has for its run")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # tight_layout warned of an incompatible inset
+        fig.tight_layout()
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    inset = ax.child_axes[0].get_window_extent(renderer)
+    texts = [ax.title]
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        texts += [t for t in axis.get_ticklabels() if t.get_text()]
+    texts += [t for t in ax.texts if t.get_text()]  # the z label
+    covered = [t.get_text() for t in texts if _overlaps(inset, t.get_window_extent(renderer))]
+    assert not covered, f"the inset covers {covered}"
+    assert "z (m)" in [t.get_text() for t in ax.texts] + [ax.get_zlabel()]
+
+
+def test_plot_curve_labels_the_axes_and_marks_the_ends():
+    ax = plotting.plot_curve(LINES)
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "y (m)")
+    entries = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert entries == ["UAV 1", "UAV 2", "UAV 3", "start", "end"]
+    starts = [line for line in ax.lines if line.get_marker() == "o" and len(line.get_xdata()) == 1]
+    np.testing.assert_allclose([line.get_xdata()[0] for line in starts], LINES[:, 0, 0])
+    # One curve per call (as `jaxbez demo` draws them): the colour cycle tells them apart,
+    # the legend has one entry each.
+    _, ax = plt.subplots()
+    for k, curve in enumerate(LINES):
+        plotting.plot_curve(curve, ax=ax, label=f"path {k + 1}")
+    curves = [line for line in ax.lines if line.get_label().startswith("path")]
+    assert len({line.get_color() for line in curves}) == 3
+    entries = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert entries == ["path 1", "path 2", "path 3", "start", "end"]

@@ -14,18 +14,13 @@ from solver_checks import energy_hessian
 import jaxbez
 from jaxbez import problem, scenarios
 from jaxbez.scenarios import FIELDS
-from jaxbez.solver import AugmentedLagrangian, Derivative, SolverConfig, Status
+from jaxbez.solver import Derivative, SolverConfig, Status
 from jaxbez.solver import _lagrangian as lagrangian
 
 pytestmark = pytest.mark.slow  # tight solves and finite differences of re-solves
 
 # Tight tolerances: a finite difference of re-solves is only as good as the solves.
-TIGHT = SolverConfig(
-    stationarity_tol=1e-8,
-    feasibility_tol=1e-8,
-    max_steps=1000,
-    method=AugmentedLagrangian(max_outer=80),
-)
+TIGHT = SolverConfig.tight()
 
 
 def unit_tangent(scen, name, index=None):

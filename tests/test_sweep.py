@@ -369,3 +369,60 @@ def test_dask_local_cluster_gives_the_same_dataset_and_survives_a_dead_worker(
         expected = data[data["chunk"] == chunk]
         np.testing.assert_array_equal(columns["success"], expected["success"])
         np.testing.assert_array_equal(columns["inner_iterations"], expected["inner_iterations"])
+
+
+def test_figures_name_their_axes_in_words_say_what_is_pooled_and_keep_the_legend_off_the_data(
+    tmp_path,
+):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    spec = SweepSpec(preset="paper", grid={"final_heading": [0, 90], "max_accel": [0.4, 0.8]})
+    cells = [(h, a) for h in (0.0, 90.0) for a in (0.4, 0.8)]
+    successes = np.array([0, 3, 28, 31])
+    summary = pd.DataFrame(
+        {
+            "cell": range(4),
+            "final_heading": [h for h, _ in cells],
+            "max_accel": [a for _, a in cells],
+            "scenarios": 32,
+            "successes": successes,
+            "success_rate": successes / 32,
+            "success_low": np.maximum(successes / 32 - 0.1, 0),
+            "success_high": np.minimum(successes / 32 + 0.1, 1),
+            "proven_infeasible": [1.0, 0.9, 0.05, 0.0],
+        }
+    )
+    shown = []
+    original = plt.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        fig.canvas.draw()
+        ax = fig.axes[0]
+        renderer = fig.canvas.get_renderer()
+        legend = ax.get_legend()
+        below = legend is None or (
+            legend.get_window_extent(renderer).y1 <= ax.get_window_extent(renderer).y0
+        )
+        shown.append((ax.get_xlabel(), ax.get_ylabel(), ax.get_title(), below))
+        return original(fig, *args, **kwargs)
+
+    plt.Figure.savefig = keep
+    try:
+        files = sweep.write_figures(tmp_path, summary, spec)
+    finally:
+        plt.Figure.savefig = original
+    assert [f.name for f in files] == [
+        "success_vs_final_heading.png",
+        "success_vs_max_accel.png",
+        "success_heatmap.png",
+    ]
+    heading, accel, heatmap = shown
+    assert heading[0] == "final heading (deg)"
+    assert accel[0] == "acceleration limit (m/s²)"
+    assert "pooled over acceleration limit" in heading[2]
+    assert "pooled over final heading" in accel[2]
+    assert heatmap[1] == "acceleration limit (m/s²)"
+    assert heading[3] and accel[3], "the legend sits below the axes, off the points"

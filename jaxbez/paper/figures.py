@@ -1,6 +1,6 @@
 """The figures of the paper's experiment (`FIGURES`), drawn with
 [`jaxbez.plotting`][] (matplotlib is imported inside
-[`write_figures`][jaxbez.sweep.write_figures])."""
+`write_figures`)."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ figures and ``report.md``, from a `PaperResult`.
   the clearance bound).
 
 Host-side I/O only: numpy, csv, matplotlib (imported inside
-[`write_figures`][jaxbez.sweep.write_figures]), pyarrow when installed.
+`write_figures`), pyarrow when installed.
 """
 
 from __future__ import annotations

@@ -46,7 +46,8 @@ def _styles(count: int, color, label, default_label) -> list[tuple]:
     A single label for several paths is numbered (``"UAV" -> "UAV 1", "UAV 2"``).
     """
     if color is None:
-        colors = [f"C{k}" for k in range(count)]
+        # One path takes the axes' next colour (several calls on one axes differ).
+        colors = [None] if count == 1 else [f"C{k}" for k in range(count)]
     elif isinstance(color, str) or _is_rgb(color):
         colors = [color] * count
     else:
@@ -66,14 +67,20 @@ def _styles(count: int, color, label, default_label) -> list[tuple]:
 def plot_curve(ctrl, *, ax=None, num_points=200, control_polygon=True, label=None, color=None):
     """Draws one curve or the paths of one scenario in x-y, with their control polygons.
 
+    Each path starts at a circle and ends at a triangle; the axes get ``x (m)`` and
+    ``y (m)`` labels (unless they have labels already) and a legend when a path has a
+    label.
+
     Args:
         ctrl: ``(n+1, d)`` control points of one curve or ``(m, n+1, d)`` of ``m``
             paths (metres, ``d`` = 2 or 3; 3D paths are drawn in x-y).
         ax: axes to draw into; a new figure's axes when ``None``.
         num_points: samples along each curve.
         control_polygon: also draw the control points joined by dashed lines.
-        label: legend label (one curve), or one per path (default ``UAV k``).
-        color: matplotlib colour (one curve, or one for all), or one per path.
+        label: legend label (one curve), or one per path (default ``UAV k`` for
+            several paths, none for one curve).
+        color: matplotlib colour (one curve, or one for all), or one per path (default:
+            the axes' colour cycle for one curve, ``C0, C1, ...`` for several).
 
     Returns:
         The axes.
@@ -88,10 +95,33 @@ def plot_curve(ctrl, *, ax=None, num_points=200, control_polygon=True, label=Non
     for path, (colour, name) in zip(paths, styles, strict=True):
         points = np.asarray(bezier.evaluate(path, np.linspace(0.0, 1.0, num_points)))
         (line,) = ax.plot(points[:, 0], points[:, 1], color=colour, label=name, lw=2)
+        colour = line.get_color()
         if control_polygon:
-            ax.plot(path[:, 0], path[:, 1], "o--", color=line.get_color(), alpha=0.5, ms=4, lw=1)
+            ax.plot(path[:, 0], path[:, 1], "o--", color=colour, alpha=0.5, ms=4, lw=1)
+        ax.plot(*points[0, :2], "o", color=colour, ms=7, mec="k", mew=0.6)
+        ax.plot(*points[-1, :2], "^", color=colour, ms=8, mec="k", mew=0.6)
+    if not ax.get_xlabel():
+        ax.set_xlabel("x (m)")
+    if not ax.get_ylabel():
+        ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
+    if any(name for _, name in styles) or ax.get_legend() is not None:
+        _legend_with_ends(ax)
     return ax
+
+
+def _legend_with_ends(ax) -> None:
+    """The axes' legend, with one grey entry each for the start and end markers."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = ax.get_legend_handles_labels()
+    keep = [(h, t) for h, t in zip(handles, labels, strict=True) if t not in ("start", "end")]
+    ends = [
+        Line2D([], [], ls="", marker=m, color="0.6", mec="k", mew=0.6, ms=s, label=t)
+        for m, s, t in (("o", 7, "start"), ("^", 8, "end"))
+    ]
+    handles = [h for h, _ in keep] + ends
+    ax.legend(handles, [h.get_label() for h in handles], loc="best", fontsize=8)
 
 
 def plot_speed_bounds(ctrl, duration, *, depth=3, ax=None, num_points=400, label=None, color=None):
@@ -253,7 +283,11 @@ def plot_paths_3d(
     if zoom:
         _limits(ax, points)
         if radius is not None:
-            inset = ax.figure.add_axes([0.68, 0.66, 0.3, 0.3], projection="3d")
+            # Upper right, where the z axis would have its ticks: they move to the
+            # other vertical edge of the box, the inset stays below the title's height.
+            ax.zaxis.set_ticks_position("lower")
+            ax.zaxis.set_label_position("lower")
+            inset = ax.inset_axes([0.74, 0.64, 0.3, 0.3], projection="3d")
             _sphere(inset, centre, float(radius))
             draw(inset, 1)
             for axis in (inset.xaxis, inset.yaxis, inset.zaxis):
@@ -261,7 +295,12 @@ def plot_paths_3d(
             inset.set_title(f"airspace, r = {float(radius) / 1000:g} km", fontsize=7)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    if zoom and radius is not None:
+        # mplot3d would draw the label of a left z axis upside down: a plain text instead.
+        ax.set_zlabel("")
+        ax.text2D(-0.1, 0.45, "z (m)", rotation=90, va="center", transform=ax.transAxes)
+    else:
+        ax.set_zlabel("z (m)")
     ax.legend(loc="upper left", fontsize=8)
     return ax
 

@@ -23,7 +23,7 @@ METHODS = (*SCIPY_METHODS, "ipopt")
 def solve_reference(
     scenario: Scenario, *, method: str = "SLSQP", config: SolverConfig | None = None, **options
 ) -> ReferenceResult:
-    """One scenario by the reference ``method`` (one of [`METHODS`][jaxbez.solver.METHODS]).
+    """One scenario by the reference ``method`` (one of `METHODS`).
 
     ``"ipopt"`` calls [`solve_ipopt`][jaxbez.reference.solve_ipopt], the others
     [`solve_scipy`][jaxbez.reference.solve_scipy]; ``options`` go to that function.
@@ -93,7 +93,7 @@ def solve_scipy_batch(
 
     Args:
         scenarios: batch shape ``(B,)``.
-        method: one of [`METHODS`][jaxbez.solver.METHODS].
+        method: one of `METHODS`.
         config: as in [`solve_scipy`][jaxbez.reference.solve_scipy].
         processes: worker processes (default: the CPU count; 1 runs in this
             process). Each worker compiles the JAX functions once.

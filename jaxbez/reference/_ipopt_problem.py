@@ -4,7 +4,7 @@ The energy and every kinematic row of `jaxbez.solver.rows` are exact quadratics
 of the scaled free points ``z (N,)`` (``|P'|^2``, ``|P''|^2`` and ``|x - centre|^2``
 are quadratic forms): their values, gradients and Hessians at ``z = 0``
 (`exact_quadratics`, by JAX) define them exactly. They enter one parametric
-CasADi problem (`problem_expressions`) as parameters ([`parameters`][jaxbez.scenarios.parameters]),
+CasADi problem (`problem_expressions`) as parameters (`parameters`),
 so that IPOPT's problem is built once per shape, not per scenario. Each vehicle pair has ``slots``
 separation rows, each anchored at a pair of curve parameters (`make_anchor`) and following the
 pair's local minimum from there (`_separation_row`).

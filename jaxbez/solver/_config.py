@@ -255,6 +255,29 @@ class SolverConfig:
         defaults = {f.name: f.default for f in dataclasses.fields(self) if f.metadata.get("host")}
         return dataclasses.replace(self, **defaults)
 
+    @classmethod
+    def tight(cls, **changes) -> SolverConfig:
+        """The config for accurate derivatives of the optimum: KKT tolerances ``1e-8``.
+
+        ``stationarity_tol`` and ``feasibility_tol`` ``1e-8``, ``max_steps`` 1000 and 80
+        outer iterations of the augmented Lagrangian, other fields at their defaults (or
+        ``changes``). ``docs/differentiation.md`` compares the derivatives at its optima
+        and at the default config's with central differences; a tight solve costs more
+        iterations than a default one.
+
+        Examples:
+            >>> import jaxbez
+            >>> jaxbez.SolverConfig.tight().stationarity_tol
+            1e-08
+        """
+        base = dict(
+            stationarity_tol=1e-8,
+            feasibility_tol=1e-8,
+            max_steps=1000,
+            method=AugmentedLagrangian(max_outer=80),
+        )
+        return cls(**{**base, **changes})
+
     # -- the document form (TOML files, the command line) --------------------------------
     def to_document(self) -> dict:
         """Every option as a dict: the method as a table ``{"name": ..., its options}``."""

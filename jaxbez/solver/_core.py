@@ -5,7 +5,7 @@ A *method* ([`Method`][jaxbez.solver.Method]:
 dataclass of hyperparameters with a pure ``init``/``step`` pair for one instance (one scenario and
 one start, no batch axes). Its state is a `State`: the `Lane` that the pool and the driver read
 (point, multipliers, status, counts, trackers), and the method's own fields. Every step starts with
-[`evaluate`][jaxbez.bezier.evaluate] (the trackers follow the curves, the rows, their Jacobian, the
+`evaluate` (the trackers follow the curves, the rows, their Jacobian, the
 cost and its gradient at the current point) and tests `kkt`; `terminate` gives the status.
 
 Variables are scaled (`jaxbez.solver.rows`): ``z (N,)`` with ``N = m (n-3) d``.
@@ -97,7 +97,7 @@ class Start(NamedTuple):
 
 class Evaluation(NamedTuple):
     """The problem at the current point, as every step begins
-    ([`evaluate`][jaxbez.bezier.evaluate]).
+    (`evaluate`).
 
     Attributes:
         scale: the instance's `Scaling`.

@@ -17,22 +17,30 @@ __all__ = ["write_figures"]
 _RANGE_BINS = 8  # range axes are binned for the figures
 
 
+# (words, unit) of each preset parameter a sweep can vary; others keep their field name.
+_NAMES = {
+    "final_heading": ("final heading", "deg"),
+    "start_heading": ("start heading", "deg"),
+    "max_accel": ("acceleration limit", "m/s²"),
+    "duration": ("duration", "s"),
+    "min_separation": ("separation E_min", "m"),
+    "formation_spacing": ("formation spacing", "m"),
+    "max_speed": ("speed limit", "m/s"),
+    "min_speed": ("minimum speed", "m/s"),
+    "speed": ("speed", "m/s"),
+    "radius": ("airspace radius", "m"),
+    "region_radius": ("region radius", "m"),
+    "altitude": ("altitude", "m"),
+}
+
+
+def _words(axis: str) -> str:
+    return _NAMES.get(axis, (axis, None))[0]
+
+
 def _label(axis: str) -> str:
-    units = {
-        "final_heading": "deg",
-        "start_heading": "deg",
-        "max_accel": "m/s^2",
-        "duration": "s",
-        "min_separation": "m",
-        "formation_spacing": "m",
-        "max_speed": "m/s",
-        "min_speed": "m/s",
-        "speed": "m/s",
-        "radius": "m",
-        "region_radius": "m",
-        "altitude": "m",
-    }
-    return f"{axis} ({units[axis]})" if axis in units else axis
+    words, unit = _NAMES.get(axis, (axis, None))
+    return f"{words} ({unit})" if unit else words
 
 
 def _success_against(ax, summary, spec: SweepSpec, axis: str) -> None:
@@ -60,9 +68,14 @@ def _success_against(ax, summary, spec: SweepSpec, axis: str) -> None:
     ax.set_ylabel("scenarios (%)")
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    # Below the axes, where it can cover no point.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8, frameon=False)
     n = int(table["scenarios"].min())
-    ax.set_title(f"success against {axis} (95 % Wilson bars; >= {n} scenarios per point)")
+    others = [_words(other) for other in spec.axes if other != axis]
+    detail = f"95 % Wilson intervals, at least {n} scenarios per point"
+    if others:
+        detail += f"; pooled over {' and '.join(others)}"
+    ax.set_title(f"Verified success against {_words(axis)}\n{detail}", fontsize=10)
 
 
 def _heatmap(fig, ax, summary, spec: SweepSpec, first: str, second: str) -> None:
@@ -97,7 +110,8 @@ def _heatmap(fig, ax, summary, spec: SweepSpec, first: str, second: str) -> None
     fig.colorbar(image, ax=ax, label="verified success (%)")
     ax.set_xlabel(_label(first))
     ax.set_ylabel(_label(second))
-    ax.set_title(f"success rate per cell ({int(summary['scenarios'].min())}+ scenarios each)")
+    n = int(summary["scenarios"].min())
+    ax.set_title(f"Verified success per cell\nat least {n} scenarios each", fontsize=10)
 
 
 def write_figures(out, summary, spec: SweepSpec) -> list[pathlib.Path]:
@@ -115,15 +129,13 @@ def write_figures(out, summary, spec: SweepSpec) -> list[pathlib.Path]:
     for axis in spec.axes:
         fig, ax = plt.subplots(figsize=(7, 4))
         _success_against(ax, summary, spec, axis)
-        fig.tight_layout()
         files.append(out / f"success_vs_{axis}.png")
-        fig.savefig(files[-1], dpi=110)
+        fig.savefig(files[-1], dpi=110, bbox_inches="tight")
         plt.close(fig)
     if len(spec.axes) >= 2:
         fig, ax = plt.subplots(figsize=(7, 5))
         _heatmap(fig, ax, summary, spec, *spec.axes[:2])
-        fig.tight_layout()
         files.append(out / "success_heatmap.png")
-        fig.savefig(files[-1], dpi=110)
+        fig.savefig(files[-1], dpi=110, bbox_inches="tight")
         plt.close(fig)
     return files
