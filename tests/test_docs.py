@@ -140,6 +140,77 @@ def test_the_checks_catch_what_they_should():
     }
 
 
+# The user pages whose Python examples run here, in order, each page in one namespace
+# (its blocks build on each other). The README and docs/testing.md have their own tests.
+EXAMPLE_PAGES = [
+    "docs/getting-started.md",
+    "docs/solver.md",
+    "docs/differentiation.md",
+    "docs/sweeps.md",
+    "docs/plotting.md",
+]
+
+
+def _python_blocks(page: pathlib.Path) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", page.read_text(), re.S | re.M)
+
+
+def test_every_python_example_of_the_user_pages_is_run_by_a_test():
+    with_examples = {str(p.relative_to(ROOT)) for p in PAGES if _python_blocks(p)} - {
+        "README.md",
+        "docs/testing.md",
+    }
+    assert with_examples == set(EXAMPLE_PAGES)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", EXAMPLE_PAGES)
+def test_a_pages_python_examples_run_as_written(page, tmp_path, monkeypatch):
+    """Every ``python`` block of the page, as written, in a fresh directory."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    blocks = _python_blocks(ROOT / page)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "__docs_example__"}
+    try:
+        for k, block in enumerate(blocks):
+            exec(compile(block, f"{page} (block {k + 1})", "exec"), namespace)
+    finally:
+        plt.close("all")
+
+
+def _command_lines(text: str) -> list[str]:
+    """The ``jaxbez ...`` command lines of a page's bash blocks (continuations joined,
+    comments and ``[optional]`` syntax dropped)."""
+    lines = []
+    for block in re.findall(r"^```bash\n(.*?)^```", text, re.S | re.M):
+        for line in block.replace("\\\n", " ").splitlines():
+            line = re.sub(r"\[[^]]*\]", "", line.split("#", 1)[0])
+            if "jaxbez " in line:
+                lines.append(line[line.index("jaxbez ") :].strip())
+    return lines
+
+
+def test_every_documented_command_line_parses():
+    """Each ``jaxbez`` command of the README and the user pages is one the CLI takes:
+    its subcommand, options and values parse, and a sweep's spec builds."""
+    from jaxbez import cli
+
+    parser = cli.build_parser()
+    commands = [c for page in PAGES for c in _command_lines(page.read_text())]
+    assert len(commands) >= 6
+    for command in commands:
+        argv = command.split()[1:]
+        args = parser.parse_args(argv)
+        if argv[0] == "sweep" and "--spec" not in argv:
+            spec = cli._sweep_spec(args)
+            assert spec.total > 0, command
+
+
 @pytest.mark.slow
 def test_the_readme_quick_start_runs():
     """The README's quick start, as written (its own assertion included)."""
