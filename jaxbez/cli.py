@@ -139,6 +139,9 @@ def _sweep_spec(args: argparse.Namespace):
         args.seeds,
         args.sampling,
         args.chunk_size,
+        args.scenarios,
+        args.sensitivities or None,
+        args.store_paths or None,
     ]
     if args.spec is not None:
         if any(x is not None for x in defining) or args.preset != "paper":
@@ -163,6 +166,7 @@ def _sweep_spec(args: argparse.Namespace):
         sampling=args.sampling,
         num_points=args.points,
         chunk_size=args.chunk_size,
+        scenarios=args.scenarios,
     )
     return SweepSpec(
         preset=args.preset,
@@ -170,6 +174,8 @@ def _sweep_spec(args: argparse.Namespace):
         ranges=ranges,
         overrides=overrides,
         solver=SolverConfig.from_document(solver),
+        sensitivities=args.sensitivities,
+        store_paths=args.store_paths,
         **{k: v for k, v in options.items() if v is not None},
     )
 
@@ -308,6 +314,21 @@ def _add_sweep(commands) -> None:
         "--chunk-size",
         type=int,
         help="scenarios per chunk (default: about an eighth of the sweep, 256 to 4096)",
+    )
+    sweep.add_argument(
+        "--scenarios",
+        metavar="FILE",
+        help="solve a batch saved by jaxbez.scenarios.save (.npz) instead of preset cells",
+    )
+    sweep.add_argument(
+        "--sensitivities",
+        action="store_true",
+        help="add derivative_status and dcost_d_<field> columns (jaxbez.sensitivity)",
+    )
+    sweep.add_argument(
+        "--store-paths",
+        action="store_true",
+        help="also store every scenario's control points in DIR/paths.parquet",
     )
     sweep.add_argument("--out", required=True, help="output directory (resumed if it exists)")
     sweep.add_argument(

@@ -426,3 +426,55 @@ def test_figures_name_their_axes_in_words_say_what_is_pooled_and_keep_the_legend
     assert "pooled over final heading" in accel[2]
     assert heatmap[1] == "acceleration limit (m/s²)"
     assert heading[3] and accel[3], "the legend sits below the axes, off the points"
+
+
+# -- the extras: a saved batch, derivative columns, stored paths ---------------------------
+def test_a_sweep_over_a_saved_batch_with_sensitivities_and_paths_matches_direct_calls(tmp_path):
+    batch = scenarios.generate(5, 7, "paper", max_accel=0.7)
+    scenarios.save(tmp_path / "batch.npz", batch)
+    spec = SweepSpec(
+        scenarios=str(tmp_path / "batch.npz"), chunk_size=3, sensitivities=True, store_paths=True
+    )
+    assert (spec.per_cell, spec.num_cells, spec.num_chunks) == (7, 1, 3)
+    out = tmp_path / "run"
+    result = sweep.run(spec, out, progress=False)
+    data = frame(out)
+    assert len(data) == 7 and list(data["index"]) == list(range(7))
+    direct = jaxbez.solve(batch)
+    np.testing.assert_array_equal(data["success"], np.asarray(direct.success))
+    np.testing.assert_array_equal(data["max_accel"], 0.7)
+    # Derivative columns: the chunk's own calls (chunks of 3) equal the batch's.
+    grads = jaxbez.sensitivity(batch, direct)
+    codes = np.asarray(jaxbez.derivative_status(batch, direct))
+    assert list(data["derivative_status"]) == [jaxbez.Derivative(int(c)).name for c in codes]
+    for name in ("min_separation", "max_accel", "duration"):
+        np.testing.assert_allclose(
+            data[f"dcost_d_{name}"], np.asarray(getattr(grads, name)), rtol=1e-9, atol=1e-12
+        )
+    # Stored paths: keyed as the rows, equal to the solve's control points.
+    keys, ctrl = sweep.read_paths(out)
+    assert ctrl.shape == (7, 3, 6, 3)
+    order = np.argsort(keys["index"].to_numpy())
+    np.testing.assert_array_equal(ctrl[order], np.asarray(direct.ctrl))
+    assert result.summary["scenarios"].tolist() == [7]
+    # The resolved spec records the file and its hash; a changed file refuses to resume.
+    assert "scenarios_sha256" in (out / "sweep.toml").read_text()
+    scenarios.save(tmp_path / "batch.npz", scenarios.generate(6, 7, "paper"))
+    with pytest.raises(ValueError, match="has changed since the sweep was written"):
+        sweep.load_spec(out / "sweep.toml")
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (dict(grid={"max_accel": [0.4]}), r"has no preset cells; drop \['grid'\]"),
+        (dict(per_cell=5), "per_cell must be the batch's size 7"),
+        (dict(sensitivities="yes"), "sensitivities must be True or False"),
+    ],
+)
+def test_a_batch_sweep_refuses_preset_options(changes, message, tmp_path):
+    scenarios.save(tmp_path / "batch.npz", scenarios.generate(5, 7, "paper"))
+    with pytest.raises(ValueError, match=message):
+        SweepSpec(scenarios=str(tmp_path / "batch.npz"), **changes)
+    with pytest.raises(ValueError, match="is not a file"):
+        SweepSpec(scenarios=str(tmp_path / "missing.npz"))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -66,6 +67,11 @@ class Derivative(enum.IntEnum):
     """Dependent active rows, an indefinite reduced Hessian, or a tracked closest point that is not
     isolated: the KKT system has no unique solution."""
 
+
+# The derivative kernels' batched eigendecompositions and SVDs run one call at a time
+# in a process: XLA's CPU runtime deadlocked (every thread asleep, no error) with two
+# `derivative_status` calls at once on a sweep's chunk threads.
+_ONE_AT_A_TIME = threading.RLock()
 
 # Defaults of the active set (docs/differentiation.md): a row is active where its
 # multiplier's share of the largest one (both times the row's gradient norm) is
@@ -207,7 +213,8 @@ def derivative_status(
     cfg, constants = _checked(scenarios, solution, config)
     total = scenarios.batch_shape[0]
     batch = _padded((scenarios, *constants, solution.success, solution.status), total)
-    return _unpadded(_status(cfg, max_active, *batch), total)
+    with _ONE_AT_A_TIME:
+        return _unpadded(_status(cfg, max_active, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
@@ -299,8 +306,9 @@ def sensitivity(
     cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
     total = scenarios.batch_shape[0]
     batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
-    grads = _sensitivity(cfg, *batch)  # one compiled gradient per padded size
-    return jax.tree.map(lambda x: _unpadded(x, total), grads)
+    with _ONE_AT_A_TIME:
+        grads = _sensitivity(cfg, *batch)  # one compiled gradient per padded size
+        return jax.tree.map(lambda x: _unpadded(x, total), grads)
 
 
 @functools.partial(jax.jit, static_argnums=0)

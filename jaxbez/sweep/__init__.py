@@ -29,7 +29,7 @@ from jaxbez.sweep._executors import EXECUTORS, DaskExecutor, LocalExecutor
 from jaxbez.sweep._figures import write_figures
 from jaxbez.sweep._spec import SweepSpec, default_chunk_size, load_spec
 from jaxbez.sweep._stop import EXIT_CODES, SweepInterrupted
-from jaxbez.sweep._store import read_results
+from jaxbez.sweep._store import read_paths, read_results
 from jaxbez.sweep._summary import pooled, summarize
 from jaxbez.sweep._work import chunk_scenarios
 
@@ -45,6 +45,7 @@ __all__ = [
     "default_chunk_size",
     "load_spec",
     "pooled",
+    "read_paths",
     "read_results",
     "run",
     "summarize",

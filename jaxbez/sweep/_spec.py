@@ -22,6 +22,8 @@ SAMPLINGS = ("lhs", "random")
 _STRUCTURAL = ("num_vehicles", "degree", "row_size")
 # SolverConfig fields that do not change results (left out of the spec's identity).
 _NOT_RESULTS = ("progress",)
+# What only a preset sweep has (a sweep over a saved batch leaves them at their defaults).
+_PRESET_ONLY = ("grid", "ranges", "num_points", "overrides", "per_cell")
 
 
 def _is_int(value) -> bool:
@@ -80,6 +82,20 @@ class SweepSpec:
             unit of resume and of progress on Dask); it bounds the memory of a run.
             ``None`` (the default): about an eighth of the sweep, a multiple of 256
             between 256 and 4096 ([`default_chunk_size`][jaxbez.sweep.default_chunk_size]).
+        scenarios: instead of a preset's cells, the path of a batch written by
+            [`jaxbez.scenarios.save`][] (``.npz``): the sweep solves that batch, in
+            chunks, resumable and distributable like any other (one cell, no axes;
+            ``per_cell`` is the batch's size). The file must not change while the
+            sweep's directory is in use: its SHA-256 is in ``sweep.toml``.
+        sensitivities: add the derivative columns: ``derivative_status`` (the
+            [`Derivative`][jaxbez.Derivative] name) and ``dcost_d_<field>`` for every
+            scalar scenario field (``duration``, ``min_speed``, ``max_speed``,
+            ``max_accel``, ``min_separation``, ``radius``), by
+            [`jaxbez.sensitivity`][] at the chunk's solution (NaN where the code is
+            ``NOT_A_SUCCESS`` or ``NOT_CONVERGED``; ``docs/differentiation.md``).
+        store_paths: also write every scenario's control points to
+            ``DIR/paths.parquet`` (one row per scenario, keyed by ``chunk``, ``cell``,
+            ``index``; [`read_paths`][jaxbez.sweep.read_paths]).
     """
 
     preset: str = "paper"
@@ -93,8 +109,16 @@ class SweepSpec:
     overrides: dict = dataclasses.field(default_factory=dict)
     solver: SolverConfig = dataclasses.field(default_factory=SolverConfig)
     chunk_size: int | None = None
+    scenarios: str | None = None
+    sensitivities: bool = False
+    store_paths: bool = False
 
     def __post_init__(self):
+        for name in ("sensitivities", "store_paths"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ValueError(f"{name} must be True or False; got {getattr(self, name)!r}.")
+        if self.scenarios is not None:
+            self._check_batch_file()
         for name, least in (("per_cell", 1), ("chunk_size", 1), ("num_points", 0)):
             value = getattr(self, name)
             if name == "chunk_size" and value is None:
@@ -122,6 +146,28 @@ class SweepSpec:
             raise ValueError("num_points needs ranges to place its points in.")
         if self.chunk_size is None:
             object.__setattr__(self, "chunk_size", default_chunk_size(self.total))
+
+    def _check_batch_file(self) -> None:
+        """A sweep over a saved batch: no preset axes; ``per_cell`` is the batch size."""
+        path = pathlib.Path(self.scenarios)
+        if not path.is_file():
+            raise ValueError(f"scenarios: {path} is not a file (write one with scenarios.save).")
+        defaults = {f.name: f.default for f in dataclasses.fields(self) if f.name in _PRESET_ONLY}
+        given = [
+            name
+            for name in _PRESET_ONLY
+            if getattr(self, name) not in (defaults[name], {}, [], None) and name != "per_cell"
+        ]
+        if given:
+            raise ValueError(
+                f"a sweep over a saved batch (scenarios={self.scenarios!r}) has no preset "
+                f"cells; drop {given}."
+            )
+        size = batch_size(path)
+        if self.per_cell not in (256, size):  # the default, or the batch's own size
+            raise ValueError(f"per_cell must be the batch's size {size}; got {self.per_cell}.")
+        object.__setattr__(self, "scenarios", str(path.resolve()))
+        object.__setattr__(self, "per_cell", size)
 
     # -- validation ------------------------------------------------------------------
     def _check_value(self, axis: str, value, base: dict) -> None:
@@ -188,7 +234,8 @@ class SweepSpec:
         return [*self.grid, *self.ranges]
 
     def cells(self) -> list[dict[str, float]]:
-        """Every cell's parameters, in order (cell ``c`` is entry ``c``)."""
+        """Every cell's parameters, in order (cell ``c`` is entry ``c``); a sweep over a
+        saved batch has one cell, with no parameters."""
         grid = [
             dict(zip(self.grid, values, strict=True))
             for values in itertools.product(*self.grid.values())
@@ -246,6 +293,13 @@ class SweepSpec:
             ranges=dict(self.ranges),
             overrides=dict(self.overrides),
             solver=solver,
+            sensitivities=bool(self.sensitivities),
+            store_paths=bool(self.store_paths),
+            **(
+                {}
+                if self.scenarios is None
+                else dict(scenarios=self.scenarios, scenarios_sha256=_sha256(self.scenarios))
+            ),
         )
 
     def to_toml(self) -> str:
@@ -259,6 +313,14 @@ class SweepSpec:
         """A spec from a dict of the [`to_document`][jaxbez.sweep.SweepSpec.to_document] form
         (missing keys: defaults)."""
         document = dict(document)
+        digest = document.pop("scenarios_sha256", None)
+        if digest is not None and document.get("scenarios") is not None:
+            path = document["scenarios"]
+            if pathlib.Path(path).is_file() and _sha256(path) != digest:
+                raise ValueError(
+                    f"scenarios: {path} has changed since the sweep was written (its SHA-256 "
+                    "differs): the results would mix two batches."
+                )
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(document) - known)
         if unknown:
@@ -275,6 +337,20 @@ class SweepSpec:
             for key in keys
             if mine.get(key) != theirs.get(key)
         ]
+
+
+def batch_size(path) -> int:
+    """The number of scenarios in a batch file of `jaxbez.scenarios.save`."""
+    with np.load(pathlib.Path(path)) as data:
+        if "duration" not in data:
+            raise ValueError(f"scenarios: {path} is not a file of scenarios.save.")
+        return int(np.shape(data["duration"])[0])
+
+
+def _sha256(path) -> str:
+    import hashlib
+
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
 
 
 def _flat(document: dict, prefix: str = "") -> dict:

@@ -2,7 +2,9 @@
 
 ``DIR/sweep.toml`` (the resolved spec), ``DIR/results.parquet/part-NNNNNN.parquet``
 (one file per finished chunk: a Parquet dataset that pandas, polars, DuckDB and
-pyarrow read as one table), ``DIR/summary.csv`` and the figures. A part file appears
+pyarrow read as one table), ``DIR/summary.csv`` and the figures; with
+``store_paths``, ``DIR/paths.parquet/part-NNNNNN.parquet`` too, written before the
+chunk's results part (a chunk with results always has its paths). A part file appears
 only complete: it is written under a hidden temporary name, flushed to disk and
 renamed (atomic on POSIX), so a run stopped at any instant, ``kill -9`` included,
 leaves whole chunks and at most a temporary file, which the next run removes.
@@ -13,11 +15,24 @@ from __future__ import annotations
 import os
 import pathlib
 
+import numpy as np
+
 from jaxbez.sweep._spec import SweepSpec, load_spec
 
-__all__ = ["RESULTS", "SPEC", "SUMMARY", "done_chunks", "prepare", "read_results", "write_part"]
+__all__ = [
+    "PATHS",
+    "RESULTS",
+    "SPEC",
+    "SUMMARY",
+    "done_chunks",
+    "prepare",
+    "read_paths",
+    "read_results",
+    "write_part",
+]
 
 RESULTS = "results.parquet"
+PATHS = "paths.parquet"
 SPEC = "sweep.toml"
 SUMMARY = "summary.csv"
 
@@ -51,6 +66,10 @@ def prepare(out, spec: SweepSpec) -> None:
     parts.mkdir(exist_ok=True)
     for temporary in parts.glob(".part-*.tmp*"):  # a chunk cut off by a stop
         temporary.unlink()
+    if spec.store_paths:
+        (out / PATHS).mkdir(exist_ok=True)
+        for temporary in (out / PATHS).glob(".part-*.tmp*"):
+            temporary.unlink()
     names = {f"part-{chunk:06d}.parquet" for chunk in range(spec.num_chunks)}
     strays = sorted(p.name for p in parts.glob("part-*.parquet") if p.name not in names)
     if strays:  # read in, they would duplicate rows and skew the summary
@@ -86,19 +105,64 @@ def _atomic_write(path: pathlib.Path, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
-def write_part(out, chunk: int, columns: dict) -> pathlib.Path:
-    """Writes one chunk's columns as ``part-<chunk>.parquet``, atomically."""
-    import pyarrow as pa
+def _write_table(directory: pathlib.Path, chunk: int, table) -> pathlib.Path:
     import pyarrow.parquet as pq
 
-    path = _parts(out) / f"part-{chunk:06d}.parquet"
+    path = directory / f"part-{chunk:06d}.parquet"
     temporary = path.with_name(f".part-{chunk:06d}.tmp{os.getpid()}")
-    pq.write_table(pa.table(columns), temporary)
+    pq.write_table(table, temporary)
     with temporary.open("rb+") as file:
         os.fsync(file.fileno())
     os.replace(temporary, path)
     _fsync_dir(path.parent)
     return path
+
+
+def write_part(out, chunk: int, columns: dict) -> pathlib.Path:
+    """Writes one chunk's columns as ``part-<chunk>.parquet``, atomically (its paths
+    first, when the columns hold them)."""
+    import pyarrow as pa
+
+    from jaxbez.sweep._work import PATHS_KEY
+
+    columns = dict(columns)
+    paths = columns.pop(PATHS_KEY, None)
+    if paths is not None:
+        ctrl = np.ascontiguousarray(paths["ctrl"], np.float64)
+        flat = pa.FixedSizeListArray.from_arrays(pa.array(ctrl.reshape(-1)), ctrl.shape[1])
+        table = pa.table(
+            {k: paths[k] for k in ("chunk", "cell", "index")} | {"ctrl": flat},
+            metadata={"ctrl_shape": ",".join(map(str, paths["shape"]))},
+        )
+        (pathlib.Path(out) / PATHS).mkdir(exist_ok=True)
+        _write_table(pathlib.Path(out) / PATHS, chunk, table)
+    return _write_table(_parts(out), chunk, pa.table(columns))
+
+
+def read_paths(out):
+    """The control points a sweep stored (``store_paths=True``), rows in chunk order.
+
+    Returns:
+        ``(keys, ctrl)``: a pandas DataFrame with ``chunk``, ``cell`` and ``index`` (the
+        same keys as the results' rows), and ``ctrl``, ``(N, m, n+1, d)`` control
+        points in metres (row ``k`` is the scenario of ``keys`` row ``k``).
+
+    Raises:
+        FileNotFoundError: the sweep stored no paths.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted((pathlib.Path(out) / PATHS).glob("part-*.parquet"))
+    done = done_chunks(out)
+    files = [f for f in files if int(f.stem.split("-")[1]) in done]  # with results only
+    if not files:
+        raise FileNotFoundError(f"{pathlib.Path(out) / PATHS} has no paths (store_paths=True).")
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    shape = tuple(int(x) for x in table.schema.metadata[b"ctrl_shape"].decode().split(","))
+    flat = table.column("ctrl").combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    keys = table.select(["chunk", "cell", "index"]).to_pandas()
+    return keys, flat.reshape(len(keys), *shape)
 
 
 def read_results(out, columns=None):

@@ -4,21 +4,39 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+import pathlib
 import time
 
 import numpy as np
 
 from jaxbez import scenarios, tables
 from jaxbez._cache import compilation_cache_directory, enable_compilation_cache
+from jaxbez._threads import SPLIT_ELEMENTS, factorisation_guard
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import Solution, solve
 from jaxbez.sweep._spec import SweepSpec
 
-__all__ = ["check_cells", "chunk_rows", "chunk_scenarios", "run_chunk"]
+__all__ = ["PATHS_KEY", "check_cells", "chunk_rows", "chunk_scenarios", "path_columns", "run_chunk"]
+
+# The entry of `run_chunk`'s columns that holds the chunk's paths (`SweepSpec.store_paths`).
+PATHS_KEY = "__paths__"
+
+
+# Scalar scenario fields with a derivative column (`SweepSpec.sensitivities`).
+SENSITIVITY_FIELDS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
+
+
+@functools.lru_cache(maxsize=2)
+def _batch(path: str, modified: float) -> Scenario:
+    return scenarios.load(path)
 
 
 def cell_scenarios(spec: SweepSpec, cell: int, params: dict) -> Scenario:
-    """The ``per_cell`` scenarios of cell ``cell`` (its parameters ``params``)."""
+    """The ``per_cell`` scenarios of cell ``cell`` (its parameters ``params``); for a
+    sweep over a saved batch, the batch."""
+    if spec.scenarios is not None:
+        return _batch(spec.scenarios, pathlib.Path(spec.scenarios).stat().st_mtime)
     return scenarios.generate(
         spec.cell_seed(cell), spec.per_cell, spec.preset, **spec.overrides, **params
     )
@@ -78,8 +96,37 @@ def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: floa
     results = tables.columns(scen, solution)
     del results["scenario"]
     columns.update(results)
+    if spec.sensitivities:
+        columns.update(_sensitivity_columns(scen, solution, spec.solver))
     columns["time_s"] = np.full(len(cell), seconds / len(cell))
     return columns
+
+
+def _sensitivity_columns(scen: Scenario, solution: Solution, config) -> dict:
+    """``derivative_status`` (names) and ``dcost_d_<field>`` of the scalar fields."""
+    from jaxbez.solver import Derivative, derivative_status, sensitivity
+
+    # One slot of the solver's large factorisations (jaxbez._threads): not beside another
+    # chunk's batched Cholesky either.
+    with factorisation_guard(SPLIT_ELEMENTS):
+        codes = np.asarray(derivative_status(scen, solution, config=config))
+        grads = sensitivity(scen, solution, config=config)
+    out = {"derivative_status": np.array([Derivative(int(c)).name for c in codes], object)}
+    for name in SENSITIVITY_FIELDS:
+        out[f"dcost_d_{name}"] = np.asarray(getattr(grads, name), np.float64)
+    return out
+
+
+def path_columns(chunk: int, cell, index, solution: Solution) -> dict:
+    """The paths dataset's columns of one chunk: keys and the flattened control points."""
+    ctrl = np.asarray(solution.ctrl, np.float64)
+    return dict(
+        chunk=np.full(len(cell), chunk, np.int32),
+        cell=np.asarray(cell, np.int32),
+        index=np.asarray(index, np.int32),
+        ctrl=ctrl.reshape(len(ctrl), -1),
+        shape=ctrl.shape[1:],
+    )
 
 
 def run_chunk(spec: SweepSpec, chunk: int, progress=None, cache: str | None = None) -> dict:
@@ -92,7 +139,8 @@ def run_chunk(spec: SweepSpec, chunk: int, progress=None, cache: str | None = No
 
     Returns:
         The chunk's columns (`chunk_rows`); ``time_s`` is the chunk's wall time
-        (draw and solve) divided by its rows.
+        (draw and solve) divided by its rows. With ``spec.store_paths``, the entry
+        ``PATHS_KEY`` holds `path_columns`.
     """
     if cache is not None and compilation_cache_directory() is None:
         with contextlib.suppress(OSError):  # a directory this machine cannot write
@@ -107,4 +155,7 @@ def run_chunk(spec: SweepSpec, chunk: int, progress=None, cache: str | None = No
             progress(chunk, runs / config.num_starts)
 
     solution = solve(scen, config=config, on_progress=report)
-    return chunk_rows(spec, chunk, scen, cell, index, solution, time.perf_counter() - begin)
+    rows = chunk_rows(spec, chunk, scen, cell, index, solution, time.perf_counter() - begin)
+    if spec.store_paths:
+        rows[PATHS_KEY] = path_columns(chunk, cell, index, solution)
+    return rows
