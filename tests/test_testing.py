@@ -99,6 +99,32 @@ def test_bad_arguments_of_the_assertions_fail_clearly(solved):
 
 
 @pytest.mark.slow
+def test_a_jaxbez_minimum_that_the_references_polish_leaves_is_another_minimum(solved, monkeypatch):
+    """An interior-point polish can leave a strict local minimum for a cheaper basin
+    (IPOPT does on scenario 6 of the paper fixture): jaxbez's own tight polish decides."""
+    from jaxbez.testing import _asserts
+
+    scen, sol = solved
+    ok = np.flatnonzero(np.asarray(sol.success))[:3]
+    sub, mine = scen[ok], sol[ok]
+    cheaper = np.asarray(mine.cost) * 0.99  # a reference answer 1 % below, elsewhere
+    better = testing.References(np.asarray(mine.free) + 1.0, cheaper, np.ones(3, bool))
+    monkeypatch.setattr(_asserts, "_polish_with_reference", lambda *args: cheaper)
+    comparison = assert_matches_reference(sub, mine, better, rtol=1e-3, fail_on="jaxbez")
+    assert comparison.other_minimum.all() and not comparison.not_a_minimum.any()
+    np.testing.assert_allclose(comparison.self_polished, np.asarray(mine.cost), rtol=1e-3)
+    # An answer that is not a minimum (the initial guess, claimed as jaxbez's): its own
+    # polish improves it, so the reference's improvement is a failure.
+    guess = np.asarray(problem.initial_guess(sub, "45deg"))
+    cost = np.asarray(problem.objective(guess, sub, "energy"))
+    short = mine.replace(free=guess, cost=cost)
+    reference = testing.References(np.asarray(mine.free), np.asarray(mine.cost), np.ones(3, bool))
+    monkeypatch.setattr(_asserts, "_polish_with_reference", lambda *args: np.asarray(mine.cost))
+    with pytest.raises(AssertionError, match="jaxbez's own tight polish"):
+        assert_matches_reference(sub, short, reference, rtol=1e-3, fail_on="jaxbez")
+
+
+@pytest.mark.slow
 def test_different_local_minima_are_told_apart(solved):
     scen, sol = solved
     # The same solver from the straight-line guess: a converged answer of its own, in

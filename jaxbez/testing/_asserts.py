@@ -9,7 +9,7 @@ import numpy as np
 
 from jaxbez import verify as verifier
 from jaxbez.scenarios import Scenario, check_batch
-from jaxbez.solver import Solution, SolverConfig, solve
+from jaxbez.solver import AugmentedLagrangian, Solution, SolverConfig, solve
 
 __all__ = [
     "Comparison",
@@ -117,6 +117,12 @@ class Comparison:
             outside ``common``).
         polished: ``(B,)`` the worse answer's objective after the other solver's
             polish (``inf`` where the polish failed the check, NaN where none ran).
+        self_polished: ``(B,)`` where the reference's polish improved jaxbez's
+            answer: jaxbez's own polish of it at tight tolerances (the config's
+            modelling options, `SolverConfig.tight`'s tolerances and budgets). Not
+            below the answer by more than ``rtol``: the answer is a minimum of
+            jaxbez's problem, and the reference's polish left its basin (counted in
+            ``other_minimum``). NaN where none ran.
     """
 
     common: np.ndarray
@@ -126,11 +132,31 @@ class Comparison:
     reference_short: np.ndarray
     relative_difference: np.ndarray
     polished: np.ndarray
+    self_polished: np.ndarray
 
 
 def _polish_with_jax(scenarios, free, config):
     solution = solve(scenarios, config=dataclasses.replace(config, num_starts=1), x0=free)
     return np.where(np.asarray(solution.success), np.asarray(solution.cost), np.inf)
+
+
+def _tightened(config: SolverConfig) -> SolverConfig:
+    """``config``'s problem (objective, rows, margins) at `SolverConfig.tight`'s
+    tolerances and budgets, from one start."""
+    tight = SolverConfig.tight()
+    method = config.method
+    if isinstance(method, AugmentedLagrangian):
+        method = dataclasses.replace(
+            method, max_outer=max(method.max_outer, tight.method.max_outer)
+        )
+    return dataclasses.replace(
+        config,
+        stationarity_tol=min(config.stationarity_tol, tight.stationarity_tol),
+        feasibility_tol=min(config.feasibility_tol, tight.feasibility_tol),
+        max_steps=max(config.max_steps, tight.max_steps),
+        method=method,
+        num_starts=1,
+    )
 
 
 def _polish_with_reference(scenarios, free, config, method):
@@ -215,7 +241,17 @@ def assert_matches_reference(
         free = np.asarray(solution.free)[ref_better]
         polished[ref_better] = _polish_with_reference(scenarios[ref_better], free, cfg, method)
     worse = np.maximum(ours, ref.cost)
-    not_a_minimum = differ & (polished < worse * (1 - rtol))  # NaN compares False
+    improved = differ & (polished < worse * (1 - rtol))  # NaN compares False
+    # The reference improved jaxbez's answer: is that answer a minimum of jaxbez's problem
+    # all the same? An interior-point polish (IPOPT) first moves off the active rows and
+    # can fall into a neighbouring basin; jaxbez's own tight polish stays where it is.
+    self_polished = np.full(len(ours), np.nan)
+    check = np.flatnonzero(improved & (ours > ref.cost))
+    if len(check):
+        free = np.asarray(solution.free)[check]
+        self_polished[check] = _polish_with_jax(scenarios[check], free, _tightened(cfg))
+    a_minimum = self_polished >= ours * (1 - rtol)  # NaN compares False
+    not_a_minimum = improved & ~a_minimum
     reference_short = not_a_minimum & (ours < ref.cost)
     comparison = Comparison(
         common,
@@ -225,6 +261,7 @@ def assert_matches_reference(
         reference_short,
         relative,
         polished,
+        self_polished,
     )
     failing = not_a_minimum & ~reference_short if fail_on == "jaxbez" else not_a_minimum
     bad = np.flatnonzero(failing)
@@ -256,6 +293,11 @@ def _mismatch_message(bad, comparison: Comparison, ours, theirs, rtol, method) -
             f"  scenario {k}: jaxbez {ours[k]:.6g}, reference {theirs[k]:.6g} "
             f"(relative {comparison.relative_difference[k]:+.2e}); {worse}'s answer "
             f"polished by {other}: {comparison.polished[k]:.6g}"
+            + (
+                f" (jaxbez's own tight polish: {comparison.self_polished[k]:.6g})"
+                if not np.isnan(comparison.self_polished[k])
+                else ""
+            )
         )
     if len(bad) > _SHOWN:
         lines.append(f"  ... and {len(bad) - _SHOWN} more: {bad[_SHOWN:].tolist()}")
