@@ -274,6 +274,7 @@ def _unvalidated(**changes):
     return jax.tree.unflatten(jax.tree.structure(BASE), leaves)
 
 
+@pytest.mark.slow
 def test_a_scenario_built_without_validation_is_not_attempted_nor_certified():
     start = FIELDS["start"].copy()
     start[1, 0] = FIELDS["centre"][1] + [1.5 * FIELDS["radius"][1], 0.0, 0.0]
