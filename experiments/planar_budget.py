@@ -11,13 +11,22 @@ import argparse
 import dataclasses
 
 import numpy as np
-from bench_shapes import planar
 
 import jaxbez
 from jaxbez import scenarios
+from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig
 
 SHAPES = [("m=2, n=4", dict(num_vehicles=2, degree=4)), ("m=3, n=5", {})]
+
+
+def planar(scen: Scenario) -> Scenario:
+    """The batch projected on x-y (as ``bench_shapes.py`` makes its planar shapes)."""
+    fields = {name: np.array(value) for name, value in scen.as_numpy().items()}
+    degree = int(fields.pop("degree"))
+    for name in ("start", "start_velocity", "final", "final_velocity", "centre"):
+        fields[name] = fields[name][..., :2]
+    return Scenario(**fields, degree=degree)
 
 
 def main():
