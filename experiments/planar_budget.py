@@ -14,19 +14,21 @@ import numpy as np
 
 import jaxbez
 from jaxbez import scenarios
-from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig
 
 SHAPES = [("m=2, n=4", dict(num_vehicles=2, degree=4)), ("m=3, n=5", {})]
 
 
-def planar(scen: Scenario) -> Scenario:
-    """The batch projected on x-y (as ``bench_shapes.py`` makes its planar shapes)."""
-    fields = {name: np.array(value) for name, value in scen.as_numpy().items()}
-    degree = int(fields.pop("degree"))
-    for name in ("start", "start_velocity", "final", "final_velocity", "centre"):
-        fields[name] = fields[name][..., :2]
-    return Scenario(**fields, degree=degree)
+def _bench_shapes():
+    """``bench_shapes.py`` beside this script, by path (it makes the planar shapes)."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).with_name("bench_shapes.py")
+    spec = importlib.util.spec_from_file_location("bench_shapes", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def main():
@@ -35,6 +37,7 @@ def main():
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--steps", type=int, nargs="+", default=[20, 30])
     args = parser.parse_args()
+    planar = _bench_shapes().planar
     print("| shape | inner_steps | successes | verified | successes among the first 8 |")
     print("|---|---|---|---|---|")
     for label, overrides in SHAPES:

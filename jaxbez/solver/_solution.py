@@ -12,6 +12,7 @@ import numpy as np
 
 from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
+from jaxbez.scenarios import fixed_control_points
 
 __all__ = ["RUNNING", "Solution", "Status", "check_solution_of"]
 
@@ -197,8 +198,6 @@ def check_solution_of(scenarios, solution: Solution) -> None:
         ValueError: the paths of some scenarios (named, the first ten) start or end
             elsewhere.
     """
-    from jaxbez.scenarios import fixed_control_points
-
     ctrl = np.asarray(solution.ctrl)
     fixed = np.asarray(fixed_control_points(scenarios))  # P0, P1, P(n-1), Pn
     if ctrl.shape[:-2] != fixed.shape[:-2] or ctrl.shape[-1] != fixed.shape[-1]:
