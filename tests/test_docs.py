@@ -151,6 +151,11 @@ EXAMPLE_PAGES = [
 ]
 
 
+# The examples run on one pytest-xdist worker, one after another: they solve and
+# differentiate the same shapes, so each one after the first reuses compiled code.
+ON_ONE_WORKER = pytest.mark.xdist_group("doc_examples")
+
+
 def _python_blocks(page: pathlib.Path) -> list[str]:
     return re.findall(r"^```python\n(.*?)^```", page.read_text(), re.S | re.M)
 
@@ -164,6 +169,7 @@ def test_every_python_example_of_the_user_pages_is_run_by_a_test():
 
 
 @pytest.mark.slow
+@ON_ONE_WORKER
 @pytest.mark.parametrize("page", EXAMPLE_PAGES)
 def test_a_pages_python_examples_run_as_written(page, tmp_path, monkeypatch):
     """Every ``python`` block of the page, as written, in a fresh directory."""
@@ -212,6 +218,7 @@ def test_every_documented_command_line_parses():
 
 
 @pytest.mark.slow
+@ON_ONE_WORKER
 def test_the_readme_quick_start_runs():
     """The README's quick start, as written (its own assertion included)."""
     text = (ROOT / "README.md").read_text()
@@ -224,6 +231,7 @@ def test_the_readme_quick_start_runs():
 
 
 @pytest.mark.slow
+@ON_ONE_WORKER
 def test_the_testing_pages_example_passes_as_written(tmp_path):
     """docs/testing.md's example test file, run by pytest as a user would (the plugin's
     fixtures, SLSQP as the reference)."""

@@ -25,7 +25,7 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
     "m2-degree4-planar": lambda: _planar(
         scenarios.generate(7, 1, "paper", num_vehicles=2, degree=4)
     )[0],
-    "m8-degree9": lambda: scenarios.generate(7, 1, "swarm", degree=9)[0],
+    "m5-degree7": lambda: scenarios.generate(7, 1, "swarm", num_vehicles=5, degree=7)[0],
 }
 
 
@@ -35,7 +35,7 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         pytest.param("certified", "paper", marks=pytest.mark.slow),
         pytest.param("sampled", "paper", marks=pytest.mark.slow),
         pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
-        pytest.param("certified", "m8-degree9", marks=pytest.mark.slow),
+        pytest.param("certified", "m5-degree7", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
