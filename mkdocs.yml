@@ -48,6 +48,7 @@ nav:
       - Sweeps: sweeps.md
       - Testing against a reference: testing.md
       - Figures: plotting.md
+      - 'Flying the paths: inverse dynamics': dynamics.md
       - Verifier and reference solver: reference.md
   - Results:
       - The paper's experiment: results.md
@@ -66,3 +67,4 @@ nav:
       - jaxbez.sweep: api/sweep.md
       - jaxbez.tables and testing: api/tables.md
       - jaxbez.plotting: api/plotting.md
+      - jaxbez.dynamics: api/dynamics.md

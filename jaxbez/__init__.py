@@ -19,7 +19,17 @@ from jaxbez._cache import enable_compilation_cache, enable_from_environment  # n
 
 enable_from_environment()
 
-from jaxbez import bezier, distance, problem, scenarios, solver, sweep, tables, verify  # noqa: E402
+from jaxbez import (  # noqa: E402
+    bezier,
+    distance,
+    dynamics,
+    problem,
+    scenarios,
+    solver,
+    sweep,
+    tables,
+    verify,
+)
 from jaxbez._threads import HangError  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
     Derivative,
@@ -47,6 +57,7 @@ __all__ = [
     "bezier",
     "derivative_status",
     "distance",
+    "dynamics",
     "enable_compilation_cache",
     "optimal_cost",
     "optimal_ctrl",

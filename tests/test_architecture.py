@@ -24,7 +24,7 @@ LAYERS = [
     ["jaxbez.distance"],
     ["jaxbez.problem", "jaxbez.feasibility", "jaxbez.verify", "jaxbez.linesearch"],
     ["jaxbez.solver"],
-    ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables"],
+    ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables", "jaxbez.dynamics"],
     ["jaxbez.plotting"],
     ["jaxbez.paper", "jaxbez.sweep", "jaxbez.testing"],
     ["jaxbez.cli", "jaxbez"],

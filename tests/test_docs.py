@@ -148,6 +148,7 @@ EXAMPLE_PAGES = [
     "docs/differentiation.md",
     "docs/sweeps.md",
     "docs/plotting.md",
+    "docs/dynamics.md",
 ]
 
 
