@@ -14,8 +14,13 @@ the path needs.
   trajectories sampled at a chosen rate as a table (CSV, Parquet).
 - [`Airframe`][jaxbez.dynamics.Airframe] (a pytree of its parameters) and
   [`AEROSONDE`][jaxbez.dynamics.AEROSONDE], the default.
+- [`turbulence`][jaxbez.dynamics.turbulence]: Dryden gusts (MIL-F-8785C, low altitude)
+  drawn from a key; [`dryden_scales`][jaxbez.dynamics.dryden_scales] and
+  [`gust_correlation`][jaxbez.dynamics.gust_correlation], the model's scales and
+  autocorrelations.
 
-The private modules: ``_inverse`` (the model) and ``_planned`` (solved batches, tables).
+The private modules: ``_inverse`` (the model), ``_planned`` (solved batches, tables) and
+``_wind`` (turbulence).
 """
 
 from jaxbez.dynamics._inverse import (
@@ -27,15 +32,27 @@ from jaxbez.dynamics._inverse import (
     point_mass,
 )
 from jaxbez.dynamics._planned import TRAJECTORY_COLUMNS, planned_flight, trajectory_frame
+from jaxbez.dynamics._wind import (
+    INTENSITIES,
+    DrydenScales,
+    dryden_scales,
+    gust_correlation,
+    turbulence,
+)
 
 __all__ = [
     "AEROSONDE",
     "GRAVITY",
+    "INTENSITIES",
     "TRAJECTORY_COLUMNS",
     "Airframe",
+    "DrydenScales",
     "FlightState",
     "along_paths",
+    "dryden_scales",
+    "gust_correlation",
     "planned_flight",
     "point_mass",
     "trajectory_frame",
+    "turbulence",
 ]
