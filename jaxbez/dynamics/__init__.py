@@ -23,6 +23,7 @@ The private modules: ``_inverse`` (the model), ``_planned`` (solved batches, tab
 ``_wind`` (turbulence).
 """
 
+from jaxbez.dynamics._flight import Autopilot, Flight, fly, fly_path
 from jaxbez.dynamics._inverse import (
     AEROSONDE,
     GRAVITY,
@@ -46,10 +47,14 @@ __all__ = [
     "INTENSITIES",
     "TRAJECTORY_COLUMNS",
     "Airframe",
+    "Autopilot",
     "DrydenScales",
+    "Flight",
     "FlightState",
     "along_paths",
     "dryden_scales",
+    "fly",
+    "fly_path",
     "gust_correlation",
     "planned_flight",
     "point_mass",
