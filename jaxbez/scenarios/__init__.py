@@ -31,20 +31,16 @@ every machine; [`concatenate`][jaxbez.scenarios.concatenate] joins batches;
 ([`to_arrays`][jaxbez.scenarios.to_arrays] and [`from_arrays`][jaxbez.scenarios.from_arrays] are the
 one field-to-key map).
 
-The package's private modules: ``_scenario`` (the pytree and its validation),
-``_presets`` and ``_files``; the names below are the API.
+The package's private modules: ``_scenario`` (the pytree), ``_fields`` (its fields and
+fixed control points), ``_validation``, ``_presets`` and ``_files``; the names below are
+the API.
 """
 
+from jaxbez.scenarios._fields import fixed_control_points
 from jaxbez.scenarios._files import FIELDS, from_arrays, load, save, to_arrays
 from jaxbez.scenarios._presets import PRESETS, generate, parameters
-from jaxbez.scenarios._scenario import (
-    Scenario,
-    check_batch,
-    concatenate,
-    fixed_control_points,
-    is_valid,
-    validate,
-)
+from jaxbez.scenarios._scenario import Scenario, check_batch, concatenate
+from jaxbez.scenarios._validation import is_valid, validate
 
 __all__ = [
     "FIELDS",

@@ -7,7 +7,8 @@ from collections.abc import Collection, Mapping
 
 import numpy as np
 
-from jaxbez.scenarios._scenario import _DATA_FIELDS, Scenario
+from jaxbez.scenarios._fields import _DATA_FIELDS
+from jaxbez.scenarios._scenario import Scenario
 
 FIELDS = _DATA_FIELDS
 """The data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order (``degree`` is

@@ -1,5 +1,4 @@
-"""The [`Scenario`][jaxbez.scenarios.Scenario] pytree: fields, validation, the fixed control
-points."""
+"""The [`Scenario`][jaxbez.scenarios.Scenario] pytree: construction, indexing, batches."""
 
 from __future__ import annotations
 
@@ -12,23 +11,12 @@ import numpy as np
 
 from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
-
-_VEHICLE_FIELDS = ("start", "start_velocity", "final", "final_velocity")
-
-
-_SCALAR_FIELDS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
-
-
-_DATA_FIELDS = (
-    *_VEHICLE_FIELDS,
-    "duration",
-    "min_speed",
-    "max_speed",
-    "max_accel",
-    "min_separation",
-    "centre",
-    "radius",
+from jaxbez.scenarios._fields import (
+    _DATA_FIELDS,
+    _SCALAR_FIELDS,
+    _VEHICLE_FIELDS,
 )
+from jaxbez.scenarios._validation import validate
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -237,123 +225,6 @@ def _normalise(s: Scenario) -> dict[str, Array]:
     return out
 
 
-def _where(mask: np.ndarray, batch: tuple[int, ...]) -> str:
-    """'scenario (i, j)' for the first True entry of a batch-shaped (or longer) mask."""
-    flat = int(np.flatnonzero(mask.reshape(-1))[0])
-    index = np.unravel_index(flat, mask.shape)
-    scenario = index[: len(batch)]
-    rest = index[len(batch) :]
-    label = f"scenario {scenario[0] if len(scenario) == 1 else tuple(int(i) for i in scenario)}"
-    if len(batch) == 0:
-        label = "the scenario"
-    if rest:
-        label += f", vehicle {int(rest[0])}"
-    return label
-
-
-def validate(s: Scenario) -> None:
-    """Checks every physical condition of a scenario on the host.
-
-    Raises:
-        ValueError: naming the field and the first offending scenario (and vehicle):
-            non-finite values; non-positive duration, limits or radius;
-            ``min_speed >= max_speed``; boundary speeds outside
-            ``[min_speed, max_speed]``; fixed control points outside the airspace.
-    """
-    batch = tuple(s.duration.shape)
-    values = {name: np.asarray(getattr(s, name)) for name in _DATA_FIELDS}
-    for name, value in values.items():
-        bad = ~np.isfinite(value)
-        if bad.any():
-            where = _where(bad.any(-1) if name == "centre" else bad, batch)
-            raise ValueError(f"{name} is not finite in {where}.")
-    for name in _SCALAR_FIELDS:
-        bad = values[name] <= 0
-        if bad.any():
-            raise ValueError(
-                f"{name} must be > 0; {_where(bad, batch)} has {values[name][bad][0]}."
-            )
-    bad = values["min_speed"] >= values["max_speed"]
-    if bad.any():
-        raise ValueError(
-            f"min_speed must be < max_speed; {_where(bad, batch)} has "
-            f"{values['min_speed'][bad][0]} >= {values['max_speed'][bad][0]} m/s."
-        )
-    lo, hi = values["min_speed"][..., None], values["max_speed"][..., None]
-    for name in ("start_velocity", "final_velocity"):
-        speed = np.linalg.norm(values[name], axis=-1)
-        bad = (speed < lo * (1 - 1e-12)) | (speed > hi * (1 + 1e-12))
-        if bad.any():
-            raise ValueError(
-                f"{name} speed must lie in [min_speed, max_speed]; {_where(bad, batch)} "
-                f"flies at {speed[bad][0]:.6g} m/s."
-            )
-    _check_precision(values, s.degree, batch)
-    fixed = np.asarray(fixed_control_points(s))  # (..., m, 4, d)
-    distance = np.linalg.norm(fixed - values["centre"][..., None, None, :], axis=-1)
-    outside = distance > values["radius"][..., None, None] * (1 + 1e-12)
-    if outside.any():
-        where = _where(outside.any(-1), batch)
-        first = np.unravel_index(int(np.flatnonzero(outside.reshape(-1))[0]), outside.shape)
-        k = int(first[-1])
-        label = ("P0", "P1", f"P{s.degree - 1}", f"P{s.degree}")[k]
-        raise ValueError(
-            f"fixed control point {label} lies outside the airspace (radius "
-            f"{values['radius'][first[:-2]]:.6g} m) in {where}: start/final positions and "
-            f"velocities put it {distance[first]:.6g} m from the centre."
-        )
-
-
-def is_valid(s: Scenario) -> Array:
-    """Whether each scenario meets the physical conditions of `validate`, traceable.
-
-    The same conditions (finite values, positive duration, limits and radius,
-    ``min_speed < max_speed``, boundary speeds within them, the fixed control points
-    inside the airspace) as a ``batch_shape`` bool array instead of an error, for code
-    that may meet a Scenario built without validation (by a JAX transformation, or from
-    a pytree's leaves): the solver does not attempt an invalid scenario and its
-    certified check never accepts one. The float64 precision check of the end
-    velocities is not repeated.
-    """
-    finite = [jnp.isfinite(getattr(s, name)) for name in _DATA_FIELDS]
-    ok = jnp.all(finite[_DATA_FIELDS.index("centre")], axis=-1)
-    for name, f in zip(_DATA_FIELDS, finite, strict=True):
-        if name in _VEHICLE_FIELDS:
-            ok &= jnp.all(f, axis=(-2, -1))
-        elif name != "centre":
-            ok &= f
-    for name in _SCALAR_FIELDS:
-        ok &= getattr(s, name) > 0
-    ok &= s.min_speed < s.max_speed
-    lo, hi = s.min_speed[..., None], s.max_speed[..., None]
-    for name in ("start_velocity", "final_velocity"):
-        speed = jnp.linalg.norm(getattr(s, name), axis=-1)
-        ok &= jnp.all((speed >= lo * (1 - 1e-12)) & (speed <= hi * (1 + 1e-12)), axis=-1)
-    distance = jnp.linalg.norm(fixed_control_points(s) - s.centre[..., None, None, :], axis=-1)
-    ok &= jnp.all(distance <= s.radius[..., None, None] * (1 + 1e-12), axis=(-2, -1))
-    return ok
-
-
-def _check_precision(values: dict, degree: int, batch: tuple[int, ...]) -> None:
-    """The end velocities must survive ``P1 = p0 + (T/n) v0`` in float64.
-
-    Positions far from the origin (1e15 m and more for a 20 m/s, 400 s path) leave
-    too few bits for the velocity's offset: ``P1 - P0`` would no longer be ``(T/n) v0``.
-    """
-    step = (values["duration"] / degree)[..., None]
-    for position, velocity in (("start", "start_velocity"), ("final", "final_velocity")):
-        offset = step * np.linalg.norm(values[velocity], axis=-1)
-        magnitude = np.max(np.abs(values[position]), axis=-1)
-        lost = magnitude * 1e-10 > offset  # fewer than ~6 significant digits of the offset
-        if lost.any():
-            raise ValueError(
-                f"{position} is too large for its velocity to be represented in float64 in "
-                f"{_where(lost, batch)}: |{position}| = {magnitude[lost][0]:.3g} m against an "
-                f"offset (T/n)|{velocity}| = {offset[lost][0]:.3g} m. Move the origin "
-                "(centre) near the scenario."
-            )
-
-
 def check_batch(scenarios, name: str = "scenarios") -> Scenario:
     """Checks that ``scenarios`` is a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape
     ``(B,)``.
@@ -370,22 +241,6 @@ def check_batch(scenarios, name: str = "scenarios") -> Scenario:
             "Index or reshape the batch first."
         )
     return scenarios
-
-
-def fixed_control_points(s: Scenario) -> Array:
-    """The four fixed control points ``P0, P1, P(n-1), Pn`` of every path.
-
-    ``P1 = p0 + (T/n) v0`` and ``P(n-1) = pf - (T/n) vf`` make the hodograph at the
-    ends equal the given velocities exactly.
-
-    Returns:
-        ``(..., m, 4, d)`` control points in metres.
-    """
-    step = (s.duration / s.degree)[..., None, None]
-    return jnp.stack(
-        [s.start, s.start + step * s.start_velocity, s.final - step * s.final_velocity, s.final],
-        axis=-2,
-    )
 
 
 def concatenate(batches) -> Scenario:

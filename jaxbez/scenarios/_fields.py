@@ -1,0 +1,45 @@
+"""The fields of a [`Scenario`][jaxbez.scenarios.Scenario] and its fixed control points."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import jax.numpy as jnp
+
+from jaxbez._types import Array
+
+if TYPE_CHECKING:
+    from jaxbez.scenarios._scenario import Scenario
+
+_VEHICLE_FIELDS = ("start", "start_velocity", "final", "final_velocity")
+
+
+_SCALAR_FIELDS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
+
+
+_DATA_FIELDS = (
+    *_VEHICLE_FIELDS,
+    "duration",
+    "min_speed",
+    "max_speed",
+    "max_accel",
+    "min_separation",
+    "centre",
+    "radius",
+)
+
+
+def fixed_control_points(s: Scenario) -> Array:
+    """The four fixed control points ``P0, P1, P(n-1), Pn`` of every path.
+
+    ``P1 = p0 + (T/n) v0`` and ``P(n-1) = pf - (T/n) vf`` make the hodograph at the
+    ends equal the given velocities exactly.
+
+    Returns:
+        ``(..., m, 4, d)`` control points in metres.
+    """
+    step = (s.duration / s.degree)[..., None, None]
+    return jnp.stack(
+        [s.start, s.start + step * s.start_velocity, s.final - step * s.final_velocity, s.final],
+        axis=-2,
+    )
