@@ -272,6 +272,13 @@ def _add_sweep(commands) -> None:
         "(Ctrl-C), SIGTERM or SIGUSR1 finishes and writes the chunks in flight, a second "
         "drops them; the exit code is then 128 + the signal's number (130, 143, 138).",
     )
+    _add_sweep_cells(sweep)
+    _add_sweep_run(sweep)
+    sweep.set_defaults(run=_sweep)
+
+
+def _add_sweep_cells(sweep) -> None:
+    """The sweep's options of what to solve: the spec, preset, axes, seeds."""
     sweep.add_argument("--spec", help="a sweep.toml (instead of the options below)")
     sweep.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
     sweep.add_argument(
@@ -303,6 +310,10 @@ def _add_sweep(commands) -> None:
         metavar="NAME=VALUE",
         help="a preset parameter fixed for the sweep (repeatable)",
     )
+
+
+def _add_sweep_run(sweep) -> None:
+    """The sweep's options of how to solve and where to write."""
     sweep.add_argument(
         "--solver",
         action="append",
@@ -343,7 +354,6 @@ def _add_sweep(commands) -> None:
     sweep.add_argument(
         "--quiet", action="store_true", help="no progress bar or header (the final line stays)"
     )
-    sweep.set_defaults(run=_sweep)
 
 
 def _add_demo(commands) -> None:
