@@ -145,6 +145,16 @@ def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
         flight.kept, flight.separation_bound >= np.asarray(scen.min_separation)[:, None]
     )
     assert np.all(np.isnan(flight.kept_share[~np.asarray(solution.success)]))
+    # The flown table: one row per flight and output time, its deviation the distance.
+    frame = dynamics.flight_frame(scen, solution, flight)
+    assert tuple(frame.columns) == dynamics.FLIGHT_COLUMNS and len(frame) == 4 * 3 * 2 * 51
+    worst = frame.groupby(["scenario", "vehicle", "draw"]).deviation.max().to_numpy()
+    np.testing.assert_allclose(worst, flight.max_deviation.ravel(), rtol=1e-9)
+    rows = frame[(frame.scenario == 1) & (frame.vehicle == 2) & (frame.draw == 1)]
+    np.testing.assert_allclose(rows[["x", "y", "z"]].to_numpy(), alone, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(
+        rows[["planned_x", "planned_y", "planned_z"]].to_numpy(), planned, atol=1e-6
+    )
     # Reproducible from the seed; calm air flies the plan.
     again = dynamics.fly(
         scen, solution, wind=[0.0, 4.0, 0.0], turbulence="light", draws=2, step=0.2, samples=51

@@ -20,7 +20,7 @@ the path needs.
   autocorrelations.
 
 The private modules: ``_inverse`` (the model), ``_planned`` (solved batches, tables) and
-``_wind`` (turbulence).
+``_wind`` (turbulence), ``_flight`` (the closed loop) and ``_tables`` (the flown table).
 """
 
 from jaxbez.dynamics._flight import Autopilot, Flight, fly, fly_path
@@ -33,6 +33,7 @@ from jaxbez.dynamics._inverse import (
     point_mass,
 )
 from jaxbez.dynamics._planned import TRAJECTORY_COLUMNS, planned_flight, trajectory_frame
+from jaxbez.dynamics._tables import FLIGHT_COLUMNS, flight_frame
 from jaxbez.dynamics._wind import (
     INTENSITIES,
     DrydenScales,
@@ -43,6 +44,7 @@ from jaxbez.dynamics._wind import (
 
 __all__ = [
     "AEROSONDE",
+    "FLIGHT_COLUMNS",
     "GRAVITY",
     "INTENSITIES",
     "TRAJECTORY_COLUMNS",
@@ -53,6 +55,7 @@ __all__ = [
     "FlightState",
     "along_paths",
     "dryden_scales",
+    "flight_frame",
     "fly",
     "fly_path",
     "gust_correlation",
