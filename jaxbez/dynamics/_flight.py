@@ -93,7 +93,8 @@ class Flight(NamedTuple):
         rms_deviation: ``(B, m, D)`` its root mean square (m).
         separation_bound: ``(B, D)`` a lower bound of the flown paths' spatial
             separation: the plan's certified ``achieved_separation`` less, for the
-            worst pair, the sum of the two vehicles' ``max_deviation`` (m).
+            worst pair, the sum of the two vehicles' ``max_deviation`` (m; a bound up
+            to how much a deviation changes between two output times).
         kept: ``(B, D)`` ``separation_bound >= min_separation``.
         kept_share: ``(B,)`` the share of the draws that kept ``E_min``; NaN for a
             scenario whose plan is not a certified success.
