@@ -89,6 +89,7 @@ def test_derivatives_through_the_flight_match_finite_differences():
         return jnp.mean(jnp.sum((flown - planned) ** 2, axis=-1))
 
     value, (d_gain, d_wind) = jax.value_and_grad(spread, argnums=(0, 1))(0.04, 3.0)
+    spread = jax.jit(spread)  # one compilation for the four differences
     assert float(value) > 0.1  # the gusts move the vehicle off the plan
     h = 1e-5
     fd_gain = (spread(0.04 + h, 3.0) - spread(0.04 - h, 3.0)) / (2 * h)

@@ -251,7 +251,7 @@ def fly_path(
     gusts = jnp.zeros((2, 3)) if gusts is None else jnp.asarray(gusts, jnp.float64)
     wind = jnp.zeros(3) if wind is None else jnp.asarray(wind, jnp.float64)
     error = jnp.zeros(6) if start_error is None else jnp.asarray(start_error, jnp.float64)
-    return _fly_one(
+    return _fly_one_compiled(
         jnp.asarray(ctrl, jnp.float64),
         duration,
         wind,
@@ -263,6 +263,11 @@ def fly_path(
         Autopilot() if autopilot is None else autopilot,
         airframe,
     )
+
+
+# One compiled program per shape and step count (the setup around diffrax's solve would
+# otherwise run operation by operation).
+_fly_one_compiled = jax.jit(_fly_one, static_argnums=7)
 
 
 def fly(
