@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import os
 import pathlib
+import signal
 import sys
 import time
 
@@ -210,6 +211,10 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"jaxbez sweep: {error}", file=sys.stderr)
         return 2
     except sweep.SweepInterrupted as stopped:
+        # The process is ending with the stop's code: a repeat of the signal while it
+        # shuts down (the sweep's handlers are gone) must not kill it with another one.
+        for name in sweep.EXIT_CODES:
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
         print(f"jaxbez sweep: {stopped}", file=sys.stderr, flush=True)
         if stopped.dropped:  # threads may still be inside a compiled call: no shutdown
             sys.stdout.flush()
