@@ -1,6 +1,8 @@
 """The closed-loop flight: on the plan in calm air, the response to a step in wind that
 the gains predict, derivatives through the simulator, and the batched `fly`."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,7 +10,7 @@ import pytest
 
 import jaxbez
 from jaxbez import dynamics, scenarios
-from jaxbez.dynamics import AEROSONDE, Autopilot
+from jaxbez.dynamics import AEROSONDE, Autopilot, _closed_loop
 
 
 def s_turn(duration=200.0, speed=25.0):
@@ -45,6 +47,40 @@ def test_in_calm_air_from_the_plan_the_flight_is_the_plan():
     flown, planned, _ = dynamics.fly_path(ctrl, 200.0, times, step=0.5, start_error=error)
     deviation = np.linalg.norm(np.asarray(flown - planned), axis=-1)
     assert deviation[0] == pytest.approx(30.0) and deviation[100:].max() < 1.0
+
+
+def free_flight(load, bank, duration=60.0, step=0.05):
+    """The point mass with thrust equal to drag (no work but the lift's and gravity's)
+    under a constant load factor and bank, in still air, through the simulator's own
+    integrator."""
+    times = jnp.linspace(0.0, duration, 121)
+
+    def commands(t, p, v):
+        thrust = _closed_loop._drag(jnp.sqrt(v @ v), load, AEROSONDE)
+        return thrust, load, bank
+
+    y0 = jnp.array([0.0, 0.0, 100.0, 25.0, 0.0, 5.0])
+    ys = _closed_loop._integrate(
+        commands, lambda t, v: jnp.zeros(3), y0, duration, times, step, 2000, AEROSONDE
+    )
+    return np.asarray(times), np.asarray(ys), y0
+
+
+def test_free_flight_conserves_energy_and_falls_as_a_projectile():
+    # The lift is normal to the velocity and thrust cancels drag: a banked glider
+    # that pulls less than its weight keeps its total energy v^2 / 2 + g z while it
+    # spirals down and speeds up (away from the vertical, where the bank is undefined).
+    _, ys, _ = free_flight(load=1.2, bank=np.radians(45.0))
+    energy = 0.5 * np.sum(ys[:, 3:] ** 2, -1) + AEROSONDE.gravity * ys[:, 2]
+    assert np.ptp(ys[:, 2]) > 1000.0 and np.ptp(ys[:, 3]) > 100.0  # it dives and turns
+    np.testing.assert_allclose(energy, energy[0], rtol=1e-9)
+    # Without lift it is a projectile: the horizontal momentum is kept and the vertical
+    # one falls at g (a polynomial of degree 2: Tsit5 is exact but for round-off).
+    t, ys, y0 = free_flight(load=0.0, bank=0.0)
+    g = AEROSONDE.gravity
+    np.testing.assert_allclose(ys[:, 3:5], np.broadcast_to(y0[3:5], (t.size, 2)), atol=1e-9)
+    np.testing.assert_allclose(ys[:, 5], y0[5] - g * t, atol=1e-9)
+    np.testing.assert_allclose(ys[:, 2], y0[2] + y0[5] * t - 0.5 * g * t**2, atol=1e-7)
 
 
 def test_a_step_in_headwind_gives_the_second_order_response_of_the_gains():
@@ -103,28 +139,34 @@ def test_derivatives_through_the_flight_match_finite_differences():
 def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
     scen = scenarios.generate(0, 4, "paper")
     solution = jaxbez.solve(scen)
+    # Scenario 3's plan made non-finite: it is not flown, its outputs are NaN.
+    ctrl = np.array(solution.ctrl)
+    ctrl[3, :, 2] = np.nan
+    solution = dataclasses.replace(solution, ctrl=jnp.asarray(ctrl))
     flight = dynamics.fly(
         scen,
         solution,
         wind=[0.0, 4.0, 0.0],
-        turbulence="light",
+        turbulence="moderate",
         draws=2,
         step=0.2,
-        samples=51,
-        keep_positions=True,
+        rate=1.0,
+        keep_trajectories=True,
     )
-    assert flight.positions.shape == (4, 3, 2, 51, 3)
-    assert flight.max_deviation.shape == (4, 3, 2) and flight.kept.shape == (4, 2)
+    k = 401  # 400 s at 1 Hz, both ends
+    assert flight.times.shape == (4, k) and flight.trajectory.bank.shape == (4, 3, 2, k)
+    assert flight.max_deviation.shape == (4, 3, 2) and flight.flown_distance.shape == (4, 3, 2)
+    assert np.all(np.isnan(flight.max_deviation[3])) and np.all(np.isnan(flight.kept_share[3]))
+    assert not flight.kept[3].any()
     # One flight again through fly_path, with the same gusts (the draw's key).
     keys = jax.random.split(jax.random.key(0), 4 * 3 * 2).reshape(4, 3, 2)
-    times, gusts = dynamics.turbulence(
+    _, gusts = dynamics.turbulence(
         keys[1, 2, 1],
         duration=float(scen.duration.max()),
         step=0.2,
         airspeed=float(np.mean((scen.min_speed + scen.max_speed) / 2)),
-        intensity="light",
+        intensity="moderate",
     )
-    del times
     alone, planned, _ = dynamics.fly_path(
         solution.ctrl[1, 2],
         float(scen.duration[1]),
@@ -133,36 +175,68 @@ def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
         gusts=gusts,
         step=0.2,
     )
-    np.testing.assert_allclose(flight.positions[1, 2, 1], alone, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(flight.trajectory.position[1, 2, 1], alone, rtol=1e-9, atol=1e-6)
     deviation = np.linalg.norm(np.asarray(alone - planned), axis=-1)
     np.testing.assert_allclose(flight.max_deviation[1, 2, 1], deviation.max(), rtol=1e-9)
-    # The separation bound: the plan's certified separation less the worst pair's deviations.
+    # A pair's flown distance: the flown polylines' distance corrected by the plan's
+    # sampling (its polylines' distance against its certified one).
     i, j = jaxbez.distance.pair_indices(3)
-    worst = (flight.max_deviation[:, i] + flight.max_deviation[:, j]).max(1)
-    np.testing.assert_allclose(
-        flight.separation_bound, np.asarray(solution.achieved_separation)[:, None] - worst
+    p, b, d = 1, 1, 0
+    flown = flight.trajectory.position[b, :, d]
+    plan = np.stack(
+        [np.asarray(jaxbez.bezier.evaluate(c, flight.times[b] / 400.0)) for c in ctrl[b]]
     )
+    certified = jaxbez.distance.min_distance(ctrl[b, i[p]], ctrl[b, j[p]]).lower
+    polyline = dynamics._separation.polyline_distances
+    expected = (
+        polyline(flown[None, i[p]], flown[None, j[p]])[0]
+        - polyline(plan[None, i[p]], plan[None, j[p]])[0]
+        + float(certified)
+    )
+    assert flight.flown_distance[b, p, d] == pytest.approx(expected, rel=1e-9)
+    assert flight.planned_distance[b, p] == pytest.approx(float(certified), rel=1e-12)
+    np.testing.assert_allclose(flight.flown_separation, flight.flown_distance.min(1))
     np.testing.assert_array_equal(
-        flight.kept, flight.separation_bound >= np.asarray(scen.min_separation)[:, None]
+        flight.kept[:3], flight.flown_separation[:3] >= np.asarray(scen.min_separation)[:3, None]
     )
-    assert np.all(np.isnan(flight.kept_share[~np.asarray(solution.success)]))
-    # The flown table: one row per flight and output time, its deviation the distance.
+    assert np.all(flight.closest_approach[:3] >= flight.flown_distance[:3] - 1.0)
+    # The tables: one separation row per scenario and draw, one trajectory row per
+    # flight and output time.
+    rows = dynamics.separation_frame(scen, solution, flight)
+    assert tuple(rows.columns) == dynamics.SEPARATION_COLUMNS and len(rows) == 4 * 2
+    np.testing.assert_allclose(rows.flown_separation, flight.flown_separation.ravel())
+    np.testing.assert_allclose(rows.loss, rows.planned_separation - rows.flown_separation)
+    np.testing.assert_array_equal(rows.kept, flight.kept.ravel())
     frame = dynamics.flight_frame(scen, solution, flight)
-    assert tuple(frame.columns) == dynamics.FLIGHT_COLUMNS and len(frame) == 4 * 3 * 2 * 51
-    worst = frame.groupby(["scenario", "vehicle", "draw"]).deviation.max().to_numpy()
-    np.testing.assert_allclose(worst, flight.max_deviation.ravel(), rtol=1e-9)
-    rows = frame[(frame.scenario == 1) & (frame.vehicle == 2) & (frame.draw == 1)]
-    np.testing.assert_allclose(rows[["x", "y", "z"]].to_numpy(), alone, rtol=1e-9, atol=1e-6)
-    np.testing.assert_allclose(
-        rows[["planned_x", "planned_y", "planned_z"]].to_numpy(), planned, atol=1e-6
-    )
-    # Reproducible from the seed; calm air flies the plan.
+    assert tuple(frame.columns) == dynamics.FLIGHT_COLUMNS and len(frame) == 4 * 3 * 2 * k
+    one = frame[(frame.scenario == 1) & (frame.vehicle == 2) & (frame.draw == 1)]
+    np.testing.assert_allclose(one[["x", "y", "z"]].to_numpy(), alone, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(one[["planned_x", "planned_y", "planned_z"]], planned, atol=1e-6)
+    np.testing.assert_allclose(one.deviation.max(), flight.max_deviation[1, 2, 1], rtol=1e-9)
+    # Reproducible from the seed; calm air flies the plan and keeps its separation.
     again = dynamics.fly(
-        scen, solution, wind=[0.0, 4.0, 0.0], turbulence="light", draws=2, step=0.2, samples=51
+        scen, solution, wind=[0.0, 4.0, 0.0], turbulence="moderate", draws=2, step=0.2, rate=1.0
     )
-    np.testing.assert_array_equal(again.max_deviation, flight.max_deviation)
-    calm = dynamics.fly(scen, solution, turbulence=None, draws=2, step=0.2, samples=51)
+    np.testing.assert_array_equal(again.flown_distance, flight.flown_distance)
+    calm = dynamics.fly(scen, solution, turbulence=None, draws=2, step=0.2, rate=1.0)
     assert np.nanmax(calm.max_deviation) < 1e-5
+    np.testing.assert_allclose(
+        calm.flown_distance[:3], np.repeat(calm.planned_distance[:3, :, None], 2, 2), atol=1e-5
+    )
+    success = np.asarray(solution.success)[:3]
+    assert calm.kept[:3][success].all() and np.all(calm.kept_share[:3][success] == 1.0)
+    # Bad input.
+    nan = dataclasses.replace(solution, ctrl=jnp.full_like(solution.ctrl, jnp.nan))
+    with pytest.raises(ValueError, match="no scenario of the solution has finite paths"):
+        dynamics.fly(scen, nan)
+    with pytest.raises(ValueError, match="rate must be a finite number"):
+        dynamics.fly(scen, solution, rate=0.0)
+    with pytest.raises(ValueError, match="draws must be a positive int"):
+        dynamics.fly(scen, solution, draws=0)
+    with pytest.raises(ValueError, match="wind speed at 20 ft must be finite and >= 0"):
+        dynamics.fly(scen, solution, turbulence=-5.0)
+    with pytest.raises(ValueError, match="keep_trajectories=True"):
+        dynamics.flight_frame(scen, solution, again)
 
 
 def test_bad_inputs_name_the_argument():

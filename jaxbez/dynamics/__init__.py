@@ -18,12 +18,22 @@ the path needs.
   drawn from a key; [`dryden_scales`][jaxbez.dynamics.dryden_scales] and
   [`gust_correlation`][jaxbez.dynamics.gust_correlation], the model's scales and
   autocorrelations.
+- [`fly`][jaxbez.dynamics.fly]: every vehicle of a solved batch flown along its plan
+  through its own gusts, ``draws`` times, returning a [`Flight`][jaxbez.dynamics.Flight]
+  (tracking errors, the flown distance of every pair, the share of draws that kept
+  ``E_min``); [`fly_path`][jaxbez.dynamics.fly_path], one vehicle in pure JAX
+  (differentiable) under an [`Autopilot`][jaxbez.dynamics.Autopilot];
+  [`separation_frame`][jaxbez.dynamics.separation_frame] and
+  [`flight_frame`][jaxbez.dynamics.flight_frame], the results as tables.
 
 The private modules: ``_inverse`` (the model), ``_planned`` (solved batches, tables) and
-``_wind`` (turbulence), ``_flight`` (the closed loop) and ``_tables`` (the flown table).
+``_wind`` (turbulence), ``_closed_loop`` (one vehicle's flight), ``_separation``
+(distances between flown paths), ``_flight`` (the batched Monte Carlo) and ``_tables``
+(its tables).
 """
 
-from jaxbez.dynamics._flight import Autopilot, Flight, fly, fly_path
+from jaxbez.dynamics._closed_loop import Autopilot, Trajectory, fly_path
+from jaxbez.dynamics._flight import Flight, fly
 from jaxbez.dynamics._inverse import (
     AEROSONDE,
     GRAVITY,
@@ -33,7 +43,12 @@ from jaxbez.dynamics._inverse import (
     point_mass,
 )
 from jaxbez.dynamics._planned import TRAJECTORY_COLUMNS, planned_flight, trajectory_frame
-from jaxbez.dynamics._tables import FLIGHT_COLUMNS, flight_frame
+from jaxbez.dynamics._tables import (
+    FLIGHT_COLUMNS,
+    SEPARATION_COLUMNS,
+    flight_frame,
+    separation_frame,
+)
 from jaxbez.dynamics._wind import (
     INTENSITIES,
     DrydenScales,
@@ -47,12 +62,14 @@ __all__ = [
     "FLIGHT_COLUMNS",
     "GRAVITY",
     "INTENSITIES",
+    "SEPARATION_COLUMNS",
     "TRAJECTORY_COLUMNS",
     "Airframe",
     "Autopilot",
     "DrydenScales",
     "Flight",
     "FlightState",
+    "Trajectory",
     "along_paths",
     "dryden_scales",
     "flight_frame",
@@ -61,6 +78,7 @@ __all__ = [
     "gust_correlation",
     "planned_flight",
     "point_mass",
+    "separation_frame",
     "trajectory_frame",
     "turbulence",
 ]

@@ -56,6 +56,18 @@ def _paths(scenarios: Scenario, paths) -> tuple[np.ndarray, np.ndarray | None]:
     return ctrl, None
 
 
+def _time_grid(duration: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times ``(B, k)`` at ``0, 1/rate, ...`` up to each duration and at the duration
+    itself, the shorter rows padded with their duration; and each row's count ``(B,)``."""
+    rate = float(rate)
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate must be a finite number of samples per second > 0; got {rate!r}.")
+    on_grid = np.floor(duration * rate * (1 + 1e-12)).astype(np.int64) + 1  # t = j / rate <= T
+    count = on_grid + (np.abs(on_grid - 1 - duration * rate) > 1e-9 * duration * rate)
+    j = np.arange(int(count.max()))
+    return np.where(j < on_grid[:, None], j / rate, duration[:, None]), count
+
+
 def _wind(wind, total: int, dim: int) -> np.ndarray:
     """``(B, 1, 3)`` steady wind per scenario from None, ``(d,)`` or ``(B, d)``."""
     if wind is None:
@@ -184,17 +196,12 @@ def trajectory_frame(
     import pandas as pd
 
     ctrl, success = _paths(scenarios, paths)
-    rate = float(rate)
-    if not (np.isfinite(rate) and rate > 0):
-        raise ValueError(f"rate must be a finite number of samples per second > 0; got {rate!r}.")
     total, m = ctrl.shape[:2]
     duration = np.asarray(scenarios.duration)
-    on_grid = np.floor(duration * rate * (1 + 1e-12)).astype(np.int64) + 1  # t = j / rate <= T
-    count = on_grid + (np.abs(on_grid - 1 - duration * rate) > 1e-9 * duration * rate)
+    times, count = _time_grid(duration, rate)
     if int(count.sum()) * m > 10**8:
         raise ValueError(f"{int(count.sum()) * m} rows at {rate} Hz: lower the rate.")
-    j = np.arange(int(count.max()))
-    times = np.where(j < on_grid[:, None], j / rate, duration[:, None])  # (B, k)
+    j = np.arange(times.shape[1])
     s = np.clip(times / duration[:, None], 0.0, 1.0)
     position, velocity, acceleration, state = _sampled(
         ctrl, duration, s, _wind(wind, total, scenarios.dim), airframe
