@@ -131,3 +131,29 @@ def test_plot_curve_labels_the_axes_and_marks_the_ends():
     assert len({line.get_color() for line in curves}) == 3
     entries = [t.get_text() for t in ax.get_legend().get_texts()]
     assert entries == ["path 1", "path 2", "path 3", "start", "end"]
+
+
+def test_flights_draw_each_plan_and_every_draw_in_its_colour():
+    flown = LINES[:, None, :, :] + np.array([0.0, 20.0, 0.0]) * np.arange(2)[None, :, None, None]
+    ax = plotting.plot_flights(LINES, flown)
+    planned = [line for line in ax.lines if line.get_label().endswith("planned")]
+    drawn = [line for line in ax.lines if line.get_linestyle() == "-" and len(line.get_xdata()) > 1]
+    assert len(planned) == 3 and len(drawn) == 3 * 2
+    np.testing.assert_allclose(planned[1].get_ydata()[[0, -1]], [500.0, 1300.0])
+    np.testing.assert_allclose(drawn[1].get_ydata(), LINES[0, :, 1] + 20.0)  # vehicle 0, draw 1
+    assert drawn[2].get_color() == planned[1].get_color()
+    with pytest.raises(ValueError, match="planned must be"):
+        plotting.plot_flights(LINES, flown[:2])
+
+
+def test_flown_separation_histograms_per_condition_and_the_limit():
+    rng = np.random.default_rng(0)
+    ax = plotting.plot_flown_separation(
+        {"5 m/s": rng.normal(58.0, 3.0, 200), "10 m/s": rng.normal(50.0, 8.0, 200)},
+        np.full(20, 60.0),
+        60.0,
+    )
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["planned", "5 m/s", "10 m/s"]
+    assert ax.lines[0].get_xdata()[0] == 60.0  # the E_min line
+    with pytest.raises(ValueError, match="no finite separation"):
+        plotting.plot_flown_separation({"a": [np.nan]}, [np.nan], 60.0)

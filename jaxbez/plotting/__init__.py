@@ -13,7 +13,9 @@ Paths (``_paths``): [`plot_curve`][jaxbez.plotting.plot_curve],
 (``_experiment``): [`plot_iterations`][jaxbez.plotting.plot_iterations],
 [`plot_causes`][jaxbez.plotting.plot_causes],
 [`plot_success_rates`][jaxbez.plotting.plot_success_rates],
-[`plot_clearance`][jaxbez.plotting.plot_clearance].
+[`plot_clearance`][jaxbez.plotting.plot_clearance]. Flights (``_flights``):
+[`plot_flights`][jaxbez.plotting.plot_flights],
+[`plot_flown_separation`][jaxbez.plotting.plot_flown_separation].
 """
 
 from jaxbez.plotting._experiment import (
@@ -22,6 +24,7 @@ from jaxbez.plotting._experiment import (
     plot_iterations,
     plot_success_rates,
 )
+from jaxbez.plotting._flights import plot_flights, plot_flown_separation
 from jaxbez.plotting._paths import (
     plot_control_points,
     plot_curve,
@@ -35,6 +38,8 @@ __all__ = [
     "plot_clearance",
     "plot_control_points",
     "plot_curve",
+    "plot_flights",
+    "plot_flown_separation",
     "plot_iterations",
     "plot_paths_3d",
     "plot_profiles",
