@@ -48,7 +48,7 @@ nav:
       - Sweeps: sweeps.md
       - Testing against a reference: testing.md
       - Figures: plotting.md
-      - 'Flying the paths: inverse dynamics': dynamics.md
+      - 'Flying the paths: dynamics, wind, flight': dynamics.md
       - Verifier and reference solver: reference.md
   - Results:
       - The paper's experiment: results.md
