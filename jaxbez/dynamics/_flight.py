@@ -249,7 +249,7 @@ def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:
     }
 
 
-_CHUNK = 64  # flights per vectorised batch of the compiled map
+_CHUNK = 1024  # flights per vectorised batch of the compiled map (wider is faster on CPU)
 _SUMMARY = ("position", "airspeed", "saturated")
 
 
