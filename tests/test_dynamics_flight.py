@@ -157,7 +157,8 @@ def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
     assert flight.times.shape == (4, k) and flight.trajectory.bank.shape == (4, 3, 2, k)
     assert flight.max_deviation.shape == (4, 3, 2) and flight.flown_distance.shape == (4, 3, 2)
     assert np.all(np.isnan(flight.max_deviation[3])) and np.all(np.isnan(flight.kept_share[3]))
-    assert not flight.kept[3].any()
+    assert not flight.kept[3].any() and np.all(np.isnan(flight.trajectory.position[3]))
+    assert np.all(np.isnan(flight.flown_distance[3])) and not flight.trajectory.saturated[3].any()
     # One flight again through fly_path, with the same gusts (the draw's key).
     keys = jax.random.split(jax.random.key(0), 4 * 3 * 2).reshape(4, 3, 2)
     _, gusts = dynamics.turbulence(

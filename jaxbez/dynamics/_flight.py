@@ -185,33 +185,33 @@ def fly(
     deviation = np.linalg.norm(flown - planned[:, :, None], axis=-1)
     weights = valid[:, None, None] / count[:, None, None, None]
     distances = _pair_distances(ctrl, flown, planned)
-    not_flown = np.where(finite, 1.0, np.nan)
     saturated = np.asarray(trajectory.saturated).reshape(*shape, -1)
-    flight = Flight(
+
+    def flown_only(x):  # NaN (False) for the scenarios that were not flown
+        x = np.asarray(x)
+        where = finite.reshape(-1, *[1] * (x.ndim - 1))
+        return np.where(where, x, False if x.dtype == bool else np.nan)
+
+    separation = flown_only(distances["flown_distance"].min(1, initial=np.inf))
+    kept = separation >= np.asarray(scenarios.min_separation)[:, None]
+    ok = finite if success is None else finite & success
+    return Flight(
         times=times,
         trajectory=(
-            jax.tree.map(lambda x: np.asarray(x).reshape(*shape, *x.shape[1:]), trajectory)
+            jax.tree.map(
+                lambda x: flown_only(np.asarray(x).reshape(*shape, *x.shape[1:])), trajectory
+            )
             if keep_trajectories
             else None
         ),
-        max_deviation=deviation.max(-1),
-        rms_deviation=np.sqrt((weights * deviation**2).sum(-1)),
-        **distances,
-        flown_separation=distances["flown_distance"].min(1, initial=np.inf),
-        kept=None,
-        kept_share=None,
-        saturated=(weights * saturated).sum(-1),
-        min_airspeed=np.asarray(trajectory.airspeed).reshape(*shape, -1).min(-1),
-    )
-    fields = {
-        name: value * not_flown.reshape(-1, *([1] * (value.ndim - 1)))
-        for name, value in flight._asdict().items()
-        if name not in ("times", "trajectory", "kept", "kept_share")
-    }
-    kept = fields["flown_separation"] >= np.asarray(scenarios.min_separation)[:, None]
-    ok = finite if success is None else finite & success
-    return flight._replace(
-        **fields, kept=kept & finite[:, None], kept_share=np.where(ok, kept.mean(1), np.nan)
+        max_deviation=flown_only(deviation.max(-1)),
+        rms_deviation=flown_only(np.sqrt((weights * deviation**2).sum(-1))),
+        **{name: flown_only(value) for name, value in distances.items()},
+        flown_separation=separation,
+        kept=kept,
+        kept_share=np.where(ok, kept.mean(1), np.nan),
+        saturated=flown_only((weights * saturated).sum(-1)),
+        min_airspeed=flown_only(np.asarray(trajectory.airspeed).reshape(*shape, -1).min(-1)),
     )
 
 
