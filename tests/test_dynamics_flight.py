@@ -107,32 +107,47 @@ def test_a_step_in_headwind_gives_the_second_order_response_of_the_gains():
 
 
 def test_derivatives_through_the_flight_match_finite_differences():
-    ctrl, duration = s_turn(40.0), 40.0
+    # Two vehicles 80 m apart on parallel S-turns, each through its own gusts: the mean
+    # squared tracking error of the first and the two flown paths' smallest distance,
+    # smoothed (a soft minimum over the sampled pairs, 1 m wide), against a gain and the
+    # wind.
+    duration = 40.0
+    ctrl = np.stack([s_turn(duration), s_turn(duration) + np.array([0.0, 80.0, 0.0])])
     times = jnp.linspace(0.0, duration, 41)
-    gusts = 1.5 * jax.random.normal(jax.random.key(3), (int(duration / 0.1) + 2, 3))
+    gusts = 1.5 * jax.random.normal(jax.random.key(3), (2, int(duration / 0.1) + 2, 3))
 
-    def spread(gain, wind_y):
+    def flown_quantities(gain, wind_y):
         autopilot = Autopilot(position_gain=gain, velocity_gain=0.4)
-        flown, planned, _ = dynamics.fly_path(
-            ctrl,
-            duration,
-            times,
-            wind=jnp.array([0.0, wind_y, 0.0]),
-            gusts=gusts,
-            step=0.1,
-            autopilot=autopilot,
-        )
-        return jnp.mean(jnp.sum((flown - planned) ** 2, axis=-1))
 
-    value, (d_gain, d_wind) = jax.value_and_grad(spread, argnums=(0, 1))(0.04, 3.0)
-    spread = jax.jit(spread)  # one compilation for the four differences
-    assert float(value) > 0.1  # the gusts move the vehicle off the plan
+        def one(path, gust):
+            return dynamics.fly_path(
+                path,
+                duration,
+                times,
+                wind=jnp.array([0.0, wind_y, 0.0]),
+                gusts=gust,
+                step=0.1,
+                autopilot=autopilot,
+            )[:2]
+
+        flown, planned = jax.vmap(one)(jnp.asarray(ctrl), gusts)
+        spread = jnp.mean(jnp.sum((flown[0] - planned[0]) ** 2, axis=-1))
+        gaps = jnp.linalg.norm(flown[0][:, None] - flown[1][None], axis=-1)
+        smallest = -jax.scipy.special.logsumexp(-gaps)  # soft minimum, 1 m wide
+        return jnp.stack([spread, smallest])
+
+    value = flown_quantities(0.04, 3.0)
+    d_gain, d_wind = jax.jacrev(flown_quantities, argnums=(0, 1))(0.04, 3.0)
+    flown_quantities = jax.jit(flown_quantities)  # one compilation for the differences
+    assert float(value[0]) > 0.1  # the gusts move the vehicle off the plan
+    assert 60.0 < float(value[1]) < 80.0  # ... and towards the other (soft minimum: below)
     h = 1e-5
-    fd_gain = (spread(0.04 + h, 3.0) - spread(0.04 - h, 3.0)) / (2 * h)
-    fd_wind = (spread(0.04, 3.0 + 1e-4) - spread(0.04, 3.0 - 1e-4)) / 2e-4
+    fd_gain = (flown_quantities(0.04 + h, 3.0) - flown_quantities(0.04 - h, 3.0)) / (2 * h)
+    fd_wind = (flown_quantities(0.04, 3.0 + 1e-4) - flown_quantities(0.04, 3.0 - 1e-4)) / 2e-4
     np.testing.assert_allclose(d_gain, fd_gain, rtol=1e-5)
     np.testing.assert_allclose(d_wind, fd_wind, rtol=1e-5, atol=1e-9)
-    assert float(d_gain) < 0  # a stiffer loop tracks the gusts more closely
+    assert float(d_gain[0]) < 0  # a stiffer loop tracks the gusts more closely
+    assert abs(float(d_gain[1])) > 1.0 and abs(float(d_wind[1])) > 1e-3  # both can tell
 
 
 @pytest.mark.slow
