@@ -14,7 +14,7 @@ import numpy as np
 from jaxbez.distance import pair_indices, pairwise_min_distance
 from jaxbez.dynamics._closed_loop import Autopilot, Trajectory, _fly_one
 from jaxbez.dynamics._inverse import AEROSONDE, Airframe
-from jaxbez.dynamics._planned import _paths, _time_grid, _wind
+from jaxbez.dynamics._planned import _as_3d, _paths, _time_grid, _wind
 from jaxbez.dynamics._separation import closest_approaches, polyline_distances
 from jaxbez.dynamics._wind import dryden_scales
 from jaxbez.scenarios import Scenario
@@ -136,9 +136,7 @@ def fly(
     finite = np.all(np.isfinite(ctrl), axis=(1, 2, 3))
     if not finite.any():
         raise ValueError("no scenario of the solution has finite paths to fly.")
-    ctrl = np.where(finite[:, None, None, None], ctrl, ctrl[np.argmax(finite)])  # placeholders
-    if ctrl.shape[-1] == 2:
-        ctrl = np.concatenate([ctrl, np.zeros((*ctrl.shape[:-1], 1))], axis=-1)
+    ctrl = _as_3d(np.where(finite[:, None, None, None], ctrl, ctrl[np.argmax(finite)]))
     duration = np.asarray(scenarios.duration)
     times, count = _time_grid(duration, rate)
     mean_wind = _wind(wind, total, scenarios.dim)[:, 0]  # (B, 3)
@@ -153,15 +151,7 @@ def fly(
     nominal = float(
         np.mean((np.asarray(scenarios.min_speed) + np.asarray(scenarios.max_speed)) / 2)
     )
-    flights = total * m * draws
-    per_flight = {
-        "ctrl": np.repeat(ctrl[:, :, None], draws, 2).reshape(flights, *ctrl.shape[2:]),
-        "duration": np.repeat(duration, m * draws),
-        "wind": np.repeat(mean_wind, m * draws, axis=0),
-        "error": np.repeat(errors[:, :, None], draws, 2).reshape(flights, 6),
-        "times": np.repeat(times, m * draws, axis=0),
-        "key": jax.random.split(jax.random.key(int(seed)), flights),
-    }
+    per_flight = _per_flight(ctrl, duration, mean_wind, errors, times, draws, seed)
     gust_samples = math.ceil(float(duration.max()) / step) + 2
     max_steps = math.ceil(float(duration.max()) / step) + 1
     trajectory, planned = _fly_all(
@@ -213,6 +203,20 @@ def fly(
         saturated=flown_only((weights * saturated).sum(-1)),
         min_airspeed=flown_only(np.asarray(trajectory.airspeed).reshape(*shape, -1).min(-1)),
     )
+
+
+def _per_flight(ctrl, duration, mean_wind, errors, times, draws, seed) -> dict:
+    """The inputs of every flight, scenario by vehicle by draw, flattened: ``B m D``."""
+    total, m = ctrl.shape[:2]
+    flights = total * m * draws
+    return {
+        "ctrl": np.repeat(ctrl[:, :, None], draws, 2).reshape(flights, *ctrl.shape[2:]),
+        "duration": np.repeat(duration, m * draws),
+        "wind": np.repeat(mean_wind, m * draws, axis=0),
+        "error": np.repeat(errors[:, :, None], draws, 2).reshape(flights, 6),
+        "times": np.repeat(times, m * draws, axis=0),
+        "key": jax.random.split(jax.random.key(int(seed)), flights),
+    }
 
 
 def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:

@@ -8,7 +8,7 @@ import numpy as np
 from jaxbez import bezier
 from jaxbez.dynamics._closed_loop import Trajectory
 from jaxbez.dynamics._flight import Flight
-from jaxbez.dynamics._planned import TRAJECTORY_COLUMNS, _paths
+from jaxbez.dynamics._planned import TRAJECTORY_COLUMNS, _as_3d, _paths
 from jaxbez.scenarios import Scenario
 
 __all__ = ["FLIGHT_COLUMNS", "SEPARATION_COLUMNS", "flight_frame", "separation_frame"]
@@ -155,8 +155,7 @@ def flight_frame(scenarios: Scenario, solution, flight: Flight):
         raise ValueError("flight must be what dynamics.fly returned with keep_trajectories=True.")
     trajectory: Trajectory = flight.trajectory
     total, m, draws, samples = trajectory.position.shape[:4]
-    if ctrl.shape[-1] == 2:
-        ctrl = np.concatenate([ctrl, np.zeros((*ctrl.shape[:-1], 1))], axis=-1)
+    ctrl = _as_3d(ctrl)
     fraction = flight.times / np.asarray(scenarios.duration)[:, None]  # (B, k), in [0, 1]
     planned = np.stack(
         [np.asarray(bezier.evaluate(ctrl[b], np.clip(fraction[b], 0.0, 1.0))) for b in range(total)]
