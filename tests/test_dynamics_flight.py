@@ -3,6 +3,7 @@ the gains predict, derivatives through the simulator, and the batched `fly`."""
 
 import dataclasses
 
+import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -49,20 +50,43 @@ def test_in_calm_air_from_the_plan_the_flight_is_the_plan():
     assert deviation[0] == pytest.approx(30.0) and deviation[100:].max() < 1.0
 
 
+def test_a_third_order_solver_flies_within_millimetres_of_tsit5():
+    # Bosh3 at 0.2 s against Tsit5 at 0.025 s (whose own error is far below a
+    # micrometre), on a 5 km S-turn in a crosswind from a 30 m, 2 m/s start error that
+    # the autopilot takes out without saturating: the error of a third-order method,
+    # there and millimetres.
+    times = jnp.linspace(0.0, 200.0, 201)
+    options = dict(wind=[0.0, 3.0, 0.0], start_error=np.array([0.0, 30.0, 0.0, 0.0, 2.0, 0.0]))
+    fine, planned, saturated = dynamics.fly_path(s_turn(), 200.0, times, step=0.025, **options)
+    fast, _, _ = dynamics.fly_path(
+        s_turn(), 200.0, times, step=0.2, solver=diffrax.Bosh3(), **options
+    )
+    error = float(jnp.max(jnp.linalg.norm(fast - fine, axis=-1)))
+    assert float(saturated) == 0.0 and float(jnp.max(jnp.abs(fine - planned))) > 1.0
+    assert 1e-7 < error < 5e-3
+
+
 def free_flight(load, bank, duration=60.0, step=0.05):
     """The point mass with thrust equal to drag (no work but the lift's and gravity's)
     under a constant load factor and bank, in still air, through the simulator's own
     integrator."""
     times = jnp.linspace(0.0, duration, 121)
 
-    def commands(t, p, v):
+    def commands(s, t, p, v, lane):
         thrust = _closed_loop._drag(jnp.sqrt(v @ v), load, AEROSONDE)
-        return thrust, load, bank
+        return thrust, load, (jnp.cos(bank), jnp.sin(bank))
 
     y0 = jnp.array([0.0, 0.0, 100.0, 25.0, 0.0, 5.0])
     ys = _closed_loop._integrate(
-        commands, lambda t, v: jnp.zeros(3), y0, duration, times, step, 2000, AEROSONDE
-    )
+        commands,
+        lambda t, v, lane: jnp.zeros(3),
+        y0[None],
+        {"duration": jnp.full(1, duration)},
+        times / duration,
+        round(duration / step),
+        AEROSONDE,
+        diffrax.Tsit5(),
+    )[0]
     return np.asarray(times), np.asarray(ys), y0
 
 
@@ -263,5 +287,7 @@ def test_bad_inputs_name_the_argument():
         Autopilot(position_gain=-1.0)
     with pytest.raises(ValueError, match="min_specific_thrust must be finite and <"):
         Autopilot(min_specific_thrust=20.0)
-    with pytest.raises(ValueError, match="duration and step must be finite"):
+    with pytest.raises(ValueError, match="duration, step and gust_interval must be finite"):
         dynamics.fly_path(s_turn(), 200.0, jnp.zeros(2), step=0.0)
+    with pytest.raises(TypeError, match="solver must be a diffrax solver"):
+        dynamics.fly_path(s_turn(), 200.0, jnp.zeros(2), solver="bosh3")

@@ -46,15 +46,17 @@ def test_polyline_distance_matches_scipy_and_closed_forms(rng):
 
 
 def test_the_broad_phase_finds_the_exhaustive_minimum(rng):
-    # Long random walks that come close in many places: the kept runs are not always
-    # enough (then the exhaustive search runs), and the result is exact either way.
+    # Long random walks that come close in many places: the first narrow phase is not
+    # always enough, nor the second (then the exhaustive search runs), and the result
+    # is exact either way.
     a = np.cumsum(rng.normal(size=(12, 300, 3)) * 10.0, 1)
     b = np.cumsum(rng.normal(size=(12, 300, 3)) * 10.0, 1) + rng.normal(size=(12, 1, 3)) * 60.0
     found = _separation.polyline_distances(a, b)
     exhaustive = np.array([float(_separation._exhaustive(x, y)) for x, y in zip(a, b, strict=True)])
     np.testing.assert_allclose(found, exhaustive, rtol=1e-12)
     distance, exact = (np.asarray(x) for x in _separation._distances(a, b))
-    assert 0 < exact.sum() < len(exact)  # both branches taken
+    second = np.asarray(_separation._distances(a, b, keep=128)[1])
+    assert 0 < exact.sum() < second.sum() < len(exact)  # all three passes taken
     assert np.all(distance >= exhaustive - 1e-9)  # the broad phase alone is an upper bound
     np.testing.assert_allclose(distance[exact], exhaustive[exact], rtol=1e-12)
 

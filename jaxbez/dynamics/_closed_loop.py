@@ -125,24 +125,33 @@ def _frame(air):
     return u, up, airspeed
 
 
-def _commands(t, p, v, reference, wind_estimate, autopilot, airframe):
-    """Thrust per mass, load factor and bank (clipped) and whether any was clipped."""
-    p_ref, v_ref, a_ref = reference(t)
+def _commands(p, v, reference, wind_estimate, autopilot, airframe):
+    """Thrust per mass, load factor, bank (clipped; as its cosine and sine) and whether
+    any was clipped, to track ``reference = (p_ref, v_ref, a_ref)``."""
+    p_ref, v_ref, a_ref = reference
     command = a_ref + autopilot.velocity_gain * (v_ref - v) + autopilot.position_gain * (p_ref - p)
     u, up, airspeed = _frame(v - wind_estimate)
     force = command + airframe.gravity * _UP
     along = force @ u
     normal = force - along * u
-    bank = jnp.arctan2(normal @ jnp.cross(u, up), normal @ up)
-    load = jnp.sqrt(normal @ normal) / airframe.gravity
+    lift_up, lift_side = normal @ up, normal @ jnp.cross(u, up)
+    lift = jnp.sqrt(lift_up**2 + lift_side**2)
+    load = lift / airframe.gravity
     thrust = along + _drag(airspeed, load, airframe)
+    # The bank atan2(lift_side, lift_up) clipped to +-max_bank, without the arctangent.
+    cos_max, sin_max = jnp.cos(autopilot.max_bank), jnp.sin(autopilot.max_bank)
+    over = lift_up < lift * cos_max
+    safe = jnp.where(lift > 0.0, lift, 1.0)
+    bank = (
+        jnp.where(over, cos_max, jnp.where(lift > 0.0, lift_up / safe, 1.0)),
+        jnp.where(over, jnp.where(lift_side < 0.0, -sin_max, sin_max), lift_side / safe),
+    )
     clipped = (
-        (jnp.abs(bank) > autopilot.max_bank)
+        over
         | (load > autopilot.max_load_factor)
         | (thrust < autopilot.min_specific_thrust)
         | (thrust > autopilot.max_specific_thrust)
     )
-    bank = jnp.clip(bank, -autopilot.max_bank, autopilot.max_bank)
     load = jnp.clip(load, 0.0, autopilot.max_load_factor)
     thrust = jnp.clip(thrust, autopilot.min_specific_thrust, autopilot.max_specific_thrust)
     return thrust, load, bank, clipped
@@ -158,9 +167,10 @@ def _drag(airspeed, load, airframe):
 
 
 def _acceleration(v, wind, thrust, load, bank, airframe):
-    """The point mass's acceleration (m/s^2) under these commands in the true wind."""
+    """The point mass's acceleration (m/s^2) in the true wind under these commands, the
+    bank as its ``(cosine, sine)``."""
     u, up, airspeed = _frame(v - wind)
-    lift_direction = jnp.cos(bank) * up + jnp.sin(bank) * jnp.cross(u, up)
+    lift_direction = bank[0] * up + bank[1] * jnp.cross(u, up)
     along = thrust - _drag(airspeed, load, airframe)
     return along * u + load * airframe.gravity * lift_direction - airframe.gravity * _UP
 
@@ -181,78 +191,118 @@ def _true_wind(t, v, mean_wind, gusts, step):
     return mean_wind + gust[0] * heading + gust[1] * left + gust[2] * _UP
 
 
-def _integrate(commands, wind, y0, duration, times, step, max_steps, airframe):
-    """The point mass from ``y0 = (p, v)`` under ``commands(t, p, v) -> (thrust, load,
-    bank)`` in the air ``wind(t, v)``: ``(k, 6)`` states at ``times`` (Tsit5, constant
-    ``step``)."""
+def _integrate(commands, wind, y0, lanes, fractions, steps, airframe, solver):
+    """Point masses from ``y0 (N, 6) = (p, v)`` under ``commands(s, t, p, v, lane) ->
+    (thrust, load, bank)`` in the air ``wind(t, v, lane)``: ``(N, k, 6)`` states at the
+    ``fractions (k,)`` of each flight's duration.
+
+    The flights of a batch are one system in the normalised time ``s = t / T`` (each
+    lane's ``T`` is ``lanes["duration"] (N,)``; ``lane`` is one row of the pytree
+    ``lanes``), integrated by the diffrax ``solver`` in ``steps`` constant steps of
+    ``T / steps``: one step count and one clock for the batch, however long each
+    flight is."""
     import diffrax
 
-    def field(t, y, args):
-        p, v = y[:3], y[3:]
-        thrust, load, bank = commands(t, p, v)
-        return jnp.concatenate([v, _acceleration(v, wind(t, v), thrust, load, bank, airframe)])
+    def field(s, y, lanes):
+        def one(y, lane):
+            t = lane["duration"] * s
+            p, v = y[:3], y[3:]
+            thrust, load, bank = commands(s, t, p, v, lane)
+            acceleration = _acceleration(v, wind(t, v, lane), thrust, load, bank, airframe)
+            return lane["duration"] * jnp.concatenate([v, acceleration])
+
+        return jax.vmap(one)(y, lanes)
 
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(field),
-        diffrax.Tsit5(),
+        solver,
         t0=0.0,
-        t1=duration,
-        dt0=step,
+        t1=1.0,
+        dt0=1.0 / steps,
         y0=y0,
-        saveat=diffrax.SaveAt(ts=times),
+        args=lanes,
+        saveat=diffrax.SaveAt(ts=fractions),
         stepsize_controller=diffrax.ConstantStepSize(),
-        max_steps=max_steps,
+        max_steps=steps + 1,
     )
-    return solution.ys
+    return jnp.moveaxis(solution.ys, 0, 1)
 
 
-def _fly_one(
-    ctrl, duration, mean_wind, gusts, start_error, times, step, max_steps, autopilot, airframe
+def _reference(lane, s):
+    """The plan's position, velocity and acceleration at ``s = t / T`` (the Bernstein
+    bases at ``s`` are shared by the batch)."""
+    return tuple(bezier.evaluate(lane[name], s[None])[0] for name in _PLAN)
+
+
+_PLAN = ("position", "velocity", "acceleration")
+
+
+def _fly_batch(
+    ctrl,
+    duration,
+    mean_wind,
+    gusts,
+    start_error,
+    fractions,
+    step,
+    steps,
+    autopilot,
+    airframe,
+    solver,
 ):
-    """One vehicle's flight: ``(Trajectory (k,), planned positions (k, 3))``."""
-    velocity_ctrl = bezier.derivative(ctrl, 1, duration=duration)
-    accel_ctrl = bezier.derivative(ctrl, 2, duration=duration)
+    """Flights ``(N,)`` of plans ``ctrl (N, n+1, 3)`` lasting ``duration (N,)`` in the
+    mean winds ``(N, 3)`` and gusts ``(N, k_g, 3)`` sampled every ``step`` seconds, from
+    ``start_error (N, 6)``: ``(Trajectory (N, k), planned positions (N, k, 3))`` at the
+    ``fractions (k,)`` of each duration."""
+    lanes = {
+        "position": ctrl,
+        "velocity": jax.vmap(lambda c, T: bezier.derivative(c, 1, duration=T))(ctrl, duration),
+        "acceleration": jax.vmap(lambda c, T: bezier.derivative(c, 2, duration=T))(ctrl, duration),
+        "duration": duration,
+        "wind": mean_wind,
+        "gusts": gusts,
+    }
 
-    def reference(t):
-        s = jnp.clip(t / duration, 0.0, 1.0)[None]
-        return (
-            bezier.evaluate(ctrl, s)[0],
-            bezier.evaluate(velocity_ctrl, s)[0],
-            bezier.evaluate(accel_ctrl, s)[0],
-        )
+    def commands(s, t, p, v, lane):
+        reference = _reference(lane, s)
+        return _commands(p, v, reference, lane["wind"], autopilot, airframe)[:3]
 
-    def commands(t, p, v):
-        return _commands(t, p, v, reference, mean_wind, autopilot, airframe)[:3]
+    def wind(t, v, lane):
+        return _true_wind(t, v, lane["wind"], lane["gusts"], step)
 
-    def wind(t, v):
-        return _true_wind(t, v, mean_wind, gusts, step)
+    def start(lane, error):
+        p0, v0, _ = _reference(lane, jnp.zeros(()))
+        return jnp.concatenate([p0, v0]) + error
 
-    p0, v0, _ = reference(0.0)
-    y0 = jnp.concatenate([p0, v0]) + start_error
-    ys = _integrate(commands, wind, y0, duration, times, step, max_steps, airframe)
+    y0 = jax.vmap(start)(lanes, start_error)
+    ys = _integrate(commands, wind, y0, lanes, fractions, steps, airframe, solver)
 
-    def record(t, y):
+    def record(s, y, lane):
+        t = lane["duration"] * s
         p, v = y[:3], y[3:]
-        thrust, load, bank, clipped = _commands(t, p, v, reference, mean_wind, autopilot, airframe)
-        air = v - wind(t, v)
+        reference = _reference(lane, s)
+        thrust, load, bank, clipped = _commands(p, v, reference, lane["wind"], autopilot, airframe)
+        air_wind = wind(t, v, lane)
+        air = v - air_wind
         airspeed = jnp.sqrt(air @ air)
-        return Trajectory(
+        trajectory = Trajectory(
             position=p,
             velocity=v,
-            acceleration=_acceleration(v, wind(t, v), thrust, load, bank, airframe),
+            acceleration=_acceleration(v, air_wind, thrust, load, bank, airframe),
             airspeed=airspeed,
             flight_path_angle=jnp.arcsin(
                 jnp.clip(air[2] / jnp.maximum(airspeed, 1e-12), -1.0, 1.0)
             ),
             heading=jnp.arctan2(air[1], air[0]),
-            bank=bank,
+            bank=jnp.arctan2(bank[1], bank[0]),
             load_factor=load,
             specific_thrust=thrust,
             saturated=clipped,
         )
+        return trajectory, reference[0]
 
-    planned = jax.vmap(lambda t: reference(t)[0])(times)
-    return jax.vmap(record)(times, ys), planned
+    over_times = jax.vmap(record, in_axes=(0, 0, None))
+    return jax.vmap(over_times, in_axes=(None, 0, 0))(fractions, ys, lanes)
 
 
 def fly_path(
@@ -263,9 +313,11 @@ def fly_path(
     wind=None,
     gusts=None,
     step: float = 0.05,
+    gust_interval: float | None = None,
     start_error=None,
     autopilot: Autopilot | None = None,
     airframe: Airframe = AEROSONDE,
+    solver=None,
 ) -> tuple[Array, Array, Array]:
     """One vehicle's closed-loop flight along one planned path, in pure JAX.
 
@@ -278,40 +330,67 @@ def fly_path(
         duration: its flight time ``T`` (s), a number (it sets the step count).
         times: ``(k,)`` output times in ``[0, T]`` (s).
         wind: the mean wind ``(3,)`` (m/s), known to the autopilot; ``None``: still air.
-        gusts: ``(k_g, 3)`` gusts sampled every ``step`` from ``t = 0`` (m/s; along
+        gusts: ``(k_g, 3)`` gusts sampled every ``gust_interval`` from ``t = 0`` (m/s; along
             the horizontal direction of flight, to its left, up; e.g. from
             [`turbulence`][jaxbez.dynamics.turbulence]), unknown to the autopilot and
             interpolated linearly; ``None``: none.
-        step: the integration step (s), diffrax's Tsit5 at a constant step.
+        step: the longest integration step (s): the constant step is
+            ``T / ceil(T / step)``.
+        gust_interval: the gusts' sample interval (s); ``None``: ``step``.
         start_error: ``(6,)`` initial position (m) and velocity (m/s) error.
         autopilot: the `Autopilot`; default ``Autopilot()``.
         airframe: the [`Airframe`][jaxbez.dynamics.Airframe].
+        solver: the diffrax solver, at constant steps; ``None``: ``diffrax.Tsit5()``
+            (5th order, 6 evaluations a step). ``diffrax.Bosh3()`` (3rd order, 3
+            evaluations) is about twice as fast (``docs/dynamics.md``: how close).
 
     Returns:
         ``(flown, planned, saturated)``: ``(k, 3)`` flown and planned positions (m) at
         ``times``, and the share of ``times`` with a clipped command.
     """
     duration = float(duration)
-    if not (math.isfinite(duration) and duration > 0) or not (math.isfinite(step) and step > 0):
-        raise ValueError(f"duration and step must be finite and > 0; got {duration!r}, {step!r}.")
+    interval = step if gust_interval is None else gust_interval
+    if not all(math.isfinite(x) and x > 0 for x in (duration, step, interval)):
+        raise ValueError(
+            "duration, step and gust_interval must be finite and > 0; "
+            f"got {duration!r}, {step!r}, {gust_interval!r}."
+        )
     gusts = jnp.zeros((2, 3)) if gusts is None else jnp.asarray(gusts, jnp.float64)
     wind = jnp.zeros(3) if wind is None else jnp.asarray(wind, jnp.float64)
     error = jnp.zeros(6) if start_error is None else jnp.asarray(start_error, jnp.float64)
-    trajectory, planned = _fly_one_compiled(
-        jnp.asarray(ctrl, jnp.float64),
-        duration,
-        wind,
-        gusts,
-        error,
-        jnp.asarray(times, jnp.float64),
-        step,
-        math.ceil(duration / step) + 1,
+    trajectory, planned = _fly_batch_compiled(
+        jnp.asarray(ctrl, jnp.float64)[None],
+        jnp.full(1, duration),
+        wind[None],
+        gusts[None],
+        error[None],
+        jnp.asarray(times, jnp.float64) / duration,
+        interval,
+        _step_count(duration, step),
         Autopilot() if autopilot is None else autopilot,
         airframe,
+        _solver(solver),
     )
-    return trajectory.position, planned, jnp.mean(trajectory.saturated)
+    return trajectory.position[0], planned[0], jnp.mean(trajectory.saturated[0])
+
+
+def _solver(solver):
+    """``solver``, or Tsit5 for ``None``; a clear error for anything but a diffrax solver."""
+    import diffrax
+
+    if solver is None:
+        return diffrax.Tsit5()
+    if not isinstance(solver, diffrax.AbstractSolver):
+        raise TypeError(f"solver must be a diffrax solver such as diffrax.Tsit5(); got {solver!r}.")
+    return solver
+
+
+def _step_count(duration: float, step: float) -> int:
+    """Constant steps of at most ``step`` over ``duration`` (1e-9 of slack for round-off
+    in ``duration / step``)."""
+    return max(1, math.ceil(duration / step - 1e-9))
 
 
 # One compiled program per shape and step count (the setup around diffrax's solve would
 # otherwise run operation by operation).
-_fly_one_compiled = jax.jit(_fly_one, static_argnums=7)
+_fly_batch_compiled = jax.jit(_fly_batch, static_argnums=7)

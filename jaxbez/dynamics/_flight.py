@@ -1,6 +1,6 @@
 """Monte Carlo of the flown separation: every vehicle of every scenario flies its plan
-through its own gusts, ``draws`` times, in one compiled call; then how far each strayed
-and how close each pair came."""
+through its own gusts, ``draws`` times, in vectorised batches on every core; then how far
+each strayed and how close each pair came."""
 
 from __future__ import annotations
 
@@ -9,12 +9,21 @@ import math
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
+from jaxbez._chunks import map_padded
+from jaxbez._threads import worker_count
 from jaxbez.distance import pair_indices, pairwise_min_distance
-from jaxbez.dynamics._closed_loop import Autopilot, Trajectory, _fly_one
+from jaxbez.dynamics._closed_loop import (
+    Autopilot,
+    Trajectory,
+    _fly_batch,
+    _solver,
+    _step_count,
+)
 from jaxbez.dynamics._inverse import AEROSONDE, Airframe
-from jaxbez.dynamics._planned import _as_3d, _paths, _time_grid, _wind
+from jaxbez.dynamics._planned import _as_3d, _paths, _wind
 from jaxbez.dynamics._separation import closest_approaches, polyline_distances
 from jaxbez.dynamics._wind import dryden_scales
 from jaxbez.scenarios import Scenario
@@ -27,9 +36,9 @@ class Flight(NamedTuple):
     (pair ``p`` is ``jaxbez.distance.pair_indices(m)[0][p], [1][p]``) and draw ``D``.
 
     Attributes:
-        times: ``(B, k)`` output times (s): ``0, 1/rate, ...`` up to the scenario's
-            duration and the duration itself; shorter scenarios' rows end with their
-            duration repeated.
+        times: ``(B, k)`` output times (s): ``k`` evenly spaced times from 0 to each
+            scenario's duration ``T``, ``k = ceil(rate max(T)) + 1`` (at least ``rate``
+            per second: ``0, 1/rate, ..., T`` when ``rate T`` is a whole number).
         trajectory: the flown [`Trajectory`][jaxbez.dynamics.Trajectory] of shape
             ``(B, m, D, k)``, or ``None`` unless asked for.
         max_deviation: ``(B, m, D)`` largest distance between the flown and the
@@ -78,17 +87,20 @@ def fly(
     draws: int = 8,
     seed: int = 0,
     step: float = 0.05,
+    gust_interval: float | None = None,
     rate: float = 1.0,
     start_error=None,
     autopilot: Autopilot | None = None,
     airframe: Airframe = AEROSONDE,
+    solver=None,
     keep_trajectories: bool = False,
 ) -> Flight:
     """Flies every vehicle of every scenario along its planned path, ``draws`` times.
 
     Each flight integrates the closed loop (the `Autopilot` tracking the plan, the
     point mass in the mean wind plus Dryden gusts of its own draw) with diffrax's
-    Tsit5 at a constant ``step``; the flights of a batch run in one compiled call.
+    Tsit5 (or ``solver``) at a constant ``step``; the flights run in vectorised batches,
+    as many at once as there are cores.
     Draw ``d`` of every vehicle of a scenario is one flight of the whole group, so
     the pairs' distances compare flights that happen together.
 
@@ -101,13 +113,18 @@ def fly(
         altitude: height above ground for the turbulence's scales (m).
         draws: independent gust draws per vehicle.
         seed: the draws' seed (the same seed, the same gusts).
-        step: the integration step and the gusts' sample interval (s).
+        step: the longest integration step (s): each flight's constant step is its
+            duration over ``ceil(max duration / step)``.
+        gust_interval: the gusts' sample interval (s); ``None``: ``step`` (the same
+            gusts for two solvers or steps: give them the same ``gust_interval``).
         rate: output times per second (Hz): the deviations, the distances and the
             trajectory are taken at them.
         start_error: ``(6,)`` or ``(B, m, 6)`` initial position (m) and velocity (m/s)
             error; ``None``: on the plan.
         autopilot: the `Autopilot` (gains and limits); default ``Autopilot()``.
         airframe: the [`Airframe`][jaxbez.dynamics.Airframe].
+        solver: the diffrax solver at constant steps; ``None``: ``diffrax.Tsit5()``
+            (see [`fly_path`][jaxbez.dynamics.fly_path]).
         keep_trajectories: return the flown `Trajectory` (``B m D k`` states of 16
             floats).
 
@@ -117,8 +134,9 @@ def fly(
     Raises:
         TypeError: ``solution`` is not a Solution.
         ValueError: a solution of other scenarios or with no finite plan, non-finite
-            inputs, a bad wind or turbulence, non-positive ``draws``, ``step`` or
-            ``rate``.
+            inputs, a bad wind or turbulence, non-positive ``draws``, ``step``,
+            ``gust_interval`` or ``rate``; a ``solver`` that is not a diffrax solver
+            (TypeError).
     """
     from jaxbez.solver import Solution
 
@@ -130,15 +148,22 @@ def fly(
         raise ValueError(f"draws must be a positive int; got {draws!r}.")
     draws = int(draws)
     step = float(step)
-    if not (math.isfinite(step) and step > 0):
-        raise ValueError(f"step must be finite and > 0 (s); got {step!r}.")
+    interval = step if gust_interval is None else float(gust_interval)
+    if not (math.isfinite(step) and step > 0 and math.isfinite(interval) and interval > 0):
+        raise ValueError(
+            f"step and gust_interval must be finite and > 0 (s); got {step!r}, {gust_interval!r}."
+        )
     total, m = ctrl.shape[:2]
     finite = np.all(np.isfinite(ctrl), axis=(1, 2, 3))
     if not finite.any():
         raise ValueError("no scenario of the solution has finite paths to fly.")
     ctrl = _as_3d(np.where(finite[:, None, None, None], ctrl, ctrl[np.argmax(finite)]))
     duration = np.asarray(scenarios.duration)
-    times, count = _time_grid(duration, rate)
+    rate = float(rate)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate must be a finite number of samples per second > 0; got {rate!r}.")
+    fractions = np.linspace(0.0, 1.0, math.ceil(rate * float(duration.max()) - 1e-9) + 1)
+    times = duration[:, None] * fractions
     mean_wind = _wind(wind, total, scenarios.dim)[:, 0]  # (B, 3)
     errors = np.zeros((total, m, 6)) if start_error is None else np.asarray(start_error, float)
     errors = np.broadcast_to(errors, (total, m, 6))
@@ -151,19 +176,20 @@ def fly(
     nominal = float(
         np.mean((np.asarray(scenarios.min_speed) + np.asarray(scenarios.max_speed)) / 2)
     )
-    per_flight = _per_flight(ctrl, duration, mean_wind, errors, times, draws, seed)
-    gust_samples = math.ceil(float(duration.max()) / step) + 2
-    max_steps = math.ceil(float(duration.max()) / step) + 1
+    per_flight = _per_flight(ctrl, duration, mean_wind, errors, draws, seed)
+    gust_samples = math.ceil(float(duration.max()) / interval) + 2
     trajectory, planned = _fly_all(
         per_flight,
+        fractions,
         gust_samples,
-        step,
-        max_steps,
+        interval,
+        _step_count(float(duration.max()), step),
         nominal,
         length,
         sigma,
         autopilot,
         airframe,
+        _solver(solver),
         keep_trajectories,
     )
     shape = (total, m, draws)
@@ -171,9 +197,8 @@ def fly(
         trajectory = Trajectory(**{name: trajectory.get(name) for name in Trajectory._fields})
     flown = np.asarray(trajectory.position).reshape(*shape, -1, 3)
     planned = np.asarray(planned).reshape(*shape, -1, 3)[:, :, 0]  # (B, m, k, 3)
-    valid = np.arange(times.shape[1]) < count[:, None]  # (B, k)
     deviation = np.linalg.norm(flown - planned[:, :, None], axis=-1)
-    weights = valid[:, None, None] / count[:, None, None, None]
+    weights = 1.0 / fractions.size
     distances = _pair_distances(ctrl, flown, planned)
     saturated = np.asarray(trajectory.saturated).reshape(*shape, -1)
 
@@ -205,7 +230,7 @@ def fly(
     )
 
 
-def _per_flight(ctrl, duration, mean_wind, errors, times, draws, seed) -> dict:
+def _per_flight(ctrl, duration, mean_wind, errors, draws, seed) -> dict:
     """The inputs of every flight, scenario by vehicle by draw, flattened: ``B m D``."""
     total, m = ctrl.shape[:2]
     flights = total * m * draws
@@ -214,7 +239,6 @@ def _per_flight(ctrl, duration, mean_wind, errors, times, draws, seed) -> dict:
         "duration": np.repeat(duration, m * draws),
         "wind": np.repeat(mean_wind, m * draws, axis=0),
         "error": np.repeat(errors[:, :, None], draws, 2).reshape(flights, 6),
-        "times": np.repeat(times, m * draws, axis=0),
         "key": jax.random.split(jax.random.key(int(seed)), flights),
     }
 
@@ -253,32 +277,57 @@ def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:
     }
 
 
-_CHUNK = 1024  # flights per vectorised batch of the compiled map (wider is faster on CPU)
+_CHUNK = 1024  # flights per vectorised batch (wider is faster on CPU, to about this)
 _SUMMARY = ("position", "airspeed", "saturated")
 
 
-@functools.partial(jax.jit, static_argnums=(1, 3, 9))
-def _fly_all(per_flight, count, step, max_steps, nominal, length, sigma, autopilot, airframe, full):
-    """Every flight: its `Trajectory` (if ``full``, else a dict of its `_SUMMARY`
-    fields) and planned positions."""
+def _fly_all(per_flight, *args):
+    """Every flight: its `Trajectory` (if the last of ``args``, ``full``, else a dict of
+    its `_SUMMARY` fields) and planned positions, as numpy arrays.
+
+    XLA runs one compiled call on about one core: the flights go in padded chunks of at
+    most `_CHUNK`, as many chunks as threads at least, run at once (`map_padded`)."""
+    total = per_flight["duration"].shape[0]
+    size = min(_CHUNK, -(-total // worker_count()))
+    return map_padded(
+        lambda chunk: _fly_chunk(chunk, *args), total, size, per_flight, kernel="dynamics.fly"
+    )
+
+
+@functools.partial(jax.jit, static_argnums=(2, 4, 11))
+def _fly_chunk(
+    flights,
+    fractions,
+    count,
+    step,
+    steps,
+    nominal,
+    length,
+    sigma,
+    autopilot,
+    airframe,
+    solver,
+    full,
+):
+    """`_fly_all` on one chunk of flights: one system of ODEs."""
     from jaxbez.dynamics._wind import _draw
 
-    def one(flight):
-        unit = _draw(flight["key"], (), count, step, nominal, length, jax.numpy.ones(3))
-        trajectory, planned = _fly_one(
-            flight["ctrl"],
-            flight["duration"],
-            flight["wind"],
-            unit * sigma,
-            flight["error"],
-            flight["times"],
-            step,
-            max_steps,
-            autopilot,
-            airframe,
-        )
-        if not full:  # what the statistics need
-            trajectory = {name: getattr(trajectory, name) for name in _SUMMARY}
-        return trajectory, planned
-
-    return jax.lax.map(one, per_flight, batch_size=_CHUNK)
+    unit = jax.vmap(lambda key: _draw(key, (), count, step, nominal, length, jnp.ones(3)))(
+        flights["key"]
+    )
+    trajectory, planned = _fly_batch(
+        flights["ctrl"],
+        flights["duration"],
+        flights["wind"],
+        unit * sigma,
+        flights["error"],
+        fractions,
+        step,
+        steps,
+        autopilot,
+        airframe,
+        solver,
+    )
+    if not full:  # what the statistics need
+        trajectory = {name: getattr(trajectory, name) for name in _SUMMARY}
+    return trajectory, planned

@@ -3,9 +3,11 @@ their closest approach at the same instant (temporal).
 
 A flown path is known at its output times; between two of them it is taken as the
 straight segment. The spatial distance of two such paths is the smallest distance
-between any segment of one and any segment of the other, found exactly by a broad phase
-(bounding spheres of runs of segments) that keeps the closest runs and a narrow phase
-(the segment-to-segment distance of `jaxbez.distance.segments`) on their segments.
+between any segment of one and any segment of the other, found exactly: a broad phase
+(bounding spheres of runs of segments; the closest run pair's exact distance bounds the
+answer) keeps the run pairs that could be closer, and a narrow phase (the
+segment-to-segment distance of `jaxbez.distance.segments`) takes their segments, with a
+wider second pass and then an exhaustive search for the pairs where that was too many.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxbez._chunks import map_padded
+from jaxbez._threads import worker_count
 from jaxbez._types import Array
 from jaxbez.distance.segments import point_segment_distance, segment_distance
 
@@ -37,27 +41,28 @@ def _runs(points: Array, length: int) -> tuple[Array, Array, Array]:
 def _polyline_distance(a: Array, b: Array, run: int, keep: int) -> tuple[Array, Array]:
     """``(distance, exact)`` between polylines ``a (k, 3)`` and ``b (k', 3)``.
 
-    ``exact`` is whether the ``keep`` closest pairs of runs held every segment pair that
-    could be closer than the distance found (else the distance is an upper bound)."""
+    The run pair of smallest lower bound gives an upper bound (its exact distance); the
+    narrow phase then takes up to ``keep`` run pairs whose lower bound is below it.
+    ``exact`` is whether that was every such pair (else the distance is an upper
+    bound)."""
     a0, a1, ca, ra = _runs(a, run)
     b0, b1, cb, rb = _runs(b, run)
-    lower = jnp.sqrt(jnp.sum((ca[:, None] - cb[None]) ** 2, -1)) - ra[:, None] - rb[None]
-    flat = lower.ravel()
-    count = min(keep + 1, flat.size)
-    bounds, chosen = jax.lax.top_k(-flat, count)
-    i, j = jnp.unravel_index(chosen[:keep], lower.shape)
+    lower = (jnp.sqrt(jnp.sum((ca[:, None] - cb[None]) ** 2, -1)) - ra[:, None] - rb[None]).ravel()
 
-    def between(i, j):  # every segment of run i of a against every one of run j of b
+    def between(pair):  # every segment of a's run against every one of b's
+        i, j = jnp.unravel_index(pair, (ca.shape[0], cb.shape[0]))
         return segment_distance(a0[i][:, None], a1[i][:, None], b0[j][None], b1[j][None])[0].min()
 
-    distance = jax.vmap(between)(i, j).min()
-    if keep >= flat.size:
-        return distance, jnp.array(True)
-    return distance, -bounds[keep] >= distance
+    best = jnp.argmin(lower)
+    upper = between(best)
+    candidates = lower < upper
+    chosen = jnp.nonzero(candidates, size=min(keep, lower.size), fill_value=best)[0]
+    distance = jnp.minimum(upper, jax.vmap(between)(chosen).min())
+    return distance, jnp.sum(candidates) <= keep
 
 
 @functools.partial(jax.jit, static_argnames=("run", "keep"))
-def _distances(a, b, *, run=8, keep=64):
+def _distances(a, b, *, run=8, keep=32):
     return jax.vmap(lambda a, b: _polyline_distance(a, b, run, keep))(a, b)
 
 
@@ -73,12 +78,24 @@ def _exhaustive(a, b):
 
 def polyline_distances(a, b) -> np.ndarray:
     """Smallest distances between polylines ``a (N, k, 3)`` and ``b (N, k', 3)`` (m),
-    ``(N,)``: exact (the broad phase's leftovers get the exhaustive search)."""
+    ``(N,)``: exact. The broad phase's leftovers get a second pass with eight times
+    the narrow phase, and what is left after it the exhaustive search."""
     a, b = jnp.asarray(a, jnp.float64), jnp.asarray(b, jnp.float64)
     if a.shape[0] == 0:
         return np.zeros(0)
-    distance, exact = (np.array(x) for x in _distances(a, b))
-    for n in np.flatnonzero(~exact):
+    total = a.shape[0]
+    size = -(-total // worker_count())  # as many chunks as threads: XLA uses about a core
+    distance, exact = map_padded(_distances, total, size, a, b, kernel="polyline distance")
+    distance = np.array(distance)
+    left = np.flatnonzero(~exact)
+    if left.size:
+        padded = np.resize(left, 1 << int(left.size - 1).bit_length())  # few shapes
+        again, exact = (
+            np.array(x)[: left.size] for x in _distances(a[padded], b[padded], keep=128)
+        )
+        distance[left] = again
+        left = left[~exact]
+    for n in left:
         distance[n] = float(_exhaustive(a[n], b[n]))
     return distance
 

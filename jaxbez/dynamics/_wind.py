@@ -200,32 +200,43 @@ def turbulence(
 
 @functools.partial(jax.jit, static_argnums=(1, 2))
 def _draw(key, shape, count, step, airspeed, length, sigma):
-    keys = jax.random.split(key, 3)
-    # Longitudinal: an Ornstein-Uhlenbeck process (first-order filter).
+    # One recursion for the three filters: the longitudinal one an Ornstein-Uhlenbeck
+    # process (first order), the transverse ones second order. The white noise is
+    # drawn in single precision (it is noise: half the time of double precision) and
+    # the recursion runs in double.
+    white = jax.random.normal(key, (count, *shape, 5), jnp.float32).astype(jnp.float64)
     decay = jnp.exp(-airspeed * step / length[0])
-    white = jax.random.normal(keys[0], (*shape, count))
-    first = white[..., 0]
+    filters = [_transverse_filter(length[k], airspeed, step) for k in (1, 2)]
+    start = (
+        white[0, ..., 0],
+        *(
+            white[0, ..., 1 + 2 * k : 3 + 2 * k] @ jnp.linalg.cholesky(f[2]).T
+            for k, f in enumerate(filters)
+        ),
+    )
 
-    def longitudinal(state, noise):
-        state = decay * state + jnp.sqrt(1 - decay**2) * noise
-        return state, state
+    def second_order(x, noise, matrix, factor):  # x @ matrix.T + noise @ factor.T
+        return jnp.stack(
+            [
+                matrix[i, 0] * x[..., 0]
+                + matrix[i, 1] * x[..., 1]
+                + factor[i, 0] * noise[..., 0]
+                + factor[i, 1] * noise[..., 1]
+                for i in range(2)
+            ],
+            -1,
+        )
 
-    _, rest = jax.lax.scan(longitudinal, first, jnp.moveaxis(white[..., 1:], -1, 0))
-    u = jnp.concatenate([first[None], rest], axis=0)
+    def advance(state, noise):
+        u, v, w = state
+        u = decay * u + jnp.sqrt(1 - decay**2) * noise[..., 0]
+        v = second_order(v, noise[..., 1:3], filters[0][0], filters[0][1])
+        w = second_order(w, noise[..., 3:5], filters[1][0], filters[1][1])
+        return (u, v, w), (u, v, w)
 
-    def transverse(k, length):
-        transition, factor, covariance, output = _transverse_filter(length, airspeed, step)
-        white = jax.random.normal(k, (count, *shape, 2))
-        start = white[0] @ jnp.linalg.cholesky(covariance).T
-
-        def advance(state, noise):
-            state = state @ transition.T + noise @ factor.T
-            return state, state
-
-        _, states = jax.lax.scan(advance, start, white[1:])
-        return jnp.concatenate([start[None], states], axis=0) @ output
-
-    v = transverse(keys[1], length[1])
-    w = transverse(keys[2], length[2])
+    _, (u, v, w) = jax.lax.scan(advance, start, white[1:])
+    u = jnp.concatenate([start[0][None], u])
+    v = jnp.concatenate([start[1][None], v]) @ filters[0][3]
+    w = jnp.concatenate([start[2][None], w]) @ filters[1][3]
     unit = jnp.stack([u, v, w], axis=-1)  # (count, *shape, 3), unit variance
     return jnp.moveaxis(unit, 0, -2) * sigma
