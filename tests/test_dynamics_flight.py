@@ -66,6 +66,33 @@ def test_a_third_order_solver_flies_within_millimetres_of_tsit5():
     assert 1e-7 < error < 5e-3
 
 
+def test_flights_of_different_durations_share_one_clock_as_if_flown_alone():
+    # Two plans of 200 s and 150 s in one batch: one normalised clock, each flight's
+    # own time and gusts (read by a gather); alone, each has its duration for the batch
+    # (the gusts read by one index). The same flights to round-off.
+    durations = np.array([200.0, 150.0])
+    ctrl = jnp.asarray(np.stack([s_turn(T) for T in durations]))
+    gusts = 1.5 * jax.random.normal(jax.random.key(5), (2, 402, 3))
+    wind = jnp.array([[0.0, 3.0, 0.0], [2.0, 0.0, 0.0]])
+    fractions = jnp.linspace(0.0, 1.0, 51)
+    common = (fractions, 0.5, 400, Autopilot(), AEROSONDE, diffrax.Tsit5())
+    together, planned = _closed_loop._fly_batch_compiled(
+        ctrl, jnp.asarray(durations), wind, gusts, jnp.zeros((2, 6)), *common
+    )
+    for k, duration in enumerate(durations):
+        alone, alone_planned = _closed_loop._fly_batch_compiled(
+            ctrl[k : k + 1],
+            jnp.asarray(duration),
+            wind[k : k + 1],
+            gusts[k : k + 1],
+            jnp.zeros((1, 6)),
+            *common,
+        )
+        np.testing.assert_allclose(together.position[k], alone.position[0], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(planned[k], alone_planned[0], rtol=0, atol=1e-8)
+    assert float(jnp.max(jnp.abs(together.position - planned))) > 1.0  # the gusts act
+
+
 def free_flight(load, bank, duration=60.0, step=0.05):
     """The point mass with thrust equal to drag (no work but the lift's and gravity's)
     under a constant load factor and bank, in still air, through the simulator's own

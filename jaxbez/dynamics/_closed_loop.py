@@ -197,10 +197,10 @@ def _integrate(commands, wind, y0, lanes, fractions, steps, airframe, solver):
     ``fractions (k,)`` of each flight's duration.
 
     The flights of a batch are one system in the normalised time ``s = t / T`` (each
-    lane's ``T`` is ``lanes["duration"] (N,)``; ``lane`` is one row of the pytree
-    ``lanes``), integrated by the diffrax ``solver`` in ``steps`` constant steps of
-    ``T / steps``: one step count and one clock for the batch, however long each
-    flight is."""
+    lane's ``T`` is ``lanes["duration"]``, ``(N,)`` or ``()``; ``lane`` is one row of
+    the pytree ``lanes``, `_lane_axes`), integrated by the diffrax ``solver`` in
+    ``steps`` constant steps of ``T / steps``: one step count and one clock for the
+    batch, however long each flight is."""
     import diffrax
 
     def field(s, y, lanes):
@@ -211,7 +211,7 @@ def _integrate(commands, wind, y0, lanes, fractions, steps, airframe, solver):
             acceleration = _acceleration(v, wind(t, v, lane), thrust, load, bank, airframe)
             return lane["duration"] * jnp.concatenate([v, acceleration])
 
-        return jax.vmap(one)(y, lanes)
+        return jax.vmap(one, in_axes=(0, _lane_axes(lanes)))(y, lanes)
 
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(field),
@@ -237,6 +237,13 @@ def _reference(lane, s):
 _PLAN = ("position", "velocity", "acceleration")
 
 
+def _lane_axes(lanes):
+    """The ``vmap`` axes of a batch's ``lanes``: a field of shape ``()`` is shared (a
+    common duration makes the time, hence the gusts' index, one for the batch: a slice
+    instead of a gather)."""
+    return jax.tree.map(lambda x: None if jnp.ndim(x) == 0 else 0, lanes)
+
+
 def _fly_batch(
     ctrl,
     duration,
@@ -250,14 +257,21 @@ def _fly_batch(
     airframe,
     solver,
 ):
-    """Flights ``(N,)`` of plans ``ctrl (N, n+1, 3)`` lasting ``duration (N,)`` in the
+    """Flights ``(N,)`` of plans ``ctrl (N, n+1, 3)`` lasting ``duration (N,)`` (or ``()``,
+    one for all) in the
     mean winds ``(N, 3)`` and gusts ``(N, k_g, 3)`` sampled every ``step`` seconds, from
     ``start_error (N, 6)``: ``(Trajectory (N, k), planned positions (N, k, 3))`` at the
     ``fractions (k,)`` of each duration."""
+    per_lane = None if jnp.ndim(duration) == 0 else 0
     lanes = {
         "position": ctrl,
-        "velocity": jax.vmap(lambda c, T: bezier.derivative(c, 1, duration=T))(ctrl, duration),
-        "acceleration": jax.vmap(lambda c, T: bezier.derivative(c, 2, duration=T))(ctrl, duration),
+        **{
+            name: jax.vmap(
+                lambda c, T, order=order: bezier.derivative(c, order, duration=T),
+                in_axes=(0, per_lane),
+            )(ctrl, duration)
+            for order, name in ((1, "velocity"), (2, "acceleration"))
+        },
         "duration": duration,
         "wind": mean_wind,
         "gusts": gusts,
@@ -274,7 +288,8 @@ def _fly_batch(
         p0, v0, _ = _reference(lane, jnp.zeros(()))
         return jnp.concatenate([p0, v0]) + error
 
-    y0 = jax.vmap(start)(lanes, start_error)
+    axes = _lane_axes(lanes)
+    y0 = jax.vmap(start, in_axes=(axes, 0))(lanes, start_error)
     ys = _integrate(commands, wind, y0, lanes, fractions, steps, airframe, solver)
 
     def record(s, y, lane):
@@ -302,7 +317,7 @@ def _fly_batch(
         return trajectory, reference[0]
 
     over_times = jax.vmap(record, in_axes=(0, 0, None))
-    return jax.vmap(over_times, in_axes=(None, 0, 0))(fractions, ys, lanes)
+    return jax.vmap(over_times, in_axes=(None, 0, axes))(fractions, ys, lanes)
 
 
 def fly_path(
@@ -360,7 +375,7 @@ def fly_path(
     error = jnp.zeros(6) if start_error is None else jnp.asarray(start_error, jnp.float64)
     trajectory, planned = _fly_batch_compiled(
         jnp.asarray(ctrl, jnp.float64)[None],
-        jnp.full(1, duration),
+        jnp.asarray(duration),
         wind[None],
         gusts[None],
         error[None],

@@ -191,6 +191,7 @@ def fly(
         airframe,
         _solver(solver),
         keep_trajectories,
+        bool(np.all(duration == duration[0])),
     )
     shape = (total, m, draws)
     if not keep_trajectories:
@@ -282,8 +283,9 @@ _SUMMARY = ("position", "airspeed", "saturated")
 
 
 def _fly_all(per_flight, *args):
-    """Every flight: its `Trajectory` (if the last of ``args``, ``full``, else a dict of
-    its `_SUMMARY` fields) and planned positions, as numpy arrays.
+    """Every flight: its `Trajectory` (if ``args``' ``full``, else a dict of its
+    `_SUMMARY` fields) and planned positions, as numpy arrays (``args``: `_fly_chunk`'s
+    after the flights).
 
     XLA runs one compiled call on about one core: the flights go in padded chunks of at
     most `_CHUNK`, as many chunks as threads at least, run at once (`map_padded`)."""
@@ -294,7 +296,7 @@ def _fly_all(per_flight, *args):
     )
 
 
-@functools.partial(jax.jit, static_argnums=(2, 4, 11))
+@functools.partial(jax.jit, static_argnums=(2, 4, 11, 12))
 def _fly_chunk(
     flights,
     fractions,
@@ -308,8 +310,10 @@ def _fly_chunk(
     airframe,
     solver,
     full,
+    uniform,
 ):
-    """`_fly_all` on one chunk of flights: one system of ODEs."""
+    """`_fly_all` on one chunk of flights: one system of ODEs (``uniform``: the flights
+    all last as long as the first)."""
     from jaxbez.dynamics._wind import _draw
 
     unit = jax.vmap(lambda key: _draw(key, (), count, step, nominal, length, jnp.ones(3)))(
@@ -317,7 +321,7 @@ def _fly_chunk(
     )
     trajectory, planned = _fly_batch(
         flights["ctrl"],
-        flights["duration"],
+        flights["duration"][0] if uniform else flights["duration"],
         flights["wind"],
         unit * sigma,
         flights["error"],
