@@ -11,7 +11,7 @@ import pytest
 
 import jaxbez
 from jaxbez import dynamics, scenarios
-from jaxbez.dynamics import AEROSONDE, Autopilot, _closed_loop
+from jaxbez.dynamics import AEROSONDE, Autopilot, _autopilot, _closed_loop
 
 
 def s_turn(duration=200.0, speed=25.0):
@@ -100,7 +100,7 @@ def free_flight(load, bank, duration=60.0, step=0.05):
     times = jnp.linspace(0.0, duration, 121)
 
     def commands(s, t, p, v, lane):
-        thrust = _closed_loop._drag(jnp.sqrt(v @ v), load, AEROSONDE)
+        thrust = _autopilot._drag(jnp.sqrt(v @ v), load, AEROSONDE)
         return thrust, load, (jnp.cos(bank), jnp.sin(bank))
 
     y0 = jnp.array([0.0, 0.0, 100.0, 25.0, 0.0, 5.0])

@@ -27,12 +27,14 @@ the path needs.
   [`flight_frame`][jaxbez.dynamics.flight_frame], the results as tables.
 
 The private modules: ``_inverse`` (the model), ``_planned`` (solved batches, tables) and
-``_wind`` (turbulence), ``_closed_loop`` (one vehicle's flight), ``_separation``
+``_wind`` (turbulence), ``_autopilot`` (the tracking law and the point mass it commands),
+``_closed_loop`` (a batch of flights integrated as one system), ``_separation``
 (distances between flown paths), ``_flight`` (the batched Monte Carlo) and ``_tables``
 (its tables).
 """
 
-from jaxbez.dynamics._closed_loop import Autopilot, Trajectory, fly_path
+from jaxbez.dynamics._autopilot import Autopilot
+from jaxbez.dynamics._closed_loop import Trajectory, fly_path
 from jaxbez.dynamics._flight import Flight, fly
 from jaxbez.dynamics._inverse import (
     AEROSONDE,

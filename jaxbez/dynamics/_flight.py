@@ -15,8 +15,8 @@ import numpy as np
 from jaxbez._chunks import map_padded
 from jaxbez._threads import worker_count
 from jaxbez.distance import pair_indices, pairwise_min_distance
+from jaxbez.dynamics._autopilot import Autopilot
 from jaxbez.dynamics._closed_loop import (
-    Autopilot,
     Trajectory,
     _fly_batch,
     _solver,
@@ -144,26 +144,14 @@ def fly(
         raise TypeError(f"solution must be a jaxbez Solution; got {type(solution).__name__}.")
     ctrl, success = _paths(scenarios, solution)
     autopilot = Autopilot() if autopilot is None else autopilot
-    if isinstance(draws, bool) or not isinstance(draws, int | np.integer) or draws < 1:
-        raise ValueError(f"draws must be a positive int; got {draws!r}.")
-    draws = int(draws)
-    step = float(step)
-    interval = step if gust_interval is None else float(gust_interval)
-    if not (math.isfinite(step) and step > 0 and math.isfinite(interval) and interval > 0):
-        raise ValueError(
-            f"step and gust_interval must be finite and > 0 (s); got {step!r}, {gust_interval!r}."
-        )
+    draws, step, interval, rate = _checked_options(draws, step, gust_interval, rate)
     total, m = ctrl.shape[:2]
     finite = np.all(np.isfinite(ctrl), axis=(1, 2, 3))
     if not finite.any():
         raise ValueError("no scenario of the solution has finite paths to fly.")
     ctrl = _as_3d(np.where(finite[:, None, None, None], ctrl, ctrl[np.argmax(finite)]))
     duration = np.asarray(scenarios.duration)
-    rate = float(rate)
-    if not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f"rate must be a finite number of samples per second > 0; got {rate!r}.")
     fractions = np.linspace(0.0, 1.0, math.ceil(rate * float(duration.max()) - 1e-9) + 1)
-    times = duration[:, None] * fractions
     mean_wind = _wind(wind, total, scenarios.dim)[:, 0]  # (B, 3)
     errors = np.zeros((total, m, 6)) if start_error is None else np.asarray(start_error, float)
     errors = np.broadcast_to(errors, (total, m, 6))
@@ -176,12 +164,10 @@ def fly(
     nominal = float(
         np.mean((np.asarray(scenarios.min_speed) + np.asarray(scenarios.max_speed)) / 2)
     )
-    per_flight = _per_flight(ctrl, duration, mean_wind, errors, draws, seed)
-    gust_samples = math.ceil(float(duration.max()) / interval) + 2
     trajectory, planned = _fly_all(
-        per_flight,
+        _per_flight(ctrl, duration, mean_wind, errors, draws, seed),
         fractions,
-        gust_samples,
+        math.ceil(float(duration.max()) / interval) + 2,  # gust samples
         interval,
         _step_count(float(duration.max()), step),
         nominal,
@@ -193,9 +179,36 @@ def fly(
         keep_trajectories,
         bool(np.all(duration == duration[0])),
     )
-    shape = (total, m, draws)
     if not keep_trajectories:
         trajectory = Trajectory(**{name: trajectory.get(name) for name in Trajectory._fields})
+    return _flight(
+        scenarios, ctrl, finite, success, fractions, draws, trajectory, planned, keep_trajectories
+    )
+
+
+def _checked_options(draws, step, gust_interval, rate) -> tuple[int, float, float, float]:
+    """``draws``, ``step``, the gust interval and ``rate``, checked (ValueError)."""
+    if isinstance(draws, bool) or not isinstance(draws, int | np.integer) or draws < 1:
+        raise ValueError(f"draws must be a positive int; got {draws!r}.")
+    step = float(step)
+    interval = step if gust_interval is None else float(gust_interval)
+    if not (math.isfinite(step) and step > 0 and math.isfinite(interval) and interval > 0):
+        raise ValueError(
+            f"step and gust_interval must be finite and > 0 (s); got {step!r}, {gust_interval!r}."
+        )
+    rate = float(rate)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate must be a finite number of samples per second > 0; got {rate!r}.")
+    return int(draws), step, interval, rate
+
+
+def _flight(
+    scenarios, ctrl, finite, success, fractions, draws, trajectory, planned, keep_trajectories
+) -> Flight:
+    """The `Flight` of the flown ``trajectory`` (flat over ``B m D``) against the
+    ``planned`` positions; NaN (False) for the scenarios that were not flown."""
+    total, m = ctrl.shape[:2]
+    shape = (total, m, draws)
     flown = np.asarray(trajectory.position).reshape(*shape, -1, 3)
     planned = np.asarray(planned).reshape(*shape, -1, 3)[:, :, 0]  # (B, m, k, 3)
     deviation = np.linalg.norm(flown - planned[:, :, None], axis=-1)
@@ -203,7 +216,7 @@ def fly(
     distances = _pair_distances(ctrl, flown, planned)
     saturated = np.asarray(trajectory.saturated).reshape(*shape, -1)
 
-    def flown_only(x):  # NaN (False) for the scenarios that were not flown
+    def flown_only(x):
         x = np.asarray(x)
         where = finite.reshape(-1, *[1] * (x.ndim - 1))
         return np.where(where, x, False if x.dtype == bool else np.nan)
@@ -212,7 +225,7 @@ def fly(
     kept = separation >= np.asarray(scenarios.min_separation)[:, None]
     ok = finite if success is None else finite & success
     return Flight(
-        times=times,
+        times=np.asarray(scenarios.duration)[:, None] * fractions,
         trajectory=(
             jax.tree.map(
                 lambda x: flown_only(np.asarray(x).reshape(*shape, *x.shape[1:])), trajectory
