@@ -267,12 +267,17 @@ def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
         flight.kept[:3], flight.flown_separation[:3] >= np.asarray(scen.min_separation)[:3, None]
     )
     assert np.all(flight.closest_approach[:3] >= flight.flown_distance[:3] - 1.0)
+    temporal = jaxbez.distance.closest_approach(ctrl[b, i[p]], ctrl[b, j[p]]).lower
+    assert flight.planned_closest_approach[b, p] == pytest.approx(float(temporal), rel=1e-12)
     # The tables: one separation row per scenario and draw, one trajectory row per
     # flight and output time.
     rows = dynamics.separation_frame(scen, solution, flight)
     assert tuple(rows.columns) == dynamics.SEPARATION_COLUMNS and len(rows) == 4 * 2
     np.testing.assert_allclose(rows.flown_separation, flight.flown_separation.ravel())
     np.testing.assert_allclose(rows.loss, rows.planned_separation - rows.flown_separation)
+    np.testing.assert_allclose(
+        rows.planned_closest_approach, np.repeat(flight.planned_closest_approach.min(1), 2)
+    )
     np.testing.assert_array_equal(rows.kept, flight.kept.ravel())
     frame = dynamics.flight_frame(scen, solution, flight)
     assert tuple(frame.columns) == dynamics.FLIGHT_COLUMNS and len(frame) == 4 * 3 * 2 * k
@@ -290,6 +295,12 @@ def test_fly_batches_every_vehicle_and_draw_as_fly_path_does():
     np.testing.assert_allclose(
         calm.flown_distance[:3], np.repeat(calm.planned_distance[:3, :, None], 2, 2), atol=1e-5
     )
+    # In calm air the vehicles pass each other as planned: the flown closest approach,
+    # linear in time between the 1 Hz samples, departs from the plan's by at most the
+    # chord's sag, (relative acceleration) (1 s)^2 / 8.
+    gap = calm.closest_approach[:3] - calm.planned_closest_approach[:3, :, None]
+    sag = 2.0 * np.asarray(scen.max_accel)[:3, None, None] / 8.0
+    assert np.all(np.abs(gap) <= sag)
     success = np.asarray(solution.success)[:3]
     assert calm.kept[:3][success].all() and np.all(calm.kept_share[:3][success] == 1.0)
     # Bad input.

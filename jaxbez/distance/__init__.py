@@ -19,6 +19,12 @@ Three tools for the path-to-path separation ``min over (s, t) |a(s) - b(t)|``:
 * [`paper_min_distance`][jaxbez.distance.paper_min_distance] -- the paper's procedure (Section
   III-B), kept for comparison: neither exact nor a bound.
 
+And one tool for the closest approach *at the same instant*, ``min over s |a(s) - b(s)|``
+of two paths of one duration (the temporal separation, never below the spatial one):
+
+* [`closest_approach`][jaxbez.distance.closest_approach] -- a **certified** enclosure from the
+  Bernstein coefficients of ``|a(s) - b(s)|^2``.
+
 Shapes: curves ``a (..., n+1, d)`` and ``b (..., m+1, d)`` (degrees may differ, batch
 axes broadcast); distances in the unit of the control points (metres for paths).
 The algorithms and their bounds are written up in ``docs/distance.md``.
@@ -26,8 +32,9 @@ The algorithms and their bounds are written up in ``docs/distance.md``.
 The package's modules, from the bottom: `segments` (segment
 geometry), `pairs` (vehicle pairs),
 `branch_and_bound`, `separation`,
-`tracking` (local minima and the solver's trackers) and
-`paper_procedure`. The names below are re-exported from them.
+`tracking` (local minima and the solver's trackers),
+`paper_procedure` and `temporal` (the closest approach at the same instant). The
+names below are re-exported from them.
 """
 
 from jaxbez.distance.branch_and_bound import DistanceResult, min_distance, pairwise_min_distance
@@ -42,15 +49,19 @@ from jaxbez.distance.separation import (
     separation,
     separation_margin,
 )
+from jaxbez.distance.temporal import ApproachResult, closest_approach, pairwise_closest_approach
 from jaxbez.distance.tracking import local_min_distance
 
 __all__ = [
+    "ApproachResult",
     "DistanceResult",
     "certified_separation",
+    "closest_approach",
     "local_min_distance",
     "min_distance",
     "pair_indices",
     "pairwise_certified_separation",
+    "pairwise_closest_approach",
     "pairwise_min_distance",
     "pairwise_separation",
     "paper_min_distance",

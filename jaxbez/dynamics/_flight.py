@@ -14,7 +14,7 @@ import numpy as np
 
 from jaxbez._chunks import map_padded
 from jaxbez._threads import worker_count
-from jaxbez.distance import pair_indices, pairwise_min_distance
+from jaxbez.distance import pair_indices, pairwise_closest_approach, pairwise_min_distance
 from jaxbez.dynamics._autopilot import Autopilot
 from jaxbez.dynamics._closed_loop import (
     Trajectory,
@@ -49,7 +49,10 @@ class Flight(NamedTuple):
         flown_distance: ``(B, P, D)`` each pair's smallest flown spatial distance (m):
             between the flown paths through the output positions, with the error of
             that sampling corrected by the plan's (``docs/dynamics.md``).
-        closest_approach: ``(B, P, D)`` each pair's smallest distance at the same
+        planned_closest_approach: ``(B, P)`` each pair's planned smallest distance at
+            the same instant (the temporal separation of the plans), a certified lower
+            bound (m).
+        closest_approach: ``(B, P, D)`` each pair's smallest flown distance at the same
             instant (m), linear in time between output times.
         flown_separation: ``(B, D)`` the smallest ``flown_distance`` over the pairs.
         kept: ``(B, D)`` ``flown_separation >= min_separation``.
@@ -69,6 +72,7 @@ class Flight(NamedTuple):
     rms_deviation: np.ndarray
     planned_distance: np.ndarray
     flown_distance: np.ndarray
+    planned_closest_approach: np.ndarray
     closest_approach: np.ndarray
     flown_separation: np.ndarray
     kept: np.ndarray
@@ -258,7 +262,7 @@ def _per_flight(ctrl, duration, mean_wind, errors, draws, seed) -> dict:
 
 
 def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:
-    """The pairs' planned, flown and closest-approach distances (m).
+    """The pairs' planned and flown distances and closest approaches (m).
 
     The flown distance is the distance between the flown polylines through the output
     positions, less that between the planned polylines, plus the plan's certified
@@ -272,6 +276,7 @@ def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:
         return {
             "planned_distance": np.zeros((total, 0)),
             "flown_distance": empty,
+            "planned_closest_approach": np.zeros((total, 0)),
             "closest_approach": empty,
         }
     certified = np.asarray(pairwise_min_distance(ctrl).lower)  # (B, P)
@@ -285,6 +290,7 @@ def _pair_distances(ctrl, flown, planned) -> dict[str, np.ndarray]:
     return {
         "planned_distance": certified,
         "flown_distance": np.moveaxis(flown_polyline, 1, 2) + shift,
+        "planned_closest_approach": np.asarray(pairwise_closest_approach(ctrl).lower),
         "closest_approach": np.moveaxis(
             closest_approaches(a, b).reshape(total, draws, pairs), 1, 2
         ),

@@ -23,6 +23,7 @@ SEPARATION_COLUMNS = (
     "loss",
     "kept",
     "closest_pair",
+    "planned_closest_approach",
     "closest_approach",
     "max_deviation",
     "rms_deviation",
@@ -80,10 +81,12 @@ def separation_frame(scenarios: Scenario, solution, flight: Flight):
         distance over the pairs, m), ``loss`` (planned less flown, m), ``kept``
         (flown ``>= E_min``), ``closest_pair`` (the index of the pair of the
         smallest flown distance, ``-1`` with fewer than two vehicles),
-        ``closest_approach`` (the smallest distance at the same instant over the
-        pairs, m), and over the vehicles the largest ``max_deviation`` and
-        ``rms_deviation`` (m), ``saturated`` (share of the output times) and the
-        lowest ``min_airspeed`` (m/s).
+        ``planned_closest_approach`` (the plans' smallest distance at the same instant
+        over the pairs, a certified lower bound, m), ``closest_approach`` (the
+        smallest flown distance at the same instant over the pairs, m), and over the
+        vehicles the largest ``max_deviation`` and ``rms_deviation`` (m),
+        ``saturated`` (share of the output times) and the lowest ``min_airspeed``
+        (m/s).
         Rows of scenarios whose plan is not a success are there, with their
         ``success`` False; select ``frame[frame.success]`` for the study of
         certified plans.
@@ -115,6 +118,9 @@ def separation_frame(scenarios: Scenario, solution, flight: Flight):
             "loss": (planned[:, None] - flight.flown_separation).ravel(),
             "kept": flight.kept.ravel(),
             "closest_pair": closest.ravel(),
+            "planned_closest_approach": per_draw(
+                flight.planned_closest_approach.min(1) if pairs else np.full(total, np.inf)
+            ),
             "closest_approach": (
                 flight.closest_approach.min(1) if pairs else np.full((total, draws), np.inf)
             ).ravel(),
