@@ -71,8 +71,19 @@ def _interval(k, n):
 
 
 def write_report(out: pathlib.Path, result: PaperResult, *, writing_s: float = 0.0) -> pathlib.Path:
-    cfg, runs, total = result.config, result.runs, result.config.runs
-    paper_rate = 1 - PAPER_FAILURE_RATE
+    """Write ``out/report.md``: the experiment's command and machine, the success rates
+    against the paper's, what reproduced, the agreement between the solvers, the counts,
+    the failure causes and the figures.
+
+    Args:
+        out: the output folder (it exists).
+        result: the experiment's `PaperResult`.
+        writing_s: the time spent writing the other files (s), for the header.
+
+    Returns:
+        The path of the report.
+    """
+    cfg = result.config
     lines = [
         "# The paper's experiment, reproduced",
         "",
@@ -86,6 +97,33 @@ def write_report(out: pathlib.Path, result: PaperResult, *, writing_s: float = 0
         "accepts its paths; 'converged' is the optimiser's own exit status (what the "
         "paper's fmincon reported).",
         "",
+    ]
+    lines += _success_section(result)
+    lines += _reproduction_section(result)
+    lines += _agreement_section(result)
+    lines += _counts_section(result)
+    lines += _causes_section(result)
+    lines += [
+        "## Figures",
+        "",
+        "![iterations](iterations.png)",
+        "![success rates](success_rates.png)",
+        "![failure causes](failure_causes.png)",
+        "![clearance](clearance.png)",
+        "![paths](paths_3d.png)",
+        "![control points](control_points.png)",
+        "",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _success_section(result: PaperResult) -> list[str]:
+    """Each solver's verified successes against the paper's rate, and the restart."""
+    cfg, runs, total = result.config, result.runs, result.config.runs
+    paper_rate = 1 - PAPER_FAILURE_RATE
+    lines = [
         "## Success rates",
         "",
         "| solver | verified successes | rate | 95 % Wilson interval | paper's 87.6 % inside? "
@@ -115,24 +153,7 @@ def write_report(out: pathlib.Path, result: PaperResult, *, writing_s: float = 0
         + ".",
         "",
     ]
-    lines += _reproduction_section(result)
-    lines += _agreement_section(result)
-    lines += _counts_section(result)
-    lines += _causes_section(result)
-    lines += [
-        "## Figures",
-        "",
-        "![iterations](iterations.png)",
-        "![success rates](success_rates.png)",
-        "![failure causes](failure_causes.png)",
-        "![clearance](clearance.png)",
-        "![paths](paths_3d.png)",
-        "![control points](control_points.png)",
-        "",
-    ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return lines
 
 
 def _reproduction_section(result: PaperResult) -> list[str]:
