@@ -149,6 +149,7 @@ EXAMPLE_PAGES = [
     "docs/sweeps.md",
     "docs/plotting.md",
     "docs/dynamics.md",
+    "docs/reference.md",
 ]
 
 
@@ -173,7 +174,8 @@ def test_every_python_example_of_the_user_pages_is_run_by_a_test():
 @ON_ONE_WORKER
 @pytest.mark.parametrize("page", EXAMPLE_PAGES)
 def test_a_pages_python_examples_run_as_written(page, tmp_path, monkeypatch):
-    """Every ``python`` block of the page, as written, in a fresh directory."""
+    """Every ``python`` block of the page, as written, in a fresh directory, as a script
+    runs (``__name__`` is ``"__main__"``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -182,7 +184,7 @@ def test_a_pages_python_examples_run_as_written(page, tmp_path, monkeypatch):
     blocks = _python_blocks(ROOT / page)
     assert blocks
     monkeypatch.chdir(tmp_path)
-    namespace: dict = {"__name__": "__docs_example__"}
+    namespace: dict = {"__name__": "__main__"}
     try:
         for k, block in enumerate(blocks):
             exec(compile(block, f"{page} (block {k + 1})", "exec"), namespace)

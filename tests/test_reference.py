@@ -68,6 +68,28 @@ def test_batch_on_two_processes_returns_each_scenario_its_own_result():
     assert len({float(r.cost) for r in pooled}) == 3  # three different scenarios
 
 
+@pytest.mark.slow
+def test_a_dead_worker_raises_instead_of_hanging(tmp_path):
+    # A script without the main guard: every spawned worker imports it again and dies
+    # starting its own batch. The batch must stop with an error that says why.
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import jaxbez\n"
+        "from jaxbez import reference\n"
+        "scen = jaxbez.scenarios.generate(9, 2, 'paper')\n"
+        "reference.solve_scipy_batch(scen, processes=2, progress=False)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert done.returncode != 0
+    assert "a worker process of the reference batch died" in done.stderr
+    assert "__main__" in done.stderr
+
+
 def test_bad_method_raises():
     with pytest.raises(ValueError, match="method"):
         solve_scipy(single_vehicle()[0], method="COBYLA")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import multiprocessing
 import os
@@ -45,6 +46,34 @@ def _worker(args):
         one = jax.tree.map(lambda x, k=k: x[k], batch)
         out.append(solve_reference(one, method=method, config=config, **options))
     return indices, out
+
+
+def _in_processes(tasks, processes):
+    """`_worker`'s results on ``processes`` spawned processes, as they finish.
+
+    A worker that dies (a crash, or a script that starts the batch at import, which
+    every spawned process re-imports) raises a clear error here instead of leaving the
+    batch waiting forever, as a `multiprocessing.Pool` would."""
+    context = multiprocessing.get_context("spawn")
+    with (
+        _single_threaded_children(),
+        concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool,
+    ):
+        futures = [pool.submit(_worker, task) for task in tasks]
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                yield future.result()
+        except concurrent.futures.process.BrokenProcessPool as err:
+            raise RuntimeError(
+                "a worker process of the reference batch died (its error, if any, is "
+                "printed above). A script that calls solve_scipy_batch (or jaxbez.paper, "
+                "jaxbez.testing's references) with processes > 1 must do so under "
+                '`if __name__ == "__main__":`, since each spawned worker imports the '
+                "script again; or pass processes=1."
+            ) from err
+        finally:
+            for future in futures:
+                future.cancel()
 
 
 @contextlib.contextmanager
@@ -129,13 +158,11 @@ def solve_scipy_batch(
                 if bar is not None:
                     bar.update(len(indices))
         else:
-            context = multiprocessing.get_context("spawn")
-            with _single_threaded_children(), context.Pool(processes) as pool:
-                for indices, out in pool.imap_unordered(_worker, tasks):
-                    for k, r in zip(indices, out, strict=True):
-                        results[k] = r
-                    if bar is not None:
-                        bar.update(len(indices))
+            for indices, out in _in_processes(tasks, processes):
+                for k, r in zip(indices, out, strict=True):
+                    results[k] = r
+                if bar is not None:
+                    bar.update(len(indices))
     finally:
         if bar is not None:
             bar.close()
