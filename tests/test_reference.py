@@ -90,6 +90,28 @@ def test_a_dead_worker_raises_instead_of_hanging(tmp_path):
     assert "__main__" in done.stderr
 
 
+@pytest.mark.slow
+def test_the_workers_compile_into_this_processs_cache(tmp_path):
+    import jaxbez
+
+    scen = scenarios.generate(9, 2, "paper")
+    names = (
+        "jax_compilation_cache_dir",
+        "jax_persistent_cache_min_compile_time_secs",
+        "jax_persistent_cache_min_entry_size_bytes",
+        "jax_compilation_cache_max_size",
+    )
+    saved = {name: getattr(jax.config, name) for name in names}
+    try:
+        cache = jaxbez.enable_compilation_cache(tmp_path / "cache")
+        assert not any(cache.iterdir())
+        solve_scipy_batch(scen, processes=2, progress=False)
+    finally:
+        for name, value in saved.items():
+            jax.config.update(name, value)
+    assert any(cache.iterdir())  # the workers' compilations, written there
+
+
 def test_bad_method_raises():
     with pytest.raises(ValueError, match="method"):
         solve_scipy(single_vehicle()[0], method="COBYLA")

@@ -10,6 +10,7 @@ import os
 import jax
 import numpy as np
 
+from jaxbez._cache import ENVIRONMENT_VARIABLE, compilation_cache_directory
 from jaxbez.reference._common import ReferenceResult
 from jaxbez.reference._ipopt import solve_ipopt
 from jaxbez.reference._scipy import SCIPY_METHODS, solve_scipy
@@ -78,12 +79,14 @@ def _in_processes(tasks, processes):
 
 @contextlib.contextmanager
 def _single_threaded_children():
-    """Environment for worker processes: one XLA/BLAS thread each.
+    """Environment for worker processes: one XLA/BLAS thread each, and this process's
+    compilation cache (if any), so that the workers compile once per machine.
 
     Each worker is one process per core; XLA's default intra-op thread pool (one
     thread per core in every process) oversubscribes the machine: two default workers
     on two cores were slower than one process.
     """
+    cache = compilation_cache_directory()
     changes = {
         "XLA_FLAGS": (
             os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
@@ -92,6 +95,7 @@ def _single_threaded_children():
         "OMP_NUM_THREADS": "1",
         "OPENBLAS_NUM_THREADS": "1",
         "MKL_NUM_THREADS": "1",
+        **({ENVIRONMENT_VARIABLE: str(cache)} if cache is not None else {}),
     }
     saved = {name: os.environ.get(name) for name in changes}
     os.environ.update(changes)
