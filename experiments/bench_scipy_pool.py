@@ -30,15 +30,15 @@ def main(argv=None) -> None:
     if args.default_threads:
         variants.append(("2 default-threaded workers", 2, contextlib.nullcontext))
     for label, processes, environment in variants:
-        saved = _batch._single_threaded_children
+        saved = _batch._worker_environment
         if environment is not None:
-            _batch._single_threaded_children = environment
+            _batch._worker_environment = environment
         try:
             start = time.perf_counter()
             results = reference.solve_scipy_batch(scen, processes=processes, progress=False)
             wall = time.perf_counter() - start
         finally:
-            _batch._single_threaded_children = saved
+            _batch._worker_environment = saved
         minimisation = sum(r.time_s for r in results)
         print(
             f"{label}: {wall:.1f} s wall, {minimisation:.1f} s in the minimisations, "

@@ -166,10 +166,10 @@ def main(argv=None) -> None:
     fields["degree"] = int(fields["degree"])
     tasks = [(fields, int(k), args.maxiter, args.samples) for k in [*infeasible, *others]]
     begin = time.perf_counter()
-    from jaxbez.reference._batch import _single_threaded_children
+    from jaxbez.reference._batch import _worker_environment
 
     with (
-        _single_threaded_children(),
+        _worker_environment(),
         multiprocessing.get_context("spawn").Pool(args.processes) as pool,
     ):
         results = pool.map(solve_one, tasks, chunksize=1)

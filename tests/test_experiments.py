@@ -71,8 +71,8 @@ def test_experiment_imports_and_uses_existing_names(path):
 def test_the_check_finds_a_moved_name():
     use = "from jaxbez import reference\nreference.{}\n"
     assert missing_names(use.format("solve_scipy_batch")) == []
-    assert missing_names(use.format("_single_threaded_children")) == [
-        "jaxbez.reference._single_threaded_children (line 2)"
+    assert missing_names(use.format("_worker_environment")) == [
+        "jaxbez.reference._worker_environment (line 2)"
     ]
     assert missing_names("import jaxbez\njaxbez.solver.no_such_thing\n") == [
         "jaxbez.solver.no_such_thing (line 2)"

@@ -57,7 +57,7 @@ def _in_processes(tasks, processes):
     batch waiting forever, as a `multiprocessing.Pool` would."""
     context = multiprocessing.get_context("spawn")
     with (
-        _single_threaded_children(),
+        _worker_environment(),
         concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool,
     ):
         futures = [pool.submit(_worker, task) for task in tasks]
@@ -78,7 +78,7 @@ def _in_processes(tasks, processes):
 
 
 @contextlib.contextmanager
-def _single_threaded_children():
+def _worker_environment():
     """Environment for worker processes: one XLA/BLAS thread each, and this process's
     compilation cache (if any), so that the workers compile once per machine.
 
