@@ -1,10 +1,12 @@
-"""Host loops over pieces of a batch: padded chunks, on threads, and taking entries of a pytree."""
+"""Host loops over pieces of a batch: padded chunks, on threads, and taking entries of a pytree;
+batches padded to a few sizes, so that a kernel compiles once per size class."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jaxbez._threads import Executor, worker_count
@@ -62,3 +64,33 @@ def map_padded(
     else:
         parts = executor.map(run, chunks, kernel=kernel)
     return jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
+
+
+def padded_size(total: int) -> int:
+    """The size a batch of ``total`` rows is padded to: the next power of two, at least
+    8, so that every batch size in ``(size/2, size]`` shares one compilation."""
+    return max(8, 1 << max(total - 1, 0).bit_length())
+
+
+def padded_rows(batch, total: int):
+    """Every leaf of ``batch`` with its leading axis ``total`` padded to
+    `padded_size` by repeating row 0 (traced is fine: the padding is not
+    differentiated into, and the result is sliced back to ``total`` rows)."""
+    extra = padded_size(total) - total
+
+    def pad(x):
+        if not extra:
+            return x
+        if isinstance(x, jax.core.Tracer):  # differentiated: pad in the trace
+            return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)])
+        x = np.asarray(x)  # concrete: on the host, no operation compiled per batch size
+        return np.concatenate([x, np.repeat(x[:1], extra, axis=0)])
+
+    return jax.tree.map(pad, batch)
+
+
+def unpadded_rows(x, total: int):
+    """The first ``total`` rows (on the host when concrete: no slice compiled per size)."""
+    if isinstance(x, jax.core.Tracer):
+        return x[:total]
+    return jnp.asarray(np.asarray(x)[:total])

@@ -1,8 +1,9 @@
 """Tests of jaxbez._chunks against hand-written chunkings."""
 
+import jax
 import numpy as np
 
-from jaxbez._chunks import padded_chunks
+from jaxbez._chunks import padded_chunks, padded_rows, padded_size, unpadded_rows
 
 
 def test_padded_chunks_repeat_the_last_position():
@@ -36,3 +37,17 @@ def test_map_padded_equals_a_loop_over_chunks_on_threads():
     assert calls == [(4,)] * 3  # three chunks of one shape: one compilation
     np.testing.assert_array_equal(out["sum"], x + y)
     np.testing.assert_array_equal(out["rows"], np.stack([x, 2 * x], -1))
+
+
+def test_padded_rows_repeat_row_zero_to_a_power_of_two_and_come_back():
+    assert [padded_size(n) for n in (0, 1, 8, 9, 16, 17, 100)] == [8, 8, 8, 16, 16, 32, 128]
+    batch = {"a": np.arange(5.0), "b": np.arange(10.0).reshape(5, 2)}
+    padded = padded_rows(batch, 5)
+    assert padded["a"].shape == (8,) and padded["b"].shape == (8, 2)
+    np.testing.assert_array_equal(padded["a"], [0, 1, 2, 3, 4, 0, 0, 0])
+    np.testing.assert_array_equal(padded["b"][5:], np.repeat(batch["b"][:1], 3, 0))
+    np.testing.assert_array_equal(unpadded_rows(padded["b"], 5), batch["b"])
+    # Traced (as under differentiation): the same rows, padded in the trace.
+    traced = jax.jit(lambda x: unpadded_rows(padded_rows(x, 5) * 2.0, 5))(batch["a"])
+    np.testing.assert_array_equal(traced, 2.0 * batch["a"])
+    assert padded_rows(np.arange(8.0), 8).shape == (8,)  # already a size: no copy needed

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import problem
+from jaxbez._chunks import padded_rows, unpadded_rows
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, check_batch
 from jaxbez.solver import _lagrangian as lag
@@ -123,36 +124,6 @@ def _check_same_problem(scenarios: Scenario, solution: Solution, config: SolverC
         )
 
 
-def _padded_size(total: int) -> int:
-    """The batch size the derivative kernels compile for: the next power of two, at
-    least 8, so that every batch size in ``(size/2, size]`` shares one compilation."""
-    return max(8, 1 << max(total - 1, 0).bit_length())
-
-
-def _padded(batch, total: int):
-    """Every leaf of ``batch`` with its leading axis ``total`` padded to
-    `_padded_size` by repeating row 0 (traced is fine: the padding is not
-    differentiated into, and the result is sliced back to ``total`` rows)."""
-    extra = _padded_size(total) - total
-
-    def pad(x):
-        if not extra:
-            return x
-        if isinstance(x, jax.core.Tracer):  # differentiated: pad in the trace
-            return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)])
-        x = np.asarray(x)  # concrete: on the host, no operation compiled per batch size
-        return np.concatenate([x, np.repeat(x[:1], extra, axis=0)])
-
-    return jax.tree.map(pad, batch)
-
-
-def _unpadded(x, total: int):
-    """The first ``total`` rows (on the host when concrete: no slice compiled per size)."""
-    if isinstance(x, jax.core.Tracer):
-        return x[:total]
-    return jnp.asarray(np.asarray(x)[:total])
-
-
 def _traced(tree) -> bool:
     return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(tree))
 
@@ -212,9 +183,9 @@ def derivative_status(
     """
     cfg, constants = _checked(scenarios, solution, config)
     total = scenarios.batch_shape[0]
-    batch = _padded((scenarios, *constants, solution.success, solution.status), total)
+    batch = padded_rows((scenarios, *constants, solution.success, solution.status), total)
     with _ONE_AT_A_TIME:
-        return _unpadded(_status(cfg, max_active, *batch), total)
+        return unpadded_rows(_status(cfg, max_active, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
@@ -276,8 +247,8 @@ def optimal_cost(
     cfg, constants = _checked(scenarios, solution, config)
     cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
     total = scenarios.batch_shape[0]
-    batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
-    return _unpadded(_optimal_cost(cfg, *batch), total)
+    batch = padded_rows((scenarios, *constants, cost, solution.success, solution.status), total)
+    return unpadded_rows(_optimal_cost(cfg, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -305,10 +276,10 @@ def sensitivity(
     cfg, constants = _checked(scenarios, solution, config)
     cost = jax.lax.stop_gradient(jnp.asarray(solution.cost))
     total = scenarios.batch_shape[0]
-    batch = _padded((scenarios, *constants, cost, solution.success, solution.status), total)
+    batch = padded_rows((scenarios, *constants, cost, solution.success, solution.status), total)
     with _ONE_AT_A_TIME:
         grads = _sensitivity(cfg, *batch)  # one compiled gradient per padded size
-        return jax.tree.map(lambda x: _unpadded(x, total), grads)
+        return jax.tree.map(lambda x: unpadded_rows(x, total), grads)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -379,8 +350,8 @@ def optimal_free(
     """
     cfg, constants = _checked(scenarios, solution, config)
     total = scenarios.batch_shape[0]
-    batch = _padded((scenarios, *constants, solution.success, solution.status), total)
-    return _unpadded(_optimal_free(cfg, max_active, *batch), total)
+    batch = padded_rows((scenarios, *constants, solution.success, solution.status), total)
+    return unpadded_rows(_optimal_free(cfg, max_active, *batch), total)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
