@@ -409,3 +409,39 @@ def test_is_valid_agrees_with_validate_per_condition():
             except ValueError:
                 refused = True
             assert refused == (not valid[k]), (label, k)
+
+
+def test_separation_is_a_static_field_kept_by_every_operation(tmp_path):
+    spatial = scenarios.generate(0, 4, "paper")
+    temporal = scenarios.generate(0, 4, "paper", separation="temporal")
+    assert spatial.separation == "spatial"  # the paper's, every preset's default
+    assert temporal.separation == "temporal"
+    for name in scenarios.FIELDS:  # the kind changes no draw
+        np.testing.assert_array_equal(getattr(temporal, name), getattr(spatial, name))
+    assert temporal[1:3].separation == "temporal"
+    assert temporal.replace(duration=500.0).separation == "temporal"
+    assert spatial.replace(separation="temporal").separation == "temporal"
+    assert scenarios.concatenate([temporal, temporal]).separation == "temporal"
+    with pytest.raises(ValueError, match=r"batches\[1\] has separation spatial"):
+        scenarios.concatenate([temporal, spatial])
+    # Part of the pytree's structure: through jit and vmap, and two kinds compile apart.
+    assert jax.jit(lambda s: s)(temporal).separation == "temporal"
+    assert jax.tree.structure(temporal) != jax.tree.structure(spatial)
+    # Files: save/load, to_arrays/from_arrays and as_numpy keep it; older files
+    # without the key are spatial.
+    scenarios.save(tmp_path / "t.npz", temporal)
+    assert scenarios.load(tmp_path / "t.npz").separation == "temporal"
+    arrays = scenarios.to_arrays(temporal)
+    assert scenarios.from_arrays(arrays).separation == "temporal"
+    del arrays["separation"]
+    assert scenarios.from_arrays(arrays).separation == "spatial"
+    assert Scenario(**temporal.as_numpy()).separation == "temporal"
+
+
+@pytest.mark.parametrize("bad", ["time", 1, None, "Temporal"])
+def test_a_bad_separation_is_refused_by_name(bad):
+    fields = scenarios.generate(0, 2, "paper").as_numpy()
+    with pytest.raises(ValueError, match="separation must be one of"):
+        Scenario(**{**fields, "separation": bad})
+    with pytest.raises(ValueError, match="separation must be one of"):
+        scenarios.generate(0, 2, "paper", separation=bad)

@@ -68,7 +68,7 @@ NPZ_FIELDS = {
 _SHARED = ("min_speed", "max_speed", "max_accel", "min_separation", "radius", "centre")
 
 
-NPZ_KEYS = ("ctrl", "success", *NPZ_FIELDS.values())
+NPZ_KEYS = ("ctrl", "success", *NPZ_FIELDS.values(), "separation")
 """Every key of ``paths_<solver>.npz`` (the degree is ``ctrl``'s)."""
 
 

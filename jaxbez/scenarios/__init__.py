@@ -18,6 +18,10 @@ field                  shape             meaning
 ``centre``             ``(..., d)``      airspace sphere centre (m)
 ``radius``             ``(...)``         airspace sphere radius (m)
 ``degree``             static int        Bézier degree ``n`` (>= 4)
+``separation``         static str        ``"spatial"`` (the paper's: the paths stay
+                                         ``E_min`` apart) or ``"temporal"`` (the
+                                         vehicles stay ``E_min`` apart at every
+                                         instant)
 =====================  ================  ==========================================
 
 Building a ``Scenario`` validates it on the host (``ValueError`` naming the field and

@@ -11,8 +11,8 @@ from jaxbez.scenarios._fields import _DATA_FIELDS
 from jaxbez.scenarios._scenario import Scenario
 
 FIELDS = _DATA_FIELDS
-"""The data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order (``degree`` is
-static)."""
+"""The data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order (``degree`` and
+``separation`` are static)."""
 
 
 def to_arrays(
@@ -28,7 +28,7 @@ def to_arrays(
             broadcasts them back); written whole where they differ.
 
     Returns:
-        ``{key: array}`` for every field, plus ``"degree"``.
+        ``{key: array}`` for every field, plus ``"degree"`` and ``"separation"`` (a string).
     """
     names = {} if names is None else names
     out = {}
@@ -40,6 +40,7 @@ def to_arrays(
             value = each[0]
         out[names.get(field, field)] = value
     out["degree"] = np.asarray(scenario.degree)
+    out["separation"] = np.asarray(scenario.separation)
     return out
 
 
@@ -58,6 +59,9 @@ def from_arrays(
         names: file key of each field (default: the field names).
         degree: the curve degree, where ``arrays`` has no ``"degree"`` key.
         source: what to call ``arrays`` in error messages (e.g. a file name).
+
+    A mapping without a ``"separation"`` key (files written before scenarios had one)
+    gives spatial separation.
     """
     names = {} if names is None else names
     keys = {field: names.get(field, field) for field in FIELDS}
@@ -72,8 +76,13 @@ def from_arrays(
             degree = int(stored)
     if missing:
         raise ValueError(f"{source} lacks scenario field(s) {missing}.")
+    separation = np.asarray(arrays["separation"]) if "separation" in arrays else "spatial"
+    if isinstance(separation, np.ndarray) and (separation.shape or separation.dtype.kind != "U"):
+        raise ValueError(f"{source}: separation must be one string; got {separation!r}.")
     return Scenario(
-        **{field: np.asarray(arrays[key]) for field, key in keys.items()}, degree=degree
+        **{field: np.asarray(arrays[key]) for field, key in keys.items()},
+        degree=degree,
+        separation=separation,
     )
 
 

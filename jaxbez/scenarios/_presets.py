@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxbez.scenarios._scenario import Scenario
+from jaxbez.scenarios._scenario import SEPARATIONS, Scenario
 
 # What every preset has: the Scenario's limits and the paper's values (Table I).
 _LIMITS = dict(
@@ -20,6 +20,7 @@ _LIMITS = dict(
     max_accel=0.8,
     min_separation=60.0,
     radius=8000.0,
+    separation="spatial",
 )
 
 # The random start/final region, the boundary speed and the final formation.
@@ -221,7 +222,12 @@ def _is_int(value) -> bool:
 
 
 def _check_override(name: str, value, num: int):
-    """An override as the samplers take it: an int, a float, or a ``(num,)`` float array."""
+    """An override as the samplers take it: an int, a float, or a ``(num,)`` float array
+    (``separation``: ``"spatial"`` or ``"temporal"``)."""
+    if name == "separation":
+        if not isinstance(value, str) or value not in SEPARATIONS:
+            raise ValueError(f"separation must be one of {SEPARATIONS}; got {value!r}.")
+        return str(value)
     if name in _STRUCTURAL:
         if not _is_int(value):
             raise ValueError(f"{name} must be an int (one value for the batch); got {value!r}.")
@@ -305,7 +311,10 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
             ``degree`` and ``row_size`` take one int): e.g. ``num_vehicles=5``,
             ``duration=500.0``, ``max_accel=np.linspace(0.4, 1.2, num)``,
             ``final_heading=90.0`` (degrees; ``None``, the default, draws it
-            uniformly), ``final_heading_spread=10.0``, ``start_heading``.
+            uniformly), ``final_heading_spread=10.0``, ``start_heading``;
+            ``separation="temporal"`` asks for the vehicles to stay apart at every
+            instant instead of their paths (every preset's default is ``"spatial"``,
+            the paper's).
 
     Returns:
         A validated [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(num,)``, ``d = 3``.
@@ -342,4 +351,5 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
         centre=np.zeros(3),
         radius=params["radius"],
         degree=params["degree"],
+        separation=params["separation"],
     )

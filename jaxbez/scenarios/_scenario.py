@@ -35,6 +35,7 @@ class Scenario:
     centre: Array
     radius: Array
     degree: int = 5
+    separation: str = "spatial"
 
     def __post_init__(self):
         _refuse_ambiguous_vehicles(self)
@@ -71,7 +72,8 @@ class Scenario:
         if not self.batch_shape:
             raise IndexError("an unbatched Scenario cannot be indexed.")
         check_batch_index(index, self.batch_shape[0], "Scenario")
-        return _built({name: getattr(self, name)[index] for name in _DATA_FIELDS}, self.degree)
+        fields = {name: getattr(self, name)[index] for name in _DATA_FIELDS}
+        return _built(fields, self.degree, self.separation)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed: validated, or traced under a transformation.
@@ -83,11 +85,15 @@ class Scenario:
         """
         traced = [name for name, value in changes.items() if isinstance(value, jax.core.Tracer)]
         if not traced and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(self)):
-            unknown = sorted(set(changes) - {*_DATA_FIELDS, "degree"})
+            unknown = sorted(set(changes) - {*_DATA_FIELDS, *_STATIC_FIELDS})
             if unknown:
                 raise TypeError(f"Scenario has no fields {unknown}.")
             fields = {name: changes.get(name, getattr(self, name)) for name in _DATA_FIELDS}
-            return _built(fields, changes.get("degree", self.degree))
+            return _built(
+                fields,
+                changes.get("degree", self.degree),
+                changes.get("separation", self.separation),
+            )
         unknown = sorted(set(changes) - set(_DATA_FIELDS))
         if unknown:
             raise ValueError(f"a traced replace changes data fields only; got {unknown}.")
@@ -103,26 +109,43 @@ class Scenario:
                 raise ValueError(
                     f"{name} must broadcast to {old.shape}; got {jnp.shape(changes[name])}."
                 ) from err
-        return _unflatten(self.degree, leaves)
+        return _unflatten((self.degree, self.separation), leaves)
 
     def as_numpy(self) -> dict[str, np.ndarray]:
-        """Fields as numpy arrays (plus ``degree``), e.g. for saving."""
+        """Fields as numpy arrays (plus ``degree`` and ``separation``), e.g. for saving."""
         out = {name: np.asarray(getattr(self, name)) for name in _DATA_FIELDS}
         out["degree"] = np.asarray(self.degree)
+        out["separation"] = np.asarray(self.separation)
         return out
 
 
+# The static (non-array) fields: part of the pytree's structure, not its leaves.
+_STATIC_FIELDS = ("degree", "separation")
+SEPARATIONS = ("spatial", "temporal")
+
+
 def _flatten(scenario: Scenario):
-    return tuple(getattr(scenario, name) for name in _DATA_FIELDS), scenario.degree
+    leaves = tuple(getattr(scenario, name) for name in _DATA_FIELDS)
+    return leaves, (scenario.degree, scenario.separation)
 
 
-def _unflatten(degree, children) -> Scenario:
+def _unflatten(static, children) -> Scenario:
     # Built without __init__: transformations pass tracers or placeholders here.
     scenario = object.__new__(Scenario)
     for name, value in zip(_DATA_FIELDS, children, strict=True):
         object.__setattr__(scenario, name, value)
-    object.__setattr__(scenario, "degree", degree)
+    object.__setattr__(scenario, "degree", static[0])
+    object.__setattr__(scenario, "separation", static[1])
     return scenario
+
+
+def _serialized_static(static) -> bytes:
+    return f"{static[0]},{static[1]}".encode()
+
+
+def _deserialized_static(data) -> tuple[int, str]:
+    degree, separation = bytes(data).decode().split(",")
+    return int(degree), separation
 
 
 jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
@@ -130,17 +153,18 @@ jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
 jax.export.register_pytree_node_serialization(
     Scenario,
     serialized_name="jaxbez.Scenario",
-    serialize_auxdata=lambda degree: str(degree).encode(),
-    deserialize_auxdata=lambda data: int(bytes(data).decode()),
+    serialize_auxdata=_serialized_static,
+    deserialize_auxdata=_deserialized_static,
 )
 
 
-def _built(fields: dict, degree) -> Scenario:
+def _built(fields: dict, degree, separation) -> Scenario:
     """A Scenario of ``fields`` (an index or a replace of a validated one), validated."""
     scenario = object.__new__(Scenario)
     for name in _DATA_FIELDS:
         object.__setattr__(scenario, name, fields[name])
     object.__setattr__(scenario, "degree", degree)
+    object.__setattr__(scenario, "separation", separation)
     _normalise_and_validate(scenario)
     return scenario
 
@@ -169,6 +193,8 @@ def _refuse_ambiguous_vehicles(s: Scenario) -> None:
 
 def _normalise(s: Scenario) -> dict[str, Array]:
     """float64 arrays, scalar fields broadcast to the batch shape; shape checks."""
+    if isinstance(s.degree, np.ndarray) and s.degree.shape == () and s.degree.dtype.kind in "iu":
+        object.__setattr__(s, "degree", int(s.degree))  # as `Scenario.as_numpy` gives it
     if isinstance(s.degree, bool) or not isinstance(s.degree, int | np.integer):
         raise ValueError(f"degree must be an int; got {s.degree!r}.")
     if int(s.degree) < 4:
@@ -176,6 +202,7 @@ def _normalise(s: Scenario) -> dict[str, Array]:
             f"degree must be >= 4 so that at least one control point (P2) is free; got {s.degree}."
         )
     object.__setattr__(s, "degree", int(s.degree))
+    object.__setattr__(s, "separation", _separation_kind(s.separation))
     out = {}
     for name in _DATA_FIELDS:
         value = getattr(s, name)
@@ -225,6 +252,15 @@ def _normalise(s: Scenario) -> dict[str, Array]:
     return out
 
 
+def _separation_kind(value) -> str:
+    """``"spatial"`` or ``"temporal"`` (a 0-d string array, as `Scenario.as_numpy` gives, works)."""
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind == "U":
+        value = str(value)
+    if not isinstance(value, str) or value not in SEPARATIONS:
+        raise ValueError(f"separation must be one of {SEPARATIONS}; got {value!r}.")
+    return value
+
+
 def check_batch(scenarios, name: str = "scenarios") -> Scenario:
     """Checks that ``scenarios`` is a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape
     ``(B,)``.
@@ -272,7 +308,7 @@ def concatenate(batches) -> Scenario:
         check_batch(batch, f"batches[{i}]")
     first = batches[0]
     for i, batch in enumerate(batches[1:], start=1):
-        for name in ("degree", "num_vehicles", "dim"):
+        for name in ("degree", "separation", "num_vehicles", "dim"):
             if getattr(batch, name) != getattr(first, name):
                 raise ValueError(
                     f"batches[{i}] has {name} {getattr(batch, name)}, batches[0] has "
@@ -282,4 +318,4 @@ def concatenate(batches) -> Scenario:
         name: np.concatenate([np.asarray(getattr(b, name)) for b in batches])
         for name in _DATA_FIELDS
     }
-    return Scenario(**fields, degree=first.degree)
+    return Scenario(**fields, degree=first.degree, separation=first.separation)

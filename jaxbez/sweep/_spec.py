@@ -19,7 +19,7 @@ __all__ = ["SweepSpec", "default_chunk_size", "load_spec"]
 SEED_POLICIES = ("common", "independent")
 SAMPLINGS = ("lhs", "random")
 # Parameters that change array shapes (one compiled solve per value): not axes.
-_STRUCTURAL = ("num_vehicles", "degree", "row_size")
+_STRUCTURAL = ("num_vehicles", "degree", "row_size", "separation")
 # SolverConfig fields that do not change results (left out of the spec's identity).
 _NOT_RESULTS = ("progress",)
 # What only a preset sweep has (a sweep over a saved batch leaves them at their defaults).

@@ -73,7 +73,7 @@ def chunk_scenarios(spec: SweepSpec, chunk: int):
             {name: np.asarray(getattr(drawn, name))[index[cell == c]] for name in scenarios.FIELDS}
         )
     fields = {name: np.concatenate([part[name] for part in parts]) for name in scenarios.FIELDS}
-    return Scenario(**fields, degree=drawn.degree), cell, index
+    return Scenario(**fields, degree=drawn.degree, separation=drawn.separation), cell, index
 
 
 def chunk_rows(spec, chunk, scen, cell, index, solution: Solution, seconds: float) -> dict:
