@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from jaxbez import bezier, distance
+from jaxbez.distance import temporal
 
 
 def dense_approach(a, b, samples=200_001):
@@ -116,3 +117,101 @@ def test_bad_input_is_named():
         distance.closest_approach(a, np.zeros((6, 2)))
     with pytest.raises(ValueError, match="m >= 2"):
         distance.pairwise_closest_approach(np.zeros((1, 6, 3)))
+
+
+# ------------------------------------------------------------ the levelled bound
+
+
+def test_the_levelled_bound_equals_the_full_subdivision_and_stays_below(curves):
+    a, b = curves
+    gap = a - b
+    squared = bezier.product(gap, gap)  # (6, 11)
+    for depth in (0, 3, 4, 8, 12):
+        full, _ = bezier.bounds(squared, depth)
+        levelled = np.array([float(temporal.certified_lower(c, depth)) for c in squared])
+        # Never above the full subdivision's bound (a piece it does not halve keeps the
+        # bound of its coarser interval), and equal to it where the minimum lies.
+        assert np.all(levelled <= np.asarray(full) + 1e-9)
+        np.testing.assert_allclose(levelled, full, rtol=1e-12, atol=1e-9)
+    dense = np.array([dense_approach(x, y) for x, y in zip(a, b, strict=True)])
+    deep = np.array([float(temporal.certified_lower(c, 18)) for c in squared])
+    assert np.all(deep <= dense**2)
+    np.testing.assert_allclose(np.sqrt(np.maximum(deep, 0.0)), dense, atol=1e-3)
+
+
+def test_the_levelled_bound_holds_for_several_close_minima():
+    # |D(s)|^2 with many local minima of nearly one height (a fast oscillation): more
+    # candidates near the minimum than the 16 pieces kept per level.
+    s = np.linspace(0.0, 1.0, 9)
+    a = np.stack([s * 0 + 1.0, np.cos(8 * np.pi * s), 0 * s], -1)
+    b = np.zeros_like(a)
+    squared = bezier.product(a - b, a - b)
+    dense = dense_approach(a, b)
+    lower = float(temporal.certified_lower(squared, 14))
+    assert lower <= dense**2
+
+
+# ------------------------------------------------------------ the solver's trackers
+
+
+def _local_minima(a, b, samples=100_001):
+    s = np.linspace(0.0, 1.0, samples)
+    d = np.sum((np.asarray(bezier.evaluate(a, s)) - np.asarray(bezier.evaluate(b, s))) ** 2, -1)
+    inner = np.flatnonzero((d[1:-1] < d[:-2]) & (d[1:-1] < d[2:])) + 1
+    ends = [k for k, nxt in ((0, 1), (samples - 1, samples - 2)) if d[k] < d[nxt]]
+    return s[np.sort(np.concatenate([inner, ends]).astype(int))]
+
+
+def test_initial_trackers_find_the_local_minima_best_first(curves):
+    a, b = curves
+    for x, y in zip(a, b, strict=True):
+        found = np.asarray(temporal.initial_trackers(x, y, 128, 4, 3))
+        assert found.shape == (3, 2)
+        np.testing.assert_array_equal(found[:, 0], found[:, 1])  # one instant
+        minima = _local_minima(x, y)
+        # The best tracker is the global minimum; every tracker is a local minimum.
+        dense = dense_approach(x, y)
+        best = np.linalg.norm(np.asarray(bezier.evaluate(x - y, found[:1, 0]))[0])
+        np.testing.assert_allclose(best, dense, rtol=1e-7, atol=1e-7)
+        # Each local minimum has a slot (here there are at most 3), the best first.
+        assert len(minima) <= 3
+        assert np.all(np.min(np.abs(found[:, :1] - minima[None, :]), axis=0) < 1e-4)
+
+
+def test_update_trackers_follow_a_moving_minimum_and_take_a_new_basin():
+    t = np.linspace(0.0, 1.0, 6)[:, None]
+    a = np.concatenate([1000.0 * t, 0.0 * t, 0.0 * t], -1)  # along x
+    b = np.concatenate([1000.0 - 1000.0 * t, 0.0 * t + 50.0, 0.0 * t], -1)  # back, 50 m aside
+    trackers = temporal.initial_trackers(a, b, 128, 4, 2)
+    np.testing.assert_allclose(trackers[0], [0.5, 0.5], atol=1e-6)  # they pass at s = 1/2
+    moved = b.copy()
+    moved[:, 0] += 100.0  # b 100 m further along: they pass at s = 0.55
+    refined = temporal.refine_trackers(a, moved, trackers, 4)
+    np.testing.assert_allclose(refined[0], [0.55, 0.55], atol=1e-6)
+    # A new, closer minimum elsewhere is found by the update's grid search.
+    far = np.asarray(trackers).copy()
+    far[:] = 0.05  # both slots in the wrong basin (an end)
+    updated = np.asarray(temporal.update_trackers(a, moved, far, 64, 4))
+    assert np.any(np.abs(updated[:, 0] - 0.55) < 1e-6)
+
+
+def test_follow_trackers_move_with_the_curves_as_the_true_minimum_does(curves):
+    a, b = curves
+    x, y = a[0], b[0]
+    tracker = temporal.initial_trackers(x, y, 128, 4, 1)
+    tracker = temporal.refine_trackers(x, y, tracker, 30)  # stationary
+    direction = np.random.default_rng(3).normal(size=x.shape)
+
+    def followed(h):
+        moved, ok = temporal.follow_trackers(x + h * direction, y, tracker)
+        assert bool(ok[0])
+        return float(moved[0, 0])
+
+    def minimum(h):  # the true minimiser, by many Newton steps from the old one
+        return float(temporal.refine_trackers(x + h * direction, y, tracker, 60)[0, 0])
+
+    h = 1e-3
+    slope = (followed(h) - followed(-h)) / (2 * h)
+    expected = (minimum(h) - minimum(-h)) / (2 * h)
+    np.testing.assert_allclose(slope, expected, rtol=1e-4, atol=1e-9)
+    assert followed(0.0) == pytest.approx(float(tracker[0, 0]), abs=1e-12)
