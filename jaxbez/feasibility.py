@@ -56,6 +56,7 @@ class Clearance(NamedTuple):
 
 
 _CLEARANCE_CHUNK = 256  # scenarios per call of the clearance grid at 33 x 33 times
+_UNROLLED_COMBOS = 64  # pair and end combinations unrolled in the compiled grid (m <= 5)
 
 
 def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
@@ -80,6 +81,12 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
     is close to the world x axis, along which the formation's +150 m / +300 m
     offsets lie: the trailing vehicle's final point sits on the line the leader
     flies in on.
+
+    For a scenario with temporal separation only the same instant counts: both
+    vehicles a time ``t`` from the same end, ``|tangent_i(t) - tangent_j(t)| + s_max
+    t^2`` over ``t`` in ``[0, sqrt(E_min / s_max)]``, for the two ends and every pair:
+    an upper bound on the distance of the vehicles at that instant, never below the
+    spatial bound (spatial separation asks more; its proofs do not carry over).
 
     Args:
         scenarios: batch shape ``(B,)``, ``m >= 2``.
@@ -114,20 +121,32 @@ def clearance_bound(scenarios: Scenario, *, num_times: int = 97) -> Clearance:
     if total == 0:  # an empty batch: empty results
         return Clearance(np.zeros(0), *(np.zeros(0, np.int64) for _ in range(4)))
     chunk = max(1, min(_CLEARANCE_CHUNK, _CLEARANCE_CHUNK * 33**2 // num_times**2))
-    grid = functools.partial(_clearance_grid, num_times=num_times)
+    temporal = scenarios.separation == "temporal"
+    grid = functools.partial(_clearance_grid, num_times=num_times, temporal=temporal)
     bound, which = map_padded(grid, total, chunk, *fields)
     return Clearance(bound, *which.T)
 
 
-@functools.partial(jax.jit, static_argnames="num_times")
+@functools.partial(jax.jit, static_argnames=("num_times", "temporal"))
 def _clearance_grid(
-    start, final, start_velocity, final_velocity, max_accel, min_separation, duration, *, num_times
+    start,
+    final,
+    start_velocity,
+    final_velocity,
+    max_accel,
+    min_separation,
+    duration,
+    *,
+    num_times,
+    temporal,
 ):
     """[`clearance_bound`][jaxbez.feasibility.clearance_bound]'s minimum over the grid, every pair
     and end: ``(B,)``, ``(B, 4)``."""
     anchors = jnp.stack([start, final], axis=2)  # (B, m, 2, d)
     tangents = jnp.stack([start_velocity, -final_velocity], axis=2)
-    horizon = jnp.minimum(jnp.sqrt(2 * min_separation / max_accel), duration)
+    # Beyond the horizon the growth alone exceeds E_min.
+    reach = (1.0 if temporal else 2.0) * min_separation / max_accel
+    horizon = jnp.minimum(jnp.sqrt(reach), duration)
     times = jnp.linspace(0.0, 1.0, num_times)[None, :] * horizon[:, None]  # (B, K)
     growth = 0.5 * max_accel[:, None, None] * (times[:, :, None] ** 2 + times[:, None, :] ** 2)
     m = anchors.shape[1]
@@ -135,16 +154,24 @@ def _clearance_grid(
         [
             (i, j, a, b)
             for i, j, a, b in itertools.product(range(m), range(m), range(2), range(2))
-            if j > i
+            if j > i and (a == b or not temporal)
         ]
     )
-    values = []
-    for i, j, end_i, end_j in combos:  # a dozen or so: unrolled, one fused pass each
+
+    def bound(combo):  # (B,): the smallest gap of one pair and ends
+        i, j, end_i, end_j = combo
         point_i = anchors[:, i, end_i, None] + tangents[:, i, end_i, None] * times[..., None]
         point_j = anchors[:, j, end_j, None] + tangents[:, j, end_j, None] * times[..., None]
-        gap = jnp.linalg.norm(point_i[:, :, None] - point_j[:, None, :], axis=-1) + growth
-        values.append(gap.reshape(gap.shape[0], -1).min(axis=-1))
-    values = jnp.stack(values, axis=-1)  # (B, combos)
+        if temporal:  # the same instant: t = t' from the same end
+            gap = jnp.linalg.norm(point_i - point_j, axis=-1) + max_accel[:, None] * times**2
+        else:
+            gap = jnp.linalg.norm(point_i[:, :, None] - point_j[:, None, :], axis=-1) + growth
+        return gap.reshape(gap.shape[0], -1).min(axis=-1)
+
+    if len(combos) <= _UNROLLED_COMBOS:  # a dozen or so: unrolled, one fused pass each
+        values = jnp.stack([bound(combo) for combo in combos], axis=-1)  # (B, combos)
+    else:  # a fleet: a loop over the combinations, a few at a time
+        values = jax.lax.map(bound, jnp.asarray(combos), batch_size=16).T
     best = jnp.argmin(values, axis=-1)  # the first minimum, as in a loop over combos
     return jnp.take_along_axis(values, best[:, None], axis=-1)[:, 0], jnp.asarray(combos)[best]
 
@@ -236,4 +263,8 @@ def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:
     check_batch(scenarios)
-    return {k: np.asarray(v, np.float64) for k, v in scenarios.as_numpy().items() if k != "degree"}
+    return {
+        k: np.asarray(v, np.float64)
+        for k, v in scenarios.as_numpy().items()
+        if k not in ("degree", "separation")
+    }

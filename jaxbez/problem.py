@@ -23,7 +23,12 @@ separation     ``1 - sep / E_min``                   ``1 - lower / E_min``
 
 ``sep`` is `jaxbez.distance.separation` (no error margin, like the paper's
 polygon search) and ``lower`` is [`jaxbez.distance.certified_separation`][], a
-proven lower bound of the path-to-path distance; one row per vehicle pair.
+proven lower bound of the path-to-path distance; one row per vehicle pair. For a
+scenario with temporal separation (``scenario.separation == "temporal"``) the
+distance is the vehicles' at one instant, ``|P_i(tau) - P_j(tau)|``: ``sep`` its
+smallest value at the ``num_samples`` parameters, ``lower`` the square root of the
+smallest Bernstein coefficient of ``|P_i - P_j|^2`` on ``2**separation_depth`` pieces
+(`jaxbez.bezier.bounds`, a proven lower bound for every ``tau``).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ import numpy as np
 
 from jaxbez import bezier, distance
 from jaxbez._checks import as_count, check_free
+from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, fixed_control_points
 
@@ -199,6 +205,19 @@ def objective(free: Array, scenario: Scenario, kind: str = "energy") -> Array:
 # -------------------------------------------------------------- constraints
 
 
+def _temporal_separation(ctrl: Array, mode: str, num_samples: int, depth: int) -> Array:
+    """``(..., P)`` the distance of every vehicle pair at one instant: the smallest at
+    ``num_samples`` parameters (sampled) or a certified lower bound (m)."""
+    i, j = distance.pair_indices(ctrl.shape[-3])
+    gap = ctrl[..., i, :, :] - ctrl[..., j, :, :]  # (..., P, n+1, d)
+    if mode == "sampled":
+        s = jnp.linspace(0.0, 1.0, num_samples)
+        return jnp.min(safe_norm(bezier.evaluate(gap, s)), axis=-1)
+    lower, _ = bezier.bounds(bezier.product(gap, gap), depth)
+    positive = lower > 0.0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, lower, 1.0)), 0.0)
+
+
 def _flatten_rows(x: Array, batch_ndim: int) -> Array:
     return x.reshape(*x.shape[:batch_ndim], -1)
 
@@ -228,7 +247,8 @@ def constraints(
         num_samples: samples per path (sampled mode).
         bound_depth: subdivision depth of the Bernstein bounds (certified mode).
         separation_depth: subdivision depth of the separation estimate or bound.
-        separation_keep: certified mode only: ``None`` evaluates every segment pair
+        separation_keep: certified mode and spatial separation only: ``None``
+            evaluates every segment pair
             ([`jaxbez.distance.certified_separation`][]); an int evaluates exactly
             only the ``separation_keep`` closest piece pairs
             ([`jaxbez.distance.pruned_certified_separation`][]), still a proven
@@ -251,6 +271,8 @@ def constraints(
     separation_depth = as_count(separation_depth, "separation_depth", 0)
     if separation_keep is not None:
         separation_keep = as_count(separation_keep, "separation_keep", 1)
+        if scenario.separation == "temporal":
+            raise ValueError("separation_keep is for spatial separation; this is temporal.")
     return _constraints(
         check_free(free, scenario),
         scenario,
@@ -322,7 +344,9 @@ def _constraints(
     rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
 
     if scenario.num_vehicles >= 2 and include_separation:
-        if mode == "sampled":
+        if scenario.separation == "temporal":
+            sep = _temporal_separation(ctrl, mode, num_samples, separation_depth)
+        elif mode == "sampled":
             sep, _ = distance.pairwise_separation(ctrl, depth=separation_depth)
         elif separation_keep is None:
             sep = distance.pairwise_certified_separation(ctrl, depth=separation_depth)

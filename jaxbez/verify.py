@@ -19,7 +19,10 @@ airspace        ``1 - max_i |P_i - c|^2 / R^2`` over **all** control points (the
                 convex hull then lies in the sphere)
 separation      ``lower / E_min - 1``, ``lower`` the branch-and-bound certified
                 minimum path-to-path distance of every pair
-                ([`jaxbez.distance.min_distance`][])
+                ([`jaxbez.distance.min_distance`][]); for a scenario with temporal
+                separation, the certified smallest distance of every pair at one
+                instant ([`jaxbez.distance.closest_approach`][]: the Bernstein
+                coefficients of ``|P_i - P_j|^2`` at ``2**temporal_depth`` pieces)
 ==============  =================================================================
 """
 
@@ -54,7 +57,8 @@ class Verification(NamedTuple):
             constraint over vehicles (pairs) and ``tau`` (dimensionless, ``>= 0``
             holds; ``+inf`` for separation with one vehicle).
         min_separation: certified lower bound of the smallest path-to-path
-            distance (m).
+            distance (m), or for temporal separation of the smallest distance of two
+            vehicles at one instant.
         passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``
             (and the scenario's limits positive, ``min_speed < max_speed``: a scenario
             built without validation can break them).
@@ -83,6 +87,7 @@ def verify(
     boundary_tol: float = 1e-6,
     bound_depth: int = 4,
     distance_tol: float = 1e-3,
+    temporal_depth: int = 20,
 ) -> Verification:
     """Certified check of paths ``ctrl`` against their scenarios.
 
@@ -95,6 +100,9 @@ def verify(
         distance_tol: tolerance (m) of the branch-and-bound distance (its lower
             bound is certified whatever the tolerance; a looser one only costs
             margin).
+        temporal_depth: subdivision depth of the temporal separation's bound, an
+            int in ``[0, 20]`` (its excess over the true distance shrinks like
+            ``4**-depth``; the bound is certified at every depth).
 
     Returns:
         [`Verification`][jaxbez.verify.Verification].
@@ -114,7 +122,12 @@ def verify(
     if distance_tol <= 0:
         raise ValueError(f"distance_tol must be > 0; got {distance_tol}.")
     margins = _margins(ctrl, scenarios, as_count(bound_depth, "bound_depth", 0, 12))
-    if scenarios.num_vehicles >= 2:
+    temporal_depth = as_count(temporal_depth, "temporal_depth", 0, 20)
+    if scenarios.num_vehicles >= 2 and scenarios.separation == "temporal":
+        found = distance.pairwise_closest_approach(ctrl, depth=temporal_depth)
+        min_separation = jnp.min(found.lower, axis=-1)
+        separation = min_separation / scenarios.min_separation - 1.0
+    elif scenarios.num_vehicles >= 2:
         i, j = distance.pair_indices(scenarios.num_vehicles)
         found = distance.min_distance(ctrl[:, i], ctrl[:, j], tol=distance_tol)
         min_separation = jnp.min(found.lower, axis=-1)

@@ -99,3 +99,53 @@ def test_kinematic_bound_closed_form_and_relaxation():
     bound = kinematic_bound(scen)
     assert np.all(bound[admissible] <= peak[admissible] + 1e-7)
     assert np.all((bound > 0) & (bound < 1))  # the paper's budget is not what binds
+
+
+def test_temporal_clearance_counts_only_the_same_instant():
+    # The trail formation: UAV 2 ends 150 m ahead on UAV 1's line, so UAV 1's end point
+    # is on UAV 2's path (spatial proof, 22.5 m), but at the end both are 150 m apart.
+    trail = _pair([150.0, 0.0, 0.0])
+    assert float(clearance_bound(trail).bound[0]) < 60.0
+    temporal = clearance_bound(trail.replace(separation="temporal"))
+    assert float(temporal.bound[0]) == pytest.approx(150.0, abs=1e-9)
+    assert int(temporal.first_end[0]) == int(temporal.second_end[0])  # one end for both
+    # Two vehicles that start 30 m apart side by side: no path separates them in time.
+    close = Scenario(
+        **{**trail.as_numpy(), "start": [[[-4000.0, 0.0, 0.0], [-4000.0, 30.0, 0.0]]]},
+    ).replace(separation="temporal")
+    assert float(clearance_bound(close).bound[0]) == pytest.approx(30.0, abs=1e-9)
+
+
+def _two_of(scen, k, i, j, separation):
+    """Scenario ``k``'s vehicles ``i`` and ``j`` alone."""
+    fields = {n: np.asarray(getattr(scen, n))[k : k + 1] for n in scenarios.FIELDS}
+    for name in ("start", "final", "start_velocity", "final_velocity"):
+        fields[name] = fields[name][:, [i, j]]
+    return Scenario(**fields, separation=separation)
+
+
+def test_temporal_clearance_is_above_the_spatial_one_and_a_fleet_is_its_pairs():
+    scen = scenarios.generate(0, 16, "swarm", num_vehicles=12)  # 66 pairs: the looped grid
+    spatial = clearance_bound(scen).bound
+    temporal = clearance_bound(scen.replace(separation="temporal")).bound
+    assert np.all(temporal >= spatial - 1e-9)
+    # A fleet's bound is its pairs' smallest, each pair on its own (the unrolled grid).
+    for kind, fleet in (("spatial", spatial), ("temporal", temporal)):
+        for k in range(2):
+            pairs = [
+                clearance_bound(_two_of(scen, k, i, j, kind)).bound[0]
+                for i in range(12)
+                for j in range(i + 1, 12)
+            ]
+            assert fleet[k] == pytest.approx(min(pairs), abs=1e-9)
+
+
+@pytest.mark.slow
+def test_temporal_clearance_is_above_the_closest_approach_of_admissible_paths():
+    # As for the spatial bound: s_max set to the guesses' certified peak acceleration.
+    scen = scenarios.generate(1, 32, "paper", separation="temporal")
+    ctrl = problem.control_points(problem.initial_guess(scen, "45deg"), scen)
+    check = verify.verify(scen, ctrl)
+    peak = np.asarray(scen.max_accel) * np.sqrt(1.0 - np.asarray(check.accel))
+    bound = clearance_bound(scen.replace(max_accel=peak * (1 + 1e-9))).bound
+    assert np.all(np.asarray(check.min_separation) <= bound + 1e-9)

@@ -309,3 +309,42 @@ def test_traced_replace_differentiates_and_vmaps_scenario_fields(paper):
     np.testing.assert_allclose(mapped, np.stack(looped), rtol=1e-14)
     with pytest.raises(ValueError, match="duration must broadcast"):
         jax.grad(lambda t: problem.objective(free, scen.replace(duration=t)).sum())(jnp.ones(3))
+
+
+def _dense_temporal(ctrl, samples=100_001):
+    """``(P,)`` brute force: the smallest distance of each vehicle pair at one instant."""
+    i, j = distance.pair_indices(ctrl.shape[0])
+    s = np.linspace(0.0, 1.0, samples)
+    points = np.asarray(bezier.evaluate(ctrl, s))  # (m, S, d)
+    return np.min(np.linalg.norm(points[i] - points[j], axis=-1), axis=-1)
+
+
+def test_temporal_separation_rows_against_brute_force():
+    scen = scenarios.generate(2, 3, "paper", separation="temporal")
+    free = problem.initial_guess(scen, "random", key=jax.random.key(4))
+    ctrl = problem.control_points(free, scen)
+    e_min = np.asarray(scen.min_separation)[:, None]
+    certified = np.asarray(problem.constraints(free, scen, separation_depth=12).separation)
+    sampled = np.asarray(problem.constraints(free, scen, "sampled", num_samples=65).separation)
+    spatial = problem.constraints(free, scen.replace(separation="spatial")).separation
+    for k in range(3):
+        dense = _dense_temporal(np.asarray(ctrl[k]))
+        lower, estimate = (1.0 - certified[k]) * e_min[k], (1.0 - sampled[k]) * e_min[k]
+        # certified lower bound <= the true closest approach <= the sampled minimum
+        assert np.all(lower <= dense + 1e-9)
+        assert np.all(dense <= estimate + 1e-6)
+        np.testing.assert_allclose(lower, dense, atol=1e-2)
+        # The paths' (spatial) distance is never larger: its row never smaller.
+        assert np.all(np.asarray(spatial[k]) >= certified[k] - 1e-3)
+    with pytest.raises(ValueError, match="separation_keep is for spatial"):
+        problem.constraints(free, scen, "certified", separation_keep=4)
+
+
+def test_temporal_separation_rows_are_differentiable():
+    scen = scenarios.generate(2, 1, "paper", separation="temporal")[0]
+    free = problem.initial_guess(scen, "random", key=jax.random.key(4))
+
+    def rows(x):
+        return problem.constraints(x, scen, "certified", separation_depth=6).separation
+
+    check_grads(rows, (free,), order=1, modes=["rev"], atol=1e-5, rtol=1e-5, eps=1e-3)

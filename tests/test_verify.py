@@ -134,3 +134,53 @@ def test_verify_accepts_every_solver_success_on_the_paper_preset():
     # Every success of the solver's own certified check passes the independent one.
     assert np.all(np.asarray(result.passed)[np.asarray(solution.success)])
     assert np.asarray(solution.success).sum() >= 40
+
+
+def _crossing_lines(b_start_y):
+    """Straight uniform paths at 20 m/s: ``a`` along x through the origin at s = 1/2,
+    ``b`` along y from ``(0, b_start_y)``: their paths cross at the origin."""
+    s = np.linspace(0.0, 1.0, DEGREE + 1)[:, None]
+    a = np.concatenate([-4000.0 + 8000.0 * s, 0 * s, 0 * s], -1)
+    b = np.concatenate([0 * s, b_start_y + 8000.0 * s, 0 * s], -1)
+    ctrl = np.stack([a, b])[None]
+    fields = dict(
+        start=ctrl[:, :, 0],
+        final=ctrl[:, :, -1],
+        start_velocity=[[[20.0, 0.0, 0.0], [0.0, 20.0, 0.0]]],
+        final_velocity=[[[20.0, 0.0, 0.0], [0.0, 20.0, 0.0]]],
+        duration=[DURATION],
+        min_speed=[10.0],
+        max_speed=[40.0],
+        max_accel=[0.8],
+        min_separation=[60.0],
+        centre=[[0.0, 0.0, 0.0]],
+        radius=[8000.0],
+    )
+    return Scenario(**fields), jnp.asarray(ctrl)
+
+
+def test_temporal_separation_passes_paths_that_cross_at_different_times():
+    # b reaches the origin at s = 1/4, a at s = 1/2: the closest approach at one instant
+    # is at s = 3/8, sqrt(2) km apart; the paths themselves meet.
+    spatial, ctrl = _crossing_lines(-2000.0)
+    temporal = spatial.replace(separation="temporal")
+    check = verify(temporal, ctrl)
+    assert bool(check.passed[0])
+    assert float(check.min_separation[0]) <= np.sqrt(2.0) * 1000.0
+    assert float(check.min_separation[0]) == pytest.approx(np.sqrt(2.0) * 1000.0, abs=1e-3)
+    assert float(check.separation[0]) == pytest.approx(np.sqrt(2.0) * 1000.0 / 60.0 - 1.0)
+    paths = verify(spatial, ctrl)
+    assert not bool(paths.passed[0])
+    assert float(paths.min_separation[0]) <= 1e-3
+
+
+def test_temporal_separation_rejects_a_pass_closer_than_e_min_at_one_instant():
+    # b starts 59.9 m further back than a collision course: at the instant of closest
+    # approach the vehicles are 59.9 / sqrt(2) = 42.4 m apart.
+    scen, ctrl = _crossing_lines(-4000.0 - 59.9)
+    check = verify(scen.replace(separation="temporal"), ctrl)
+    assert not bool(check.passed[0])
+    assert float(check.min_separation[0]) <= 59.9 / np.sqrt(2.0)
+    assert float(check.min_separation[0]) == pytest.approx(59.9 / np.sqrt(2.0), abs=1e-3)
+    with pytest.raises(ValueError, match="temporal_depth"):
+        verify(scen.replace(separation="temporal"), ctrl, temporal_depth=21)
