@@ -55,7 +55,12 @@ def dense_check(solution: Solution, scen: Scenario, samples=2001):
         assert float(speed.max()) <= float(one.max_speed) * (1 + 1e-9)
         assert float(accel.max()) <= float(one.max_accel) * (1 + 1e-9)
         assert float(jnp.max(jnp.linalg.norm(ctrl - one.centre, axis=-1))) <= float(one.radius)
-        if one.num_vehicles >= 2:
+        if one.num_vehicles >= 2 and one.separation == "temporal":  # the same instant
+            i, j = distance.pair_indices(one.num_vehicles)
+            points = bezier.evaluate(ctrl, s)  # (m, S, d)
+            closest = jnp.min(jnp.linalg.norm(points[i] - points[j], axis=-1))
+            assert float(closest) >= float(one.min_separation) * (1 - 1e-9)
+        elif one.num_vehicles >= 2:
             i, j = distance.pair_indices(one.num_vehicles)
             lower = distance.min_distance(ctrl[i], ctrl[j], tol=1e-6).lower
             assert float(lower.min()) >= float(one.min_separation) * (1 - 1e-9)

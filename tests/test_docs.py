@@ -149,6 +149,7 @@ EXAMPLE_PAGES = [
     "docs/sweeps.md",
     "docs/plotting.md",
     "docs/dynamics.md",
+    "docs/fleets.md",
     "docs/reference.md",
 ]
 

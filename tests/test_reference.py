@@ -3,7 +3,7 @@
 import jax
 import numpy as np
 import pytest
-from cases import crossing_pair, single_vehicle
+from cases import crossing_pair, single_vehicle, trail_on_one_line
 
 from jaxbez import scenarios, solve
 from jaxbez.reference import ReferenceResult, solve_scipy, solve_scipy_batch
@@ -25,6 +25,17 @@ def test_scipy_and_jax_agree_on_easy_scenarios(method):
         assert theirs.status == Status.CONVERGED
         np.testing.assert_allclose(theirs.energy, float(ours.energy[0]), rtol=1e-5)
         assert theirs.iterations > 0 and theirs.function_evaluations >= theirs.iterations
+
+
+@pytest.mark.slow
+def test_slsqp_solves_temporal_separation_on_the_same_rows():
+    # A trail on one line: the uniform straight lines, 150 m apart at every instant.
+    scen = trail_on_one_line("temporal")
+    ours = solve(scen)
+    theirs = solve_scipy(scen[0])
+    assert bool(ours.success[0]) and theirs.success
+    assert theirs.achieved_separation == pytest.approx(150.0, abs=1e-2)
+    np.testing.assert_allclose(theirs.energy, float(ours.energy[0]), rtol=1e-6)
 
 
 @pytest.mark.slow

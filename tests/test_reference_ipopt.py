@@ -32,17 +32,19 @@ def problem_at(scen, config, slots=2):
     quadratics = ipopt_problem.vehicle_quadratics(
         ipopt_problem.exact_quadratics(x0, scen, config), scen, config
     )
+    temporal = scen.separation == "temporal"
     nlp = ipopt_problem.problem_expressions(
-        scen.num_vehicles, scen.degree, scen.dim, quadratics[3].shape[1], slots
+        scen.num_vehicles, scen.degree, scen.dim, quadratics[3].shape[1], slots, temporal
     )
     rows = casadi.Function("rows", [nlp["x"], nlp["p"]], [nlp["g"]])
     cost = casadi.Function("cost", [nlp["x"], nlp["p"]], [nlp["f"]])
     return x0, quadratics, ipopt_problem.geometry(x0, scen, config), rows, cost
 
 
-def test_the_casadi_problem_is_the_jax_problem(paper, rng):
+@pytest.mark.parametrize("separation", ["spatial", "temporal"])
+def test_the_casadi_problem_is_the_jax_problem(paper, rng, separation):
     config = SolverConfig()
-    scen = paper[1]
+    scen = paper[1].replace(separation=separation)
     x0, quadratics, shape, rows, cost = problem_at(scen, config)
     z = 0.3 * rng.standard_normal(x0.size)
     scale = solver_rows.scaling(x0, scen, config)
@@ -66,6 +68,45 @@ def test_the_casadi_problem_is_the_jax_problem(paper, rng):
 
 
 SHIFT = 1e-3
+
+
+def test_a_shifted_temporal_anchor_still_gives_the_closest_approach(paper):
+    # At one instant the anchor moves in u = s = t: from 0.001 away, the row's error in
+    # the squared distance is far below that of a row at the fixed anchor.
+    config = SolverConfig()
+    scen = paper[1].replace(separation="temporal")
+    x0, quadratics, shape, rows, _ = problem_at(scen, config, slots=1)
+    z = np.zeros(x0.size)
+    _, s, t = map(np.asarray, ipopt._closest(z, x0, scen, config))
+    np.testing.assert_array_equal(s, t)
+    interior = (s > 0.05) & (s < 0.95)
+    assert interior.any()
+    anchors = np.array([ipopt_problem.make_anchor(u + SHIFT, u + SHIFT) for u in s])
+    p = ipopt_problem.parameters(quadratics, shape, anchors[:, None], config.constraint_margin)
+    model = np.asarray(rows(z, p)).reshape(-1)[-len(s) :]
+    scale = solver_rows.scaling(x0, scen, config)
+    dist, _, _ = map(np.asarray, solver_rows.cold_separation(z, scale, scen, config))
+    truth = (1 + config.constraint_margin) ** 2 - (dist / scen.min_separation) ** 2
+    ctrl = np.asarray(problem.control_points(scale.free(z), scen)) / float(scen.min_separation)
+    pair_i, pair_j = jaxbez.distance.pair_indices(scen.num_vehicles)
+    fixed = [
+        np.sum((jaxbez.bezier.evaluate(ctrl[i] - ctrl[j], np.array([u + SHIFT]))) ** 2)
+        for i, j, u in zip(pair_i, pair_j, s, strict=True)
+    ]
+    at_anchor = (1 + config.constraint_margin) ** 2 - np.array(fixed)
+    assert np.all(np.abs(model - truth)[interior] * 50 <= np.abs(at_anchor - truth)[interior])
+
+
+@pytest.mark.slow
+def test_ipopt_solves_temporal_separation_and_matches_the_jax_solver(paper):
+    temporal = paper.replace(separation="temporal")[:3]
+    solution = jaxbez.solve(temporal)
+    results = [solve_ipopt(temporal[k]) for k in range(len(temporal))]
+    success = np.array([r.success for r in results])
+    assert success.sum() >= 2
+    assert_paths_verified(temporal, np.stack([r.ctrl for r in results]), where=success)
+    comparison = assert_matches_reference(temporal, solution, results, rtol=1e-5, method="ipopt")
+    assert comparison.common.sum() >= 2
 
 
 def test_a_shifted_anchor_still_gives_the_minimum_to_second_order(paper, rng):

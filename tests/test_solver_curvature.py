@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxbez import bezier, distance, problem, scenarios
-from jaxbez.distance import tracking
+from jaxbez.distance import temporal, tracking
 from jaxbez.solver import SolverConfig, _tracked, rows
 from jaxbez.solver import _curvature as curvature
 
@@ -26,6 +26,10 @@ def _stationary_trackers(z, scale, scen):
     ctrl = problem.control_points(scale.free(z), scen)
     pair_i, pair_j = distance.pair_indices(scen.num_vehicles)
     start = _tracked.initial_trackers(z, scale, scen, CONFIG)
+    if scen.separation == "temporal":
+        return jax.vmap(lambda a, b, t: temporal.refine_trackers(a, b, t, 30))(
+            ctrl[pair_i], ctrl[pair_j], start
+        )
     return jax.vmap(lambda a, b, t: tracking.refine_pairs(a, b, t, 30)[0])(
         ctrl[pair_i], ctrl[pair_j], start
     )
@@ -54,10 +58,13 @@ def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
 
 
 @pytest.mark.slow
-def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
+@pytest.mark.parametrize("separation", ["spatial", "temporal"])
+def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance(separation):
     """With the trackers following the curves (the implicit function theorem at a
-    stationary pair), the curvature is that of the local minimum of the distance."""
-    scen, scale, z = _instance()
+    stationary pair), the curvature is that of the local minimum of the distance
+    (for temporal separation, of the distance at one instant)."""
+    scen, scale, z = _instance(separation=separation)
+    kind, _ = rows.tracker_kind(scen)
     trackers = _stationary_trackers(z, scale, scen)
     values = _tracked.tracked_rows(z, scale, scen, trackers, CONFIG)
     count = values.shape[0] - trackers.shape[0] * trackers.shape[1]
@@ -65,12 +72,14 @@ def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
     ctrl = problem.control_points(scale.free(z), scen)
 
     def half_distance2(st, p):
+        if separation == "temporal":  # one parameter: the instant
+            st = jnp.stack([st[0], st[0]])
         diff = bezier.evaluate(ctrl[pair_i[p]], st[:1]) - bezier.evaluate(ctrl[pair_j[p]], st[1:])
         return 0.5 * jnp.sum(diff**2)
 
     def followed(v, weights):
         ctrl = problem.control_points(scale.free(v), scen)
-        moved, _ = jax.vmap(tracking.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
+        moved, _ = jax.vmap(kind.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
         return weights @ _tracked.tracked_rows(v, scale, scen, moved, CONFIG)
 
     @jax.jit
@@ -85,6 +94,10 @@ def test_separation_curvature_is_the_hessian_of_the_local_minimum_distance():
         # Only at stationary pairs (interior parameters with a zero gradient): a
         # tracker held at an end with a nonzero slope in the other parameter is not.
         slope = slope_of(trackers[p, k], p)
+        if separation == "temporal":
+            slope = slope[:1]
+            if not 1e-6 < float(trackers[p, k, 0]) < 1.0 - 1e-6:  # at an end: fixed points
+                continue
         if float(jnp.max(jnp.abs(slope))) > 1e-4:
             continue
         tested += 1

@@ -4,11 +4,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from cases import crossing_pair, single_vehicle
+from cases import crossing_pair, single_vehicle, trail_on_one_line
 from solver_checks import closed_form_minimum_energy, dense_check
 
 from jaxbez import distance, problem, scenarios
 from jaxbez.solver import SolverConfig, Status, _tracked, rows, solve
+from jaxbez.verify import verify
 
 
 @pytest.mark.slow
@@ -51,6 +52,51 @@ def test_symmetric_two_vehicle_crossing_keeps_the_symmetry_and_touches_e_min():
     # The two paths are mirror images under (y, z) -> (-y, -z), as the problem is.
     np.testing.assert_allclose(ctrl[1] * np.array([1.0, -1.0, -1.0]), ctrl[0], atol=0.5)
     dense_check(solution, scen)
+
+
+@pytest.mark.slow
+def test_a_trail_on_one_line_is_infeasible_in_space_and_straight_in_time():
+    spatial = solve(trail_on_one_line("spatial"))
+    assert int(spatial.status[0]) == Status.INFEASIBLE  # the paths coincide: proven
+    scen = trail_on_one_line("temporal")
+    solution = solve(scen, config=SolverConfig(stationarity_tol=1e-6))  # metres below
+    assert bool(solution.success[0])
+    assert int(solution.status[0]) == Status.CONVERGED
+    # The uniform straight lines (the energy's unconstrained optimum) keep 150 m apart.
+    line = np.linspace(0.0, 1.0, 6)[:, None] * np.array([6000.0, 0.0, 0.0])
+    expected = np.stack(
+        [line + np.array([-3000.0, 0.0, 0.0]), line + np.array([-3150.0, 0.0, 0.0])]
+    )
+    np.testing.assert_allclose(np.asarray(solution.ctrl[0]), expected, atol=0.5)
+    assert float(solution.achieved_separation[0]) == pytest.approx(150.0, abs=1e-2)
+    # Its trackers are instants: both parameters of every tracked pair are equal.
+    trackers = np.asarray(solution.trackers)
+    np.testing.assert_array_equal(trackers[..., 0], trackers[..., 1])
+    dense_check(solution, scen)
+
+
+@pytest.mark.slow
+def test_temporal_separation_on_the_paper_preset_is_certified_and_verified():
+    scen = scenarios.generate(0, 8, "paper", separation="temporal")
+    solution = solve(scen)
+    success = np.asarray(solution.success)
+    assert success.sum() >= 7
+    check = verify(scen, solution.ctrl)
+    np.testing.assert_array_equal(np.asarray(check.passed)[success], True)
+    # Both certified lower bounds of the same closest approach, to a millimetre.
+    np.testing.assert_allclose(
+        np.asarray(solution.achieved_separation)[success],
+        np.asarray(check.min_separation)[success],
+        atol=1e-3,
+    )
+    e_min = np.asarray(scen.min_separation)[success]
+    assert np.all(np.asarray(check.min_separation)[success] >= e_min)
+    # The separation is the binding constraint of some scenarios (not a free problem),
+    # and what binds is the distance at one instant, not of the paths: those get closer.
+    binding = np.asarray(check.min_separation)[success] < e_min * (1 + 1e-3)
+    assert binding.any()
+    spatial = verify(scen.replace(separation="spatial"), solution.ctrl)
+    assert np.any(np.asarray(spatial.min_separation)[success] < e_min - 1.0)
 
 
 def test_multi_start_is_never_worse_and_reports_the_winner():

@@ -30,7 +30,6 @@ import jax
 import numpy as np
 
 from jaxbez import distance, problem
-from jaxbez.distance import tracking
 from jaxbez.reference._common import ReferenceResult, result_at
 from jaxbez.reference._ipopt_problem import (
     _casadi,
@@ -74,7 +73,8 @@ def _refine(z, x0, scenario, config, params):
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     ctrl = problem.control_points(scale.free(z), scenario)
     steps = 4 * config.separation_refine
-    refine = jax.vmap(lambda a, b, st: tracking.refine_pairs(a, b, st, steps)[0])
+    kind, _ = solver_rows.tracker_kind(scenario)
+    refine = jax.vmap(lambda a, b, st: kind.refine_trackers(a, b, st, steps))
     return refine(ctrl[pair_i], ctrl[pair_j], params)
 
 
@@ -87,10 +87,12 @@ def _closest(z, x0, scenario, config):
 
 
 @functools.lru_cache(maxsize=64)
-def _nlp(vehicles: int, degree: int, dim: int, num_rows: int, slots: int, options: tuple):
-    """IPOPT on `problem_expressions` (built once per sizes and options)."""
+def _nlp(
+    vehicles: int, degree: int, dim: int, num_rows: int, slots: int, temporal: bool, options: tuple
+):
+    """IPOPT on `problem_expressions` (built once per sizes, kind and options)."""
     ca = _casadi()
-    nlp = problem_expressions(vehicles, degree, dim, num_rows, slots)
+    nlp = problem_expressions(vehicles, degree, dim, num_rows, slots, temporal)
     settings = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
     settings.update({f"ipopt.{key}": value for key, value in options})
     return ca.nlpsol("jaxbez_reference", "ipopt", nlp, settings)
@@ -187,7 +189,14 @@ def solve_ipopt(
     if pairs:
         _, s, t = map(np.asarray, _closest(z, x0, scenario, cfg))
         anchors[:, 0] = [make_anchor(*st) for st in zip(s, t, strict=True)]
-    sizes = (scenario.num_vehicles, scenario.degree, scenario.dim, quadratics[3].shape[1], slots)
+    sizes = (
+        scenario.num_vehicles,
+        scenario.degree,
+        scenario.dim,
+        quadratics[3].shape[1],
+        slots,
+        scenario.separation == "temporal",
+    )
     options = (("max_iter", maxiter), ("tol", tol))
     cold, warm = _nlp(*sizes, options), _nlp(*sizes, options + WARM_START)
     iterations = evaluations = rounds = 0

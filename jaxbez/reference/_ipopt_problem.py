@@ -93,7 +93,7 @@ def _curve(ca, ctrl, s):
     return bernstein(ctrl, s), bernstein(first, s), bernstein(second, s)
 
 
-def _separation_row(ca, a, b, anchor, bound):
+def _separation_row(ca, a, b, anchor, bound, temporal=False):
     """One separation row at an anchored pair of parameters that follows the minimum.
 
     The row is ``(1 + margin)^2 - |a(s1) - b(t1)|^2`` (units of ``E_min^2``) at the
@@ -104,7 +104,8 @@ def _separation_row(ca, a, b, anchor, bound):
     converged only linearly). The row stays the
     distance between two curve points, so it is never more demanding than the pair's
     true minimum. A parameter at an end of its curve (a boundary minimum) is held
-    there.
+    there. For temporal separation the anchor is one instant ``s0 = t0`` and the
+    Newton step is on ``|a(u) - b(u)|^2``, so that ``s1 = t1`` too.
 
     Args:
         anchor: ``(s0, t0, s_free, t_free, active)``; an inactive slot is the row
@@ -118,11 +119,17 @@ def _separation_row(ca, a, b, anchor, bound):
     hss = 2 * (ca.dot(da, da) + ca.dot(diff, dda))
     htt = 2 * (ca.dot(db, db) - ca.dot(diff, ddb))
     hst = -2 * ca.dot(da, db)
-    # The free parameters only: a held one gets the unit curvature and no slope.
-    gs, gt, hst = s_free * gs, t_free * gt, s_free * t_free * hst
-    hss, htt = s_free * hss + (1 - s_free), t_free * htt + (1 - t_free)
-    det = ca.fmax(hss * htt - hst**2, 1e-12 * (hss**2 + htt**2) + 1e-30)
-    step_s, step_t = -(htt * gs - hst * gt) / det, -(hss * gt - hst * gs) / det
+    if temporal:  # one parameter u = s = t, held at an end
+        gu = s_free * (gs + gt)
+        huu = s_free * (hss + htt + 2 * hst) + (1 - s_free)
+        huu = ca.fmax(huu, 1e-12 * ca.fabs(hss + htt) + 1e-30)
+        step_s = step_t = -gu / huu
+    else:
+        # The free parameters only: a held one gets the unit curvature and no slope.
+        gs, gt, hst = s_free * gs, t_free * gt, s_free * t_free * hst
+        hss, htt = s_free * hss + (1 - s_free), t_free * htt + (1 - t_free)
+        det = ca.fmax(hss * htt - hst**2, 1e-12 * (hss**2 + htt**2) + 1e-30)
+        step_s, step_t = -(htt * gs - hst * gt) / det, -(hss * gt - hst * gs) / det
     shrink = MAX_SHIFT / ca.sqrt(MAX_SHIFT**2 + step_s**2 + step_t**2)
     point_a = _curve(ca, a, s0 + shrink * step_s)[0]
     point_b = _curve(ca, b, t0 + shrink * step_t)[0]
@@ -130,7 +137,9 @@ def _separation_row(ca, a, b, anchor, bound):
     return active * (bound - ca.dot(gap, gap)) - (1 - active)
 
 
-def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slots: int):
+def problem_expressions(
+    vehicles: int, degree: int, dim: int, num_rows: int, slots: int, temporal: bool = False
+):
     """The parametric CasADi problem for these sizes: ``{"x", "p", "f", "g"}`` (SX).
 
     Variables ``z (m F,)``, vehicle-major (``F = (n-3) d`` per vehicle). Parameters:
@@ -139,7 +148,7 @@ def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slo
     of the free ones (units of ``E_min``), metres per unit of ``z`` over ``E_min``,
     ``(1 + margin)^2`` and every pair's ``slots`` anchors (`_separation_row`).
     Constraints ``g(z) <= 0``: ``R`` kinematic rows per vehicle, then ``slots``
-    separation rows per pair.
+    separation rows per pair (at one instant with ``temporal``).
     """
     ca = _casadi()
     f, r = (degree - 3) * dim, num_rows
@@ -172,7 +181,8 @@ def problem_expressions(vehicles: int, degree: int, dim: int, num_rows: int, slo
         ctrl.append([ends[0], ends[1], *inner, ends[2], ends[3]])
     for p, (i, j) in enumerate(zip(pair_i, pair_j, strict=True)):
         for k in range(slots):
-            rows.append(_separation_row(ca, ctrl[i], ctrl[j], anchors[:, p * slots + k], bound))
+            anchor = anchors[:, p * slots + k]
+            rows.append(_separation_row(ca, ctrl[i], ctrl[j], anchor, bound, temporal))
     cost = c0 + ca.dot(g, z) + 0.5 * ca.dot(z, ca.mtimes(hess, z))
     return {"x": z, "p": ca.vertcat(*params), "f": cost, "g": ca.vertcat(*rows)}
 

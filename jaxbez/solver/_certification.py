@@ -4,7 +4,9 @@
 optimiser's own view: speed and acceleration through Bernstein coefficients on
 ``2**bound_depth`` pieces, the airspace on the control points, and a branch-and-bound
 lower bound of every vehicle pair's path distance
-(`jaxbez.distance.branch_and_bound.search`); and the scenario itself
+(`jaxbez.distance.branch_and_bound.search`), or for temporal separation the certified
+closest approach at one instant (`jaxbez.distance.closest_approach` at depth
+`TEMPORAL_DEPTH`); and the scenario itself
 ([`jaxbez.scenarios.is_valid`][]: one built without validation, with a fixed point
 outside the airspace or a negative radius, is never a success). The independent verifier,
 [`jaxbez.verify`][], shares none of this code.
@@ -31,7 +33,11 @@ from jaxbez.solver._scaling import scaling
 if TYPE_CHECKING:
     from jaxbez.solver._config import SolverConfig
 
-__all__ = ["certify", "certify_one", "finish", "prepare_finish"]
+__all__ = ["TEMPORAL_DEPTH", "certify", "certify_one", "finish", "prepare_finish"]
+
+# Subdivision depth of the temporal separation's certified bound: its excess over the
+# true closest approach shrinks like 4**-depth (docs/distance.md).
+TEMPORAL_DEPTH = 16
 
 
 def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple[Array, Array]:
@@ -43,7 +49,12 @@ def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple
         jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace])
     )
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
-    if len(pair_i):
+    if len(pair_i) and scenario.separation == "temporal":
+        ctrl = problem.control_points(free, scenario)
+        found = distance.pairwise_closest_approach(ctrl, depth=TEMPORAL_DEPTH)
+        min_separation = jnp.min(found.lower)
+        worst = jnp.maximum(worst, 1.0 - min_separation / scenario.min_separation)
+    elif len(pair_i):
         ctrl = problem.control_points(free, scenario)
         search = functools.partial(
             branch_and_bound.search, capacity=64, batch=8, max_iterations=200, initial_depth=2
@@ -70,14 +81,15 @@ def certify(
 
     Speed and acceleration through Bernstein coefficients on ``2**bound_depth``
     pieces, the airspace on the control points, and every vehicle pair's
-    branch-and-bound distance lower bound (tolerance ``tol`` metres); a scenario that
+    branch-and-bound distance lower bound (tolerance ``tol`` metres), or for temporal
+    separation its certified closest approach at one instant; a scenario that
     [`jaxbez.scenarios.is_valid`][] refuses gets an infinite violation.
 
     Args:
         free: ``(B, m, n-3, d)`` free control points (m).
         scenarios: batch shape ``(B,)``.
         bound_depth: subdivision depth of the Bernstein bounds.
-        tol: distance tolerance (m).
+        tol: distance tolerance (m) of the branch and bound (spatial separation).
 
     Returns:
         ``(max_violation, min_separation)``, each ``(B,)``: the largest residual

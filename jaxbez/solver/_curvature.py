@@ -154,26 +154,8 @@ def separation_curvature(
     h_xx, h_xs, h_ss, dist = jax.vmap(_row_hessian, in_axes=(0, 0, 0, None))(
         a, b, trackers.reshape(-1, 2), scenario.min_separation
     )
-    # The row is a maximum over (s, t) of -|a(s) - b(t)| / E_min: its curvature with
-    # the closest points following the curves is H_xx - H_xs H_ss^-1 H_sx over the
-    # interior parameters (a parameter at 0 or 1 stays there).
-    interior = (trackers.reshape(-1, 2) > 0.0) & (trackers.reshape(-1, 2) < 1.0)
-    h_xs = jnp.where(interior[:, None, :], h_xs, 0.0)
-    h_ss = jnp.where(interior[:, :, None] & interior[:, None, :], h_ss, -jnp.eye(2))
-    det = h_ss[:, 0, 0] * h_ss[:, 1, 1] - h_ss[:, 0, 1] * h_ss[:, 1, 0]
-    size = jnp.abs(h_ss[:, 0, 0] * h_ss[:, 1, 1]) + h_ss[:, 0, 1] ** 2 + 1e-300
-    regular = det > REGULAR * size
-    adjugate = (
-        jnp.stack(
-            [
-                jnp.stack([h_ss[:, 1, 1], -h_ss[:, 0, 1]], -1),
-                jnp.stack([-h_ss[:, 1, 0], h_ss[:, 0, 0]], -1),
-            ],
-            -2,
-        )
-        / jnp.where(regular, det, 1.0)[:, None, None]
-    )
-    curvature = h_xx - jnp.einsum("rxi,rij,ryj->rxy", h_xs, adjugate, h_xs)
+    reduce = _temporal_reduction if scenario.separation == "temporal" else _spatial_reduction
+    curvature, regular = reduce(h_xx, h_xs, h_ss, trackers.reshape(-1, 2))
     usable = regular & (dist > TOUCHING * scenario.min_separation)
     weighted = jnp.where(usable, weights, 0.0)[:, None, None] * curvature
     # Each pair's rows summed, then its (2F, 2F) block placed on vehicles i and j.
@@ -194,6 +176,50 @@ def separation_curvature(
                     ]
                 )
     return scaling.length**2 * full
+
+
+def _spatial_reduction(h_xx, h_xs, h_ss, params):
+    """``(R, 2F, 2F)`` curvatures and ``(R,)`` regular flags of rows whose closest points
+    ``params (R, 2)`` follow the curves in ``(s, t)``.
+
+    The row is a maximum over ``(s, t)`` of ``-|a(s) - b(t)| / E_min``: its curvature
+    is ``H_xx - H_xs H_ss^-1 H_sx`` over the interior parameters (a parameter at 0 or 1
+    stays there).
+    """
+    interior = (params > 0.0) & (params < 1.0)
+    h_xs = jnp.where(interior[:, None, :], h_xs, 0.0)
+    h_ss = jnp.where(interior[:, :, None] & interior[:, None, :], h_ss, -jnp.eye(2))
+    det = h_ss[:, 0, 0] * h_ss[:, 1, 1] - h_ss[:, 0, 1] * h_ss[:, 1, 0]
+    size = jnp.abs(h_ss[:, 0, 0] * h_ss[:, 1, 1]) + h_ss[:, 0, 1] ** 2 + 1e-300
+    regular = det > REGULAR * size
+    adjugate = (
+        jnp.stack(
+            [
+                jnp.stack([h_ss[:, 1, 1], -h_ss[:, 0, 1]], -1),
+                jnp.stack([-h_ss[:, 1, 0], h_ss[:, 0, 0]], -1),
+            ],
+            -2,
+        )
+        / jnp.where(regular, det, 1.0)[:, None, None]
+    )
+    return h_xx - jnp.einsum("rxi,rij,ryj->rxy", h_xs, adjugate, h_xs), regular
+
+
+def _temporal_reduction(h_xx, h_xs, h_ss, params):
+    """`_spatial_reduction` for rows at one instant: ``s = t = u`` moves as one parameter.
+
+    The row is a maximum over ``u`` of ``-|a(u) - b(u)| / E_min``, so ``H_xu = H_xs 1``,
+    ``H_uu = 1^T H_ss 1`` and the curvature is ``H_xx - H_xu H_ux / H_uu`` where ``u``
+    is interior and ``H_uu`` clearly negative (an isolated closest approach).
+    """
+    u = params[:, 0]
+    interior = (u > 0.0) & (u < 1.0)
+    h_xu = h_xs.sum(-1)
+    h_uu = h_ss.sum((-2, -1))
+    scale = jnp.abs(h_ss).sum((-2, -1)) + 1e-300
+    regular = ~interior | (h_uu < -REGULAR * scale)
+    inverse = jnp.where(interior & regular, 1.0 / jnp.where(h_uu < 0.0, h_uu, -1.0), 0.0)
+    return h_xx - inverse[:, None, None] * h_xu[:, :, None] * h_xu[:, None, :], regular
 
 
 def row_curvature(

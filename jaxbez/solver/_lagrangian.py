@@ -11,7 +11,8 @@ with ``f`` the objective (m^2/s or m) and ``g`` the solver's rows (kinematic in
 closed form, and the separation ``1 - |a(s) - b(t)| / E_min`` at the trackers
 ``(s, t)``). For first derivatives the trackers are held fixed (by the envelope
 theorem the closest points' motion does not enter); for second derivatives they
-follow the curves to first order (`jaxbez.distance.tracking.follow_trackers`),
+follow the curves to first order (`jaxbez.distance.tracking.follow_trackers`, or its
+temporal counterpart),
 which gives the Hessian of the true local minimum distance.
 
 Every function is for one scenario (no batch axes); the adjoint ``vmap``-s them.
@@ -26,9 +27,8 @@ import jax.numpy as jnp
 
 from jaxbez import distance, problem
 from jaxbez._types import Array
-from jaxbez.distance import tracking
 from jaxbez.scenarios import Scenario
-from jaxbez.solver import _tracked
+from jaxbez.solver import _tracked, rows
 from jaxbez.solver._curvature import row_curvature
 from jaxbez.solver._scaling import Scaling
 
@@ -63,7 +63,8 @@ def _followed(free: Array, scenario: Scenario, trackers: Array):
     """Trackers that follow the curves to first order, and ``(P, K)`` regular flags."""
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     ctrl = problem.control_points(free, scenario)
-    return jax.vmap(tracking.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
+    kind, _ = rows.tracker_kind(scenario)
+    return jax.vmap(kind.follow_trackers)(ctrl[pair_i], ctrl[pair_j], trackers)
 
 
 def solution_rows(

@@ -9,7 +9,10 @@ and along a line in closed form:
 * **tracked separation rows**, ``K = separation_trackers`` per vehicle pair:
   ``1 - |a(s) - b(t)| / E_min`` at the parameters ``trackers (P, K, 2)`` of tracked
   local minima of the pair's distance (`jaxbez.distance.tracking`), which
-  `initial_trackers` finds and `update_trackers` moves with the curves.
+  `initial_trackers` finds and `update_trackers` moves with the curves. For
+  temporal separation the trackers are local minima of the distance at one instant,
+  ``s = t`` (`jaxbez.distance.temporal`'s trackers): the same rows, Jacobian and line
+  evaluation serve both kinds.
 
 Every function is pure, for one scenario (no batch axes); the solver ``vmap``-s them.
 """
@@ -26,7 +29,6 @@ import numpy as np
 from jaxbez import bezier, distance, problem
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
-from jaxbez.distance import tracking
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import rows
 from jaxbez.solver._kinematic import kinematic_model, kinematic_order, kinematic_rows
@@ -124,9 +126,10 @@ def initial_trackers(z, scaling: Scaling, scenario: Scenario, config: SolverConf
     """``(P, K, 2)`` distinct local minima of every pair's distance at ``z``, best first."""
     if scenario.num_vehicles < 2:
         return jnp.zeros((0, config.separation_trackers, 2))
+    kind, samples = rows.tracker_kind(scenario, config)
     start = functools.partial(
-        tracking.initial_trackers,
-        num_samples=2 * config.separation_samples,
+        kind.initial_trackers,
+        num_samples=2 * samples,
         num_starts=config.separation_starts,
         num_trackers=config.separation_trackers,
     )
@@ -143,12 +146,13 @@ def update_trackers(
     """
     if scenario.num_vehicles < 2:
         return trackers
+    kind, samples = rows.tracker_kind(scenario, config)
     update = functools.partial(
-        tracking.update_trackers,
-        num_samples=config.separation_samples,
+        kind.update_trackers,
+        num_samples=samples,
         refine_steps=config.separation_refine,
     )
-    refine = functools.partial(tracking.refine_trackers, refine_steps=config.separation_refine)
+    refine = functools.partial(kind.refine_trackers, refine_steps=config.separation_refine)
     a, b = rows.pair_curves(z, scaling, scenario)
     return jax.lax.cond(
         search,

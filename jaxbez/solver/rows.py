@@ -17,7 +17,8 @@ The rows are the constraints ``g + margin <= 0`` (``margin`` is
   lists them in [`jaxbez.problem.Constraints.flat`][]'s block order; the solver
   keeps them vehicle-major, and `kinematic_order` maps one order to the other;
 * **separation rows**, one per vehicle pair from a fresh local distance search
-  (`cold_separation`): ``1 - distance / E_min``.
+  (`cold_separation`): ``1 - distance / E_min``, the distance of the paths (spatial
+  separation) or of the vehicles at one instant (temporal).
 
 `cold_rows` stacks both: the rows the scipy reference and the repair's check
 use. The solver's own in-loop separation rows follow tracked local minima of each
@@ -34,7 +35,7 @@ import jax.numpy as jnp
 
 from jaxbez import distance, problem
 from jaxbez._types import Array
-from jaxbez.distance import tracking
+from jaxbez.distance import temporal, tracking
 from jaxbez.scenarios import Scenario
 from jaxbez.solver._kinematic import kinematic_order, kinematic_sizes
 from jaxbez.solver._scaling import Scaling, scaling
@@ -52,6 +53,7 @@ __all__ = [
     "kinematic_sizes",
     "pair_curves",
     "scaling",
+    "tracker_kind",
 ]
 
 
@@ -84,15 +86,30 @@ def cold_kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverC
     return jnp.concatenate(rows) + config.constraint_margin
 
 
+def tracker_kind(scenario: Scenario, config: SolverConfig | None = None):
+    """``(module, samples)``: the one-pair tracker functions of ``scenario``'s kind of
+    separation (`jaxbez.distance.tracking`, or `jaxbez.distance.temporal` for temporal
+    separation; one signature) and, given ``config``, their grid length per search
+    (``separation_samples`` per axis of the spatial ``(s, t)`` grid;
+    ``separation_samples * separation_starts`` on the temporal 1-D grid)."""
+    if scenario.separation == "temporal":
+        module, per_search = temporal, lambda c: c.separation_samples * c.separation_starts
+    else:
+        module, per_search = tracking, lambda c: c.separation_samples
+    return module, None if config is None else per_search(config)
+
+
 def cold_separation(z, scaling: Scaling, scenario: Scenario, config: SolverConfig):
     """``(distance, s, t)``, each ``(P,)``: a fresh local distance search per pair (m).
 
-    `jaxbez.distance.tracking.local_min_pair` with twice the solver's samples
-    and refinement steps; differentiable in ``z`` with the parameters held fixed.
+    `jaxbez.distance.tracking.local_min_pair` (or, for temporal separation,
+    `jaxbez.distance.temporal.local_min_pair`, then ``s = t``) with twice the solver's
+    samples and refinement steps; differentiable in ``z`` with the parameters held fixed.
     """
+    kind, samples = tracker_kind(scenario, config)
     local = functools.partial(
-        tracking.local_min_pair,
-        num_samples=2 * config.separation_samples,
+        kind.local_min_pair,
+        num_samples=2 * samples,
         num_starts=config.separation_starts,
         refine_steps=2 * config.separation_refine,
     )
