@@ -44,6 +44,7 @@ nav:
       - Bézier curves: bezier.md
       - Distances: distance.md
       - The solver: solver.md
+      - Fleets and temporal separation: fleets.md
       - Differentiating the optimum: differentiation.md
       - Sweeps: sweeps.md
       - Testing against a reference: testing.md
