@@ -75,9 +75,12 @@ def random_block_qp(rng, *, offset, num_vehicles=2, rows_per_vehicle=6, local=3,
     kinematic[0, 1] = kinematic[0, 0]  # an exact duplicate
     values = rng.normal(size=num_vehicles * rows_per_vehicle + separation) * 0.5 + offset
     values[1] = values[0]
+    partner = 1 + np.arange(separation) % (num_vehicles - 1)
+    pairs = np.stack([np.zeros(separation, int), partner], -1)
     lin = Linearization(
         jnp.asarray(values),
         jnp.asarray(kinematic),
-        jnp.asarray(rng.normal(size=(separation, size))),
+        jnp.asarray(rng.normal(size=(separation, 1, 2, local))),  # one row per pair slot
+        jnp.asarray(pairs),
     )
     return jnp.asarray(hess), jnp.asarray(rng.normal(size=size)), lin

@@ -28,7 +28,10 @@ def test_initial_penalty_balances_the_cost_against_the_infeasibility():
 
 def _evaluation(values, grad):
     lin = Linearization(
-        values=jnp.asarray(values), kinematic=jnp.eye(2)[None], separation=jnp.zeros((0, 2))
+        values=jnp.asarray(values),
+        kinematic=jnp.eye(2)[None],
+        separation=jnp.zeros((0, 1, 2, 2)),
+        pairs=jnp.zeros((0, 2), int),
     )
     return _core.Evaluation(None, None, lin, jnp.asarray(1.0), jnp.asarray(grad), None, None)
 

@@ -143,7 +143,8 @@ def test_kkt_measures_the_lagrangians_gradient_feasibility_and_complementarity()
     lin = Linearization(
         values=jnp.array([-0.5, 0.0, -1e-9]),
         kinematic=jnp.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]]),
-        separation=jnp.zeros((0, 2)),
+        separation=jnp.zeros((0, 1, 2, 2)),
+        pairs=jnp.zeros((0, 2), int),
     )
     here = _core.Evaluation(None, None, lin, jnp.asarray(0.0), jnp.array([-2.0, -3.0]), None, None)
     stationarity, converged = _core.kkt(here, jnp.array([0.0, 3.0, 2.0]), config)

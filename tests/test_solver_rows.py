@@ -9,6 +9,7 @@ from jaxbez import distance, problem, scenarios
 from jaxbez.distance import tracking
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import SolverConfig, _tracked, rows
+from jaxbez.solver._linearization import DENSE_UP_TO
 
 
 def _planar(scen):
@@ -26,6 +27,10 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         scenarios.generate(7, 1, "paper", num_vehicles=2, degree=4)
     )[0],
     "m5-degree7": lambda: scenarios.generate(7, 1, "swarm", num_vehicles=5, degree=7)[0],
+    # More vehicles than DENSE_UP_TO: the products go through the pair blocks.
+    "m10-temporal": lambda: scenarios.generate(
+        7, 1, "swarm", num_vehicles=10, separation="temporal"
+    )[0],
 }
 
 
@@ -36,6 +41,7 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         pytest.param("sampled", "paper", marks=pytest.mark.slow),
         pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
         pytest.param("certified", "m5-degree7", marks=pytest.mark.slow),
+        pytest.param("certified", "m10-temporal", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
@@ -68,6 +74,8 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     np.testing.assert_allclose(values[order], cold[: len(order)], atol=1e-13)
     ctrl = problem.control_points(scale.free(z), scen)
     i, j = distance.pair_indices(scen.num_vehicles)
+    if scen.separation == "temporal":  # trackers at one instant
+        np.testing.assert_array_equal(trackers[..., 0], trackers[..., 1])
     sep = jax.vmap(lambda a, b, t: tracking.tracked_distances(a, b, t, 0))(
         ctrl[i], ctrl[j], trackers
     )
@@ -83,8 +91,10 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     at_each = jax.jit(jax.vmap(tracked, in_axes=(0, None)))(points, trackers)
     np.testing.assert_allclose(along, at_each, rtol=1e-12, atol=1e-13)
     # The structured products are the dense ones.
+    assert (scen.num_vehicles > DENSE_UP_TO) == (shape == "m10-temporal")
     weights = jax.random.uniform(jax.random.key(3), values.shape)
     np.testing.assert_allclose(lin.transpose_times(weights), matrix.T @ weights, atol=1e-12)
+    np.testing.assert_allclose(lin.times(direction), matrix @ direction, atol=1e-12)
     np.testing.assert_allclose(
         lin.gram(weights), matrix.T @ (weights[:, None] * matrix), atol=1e-11
     )

@@ -158,24 +158,15 @@ def separation_curvature(
     curvature, regular = reduce(h_xx, h_xs, h_ss, trackers.reshape(-1, 2))
     usable = regular & (dist > TOUCHING * scenario.min_separation)
     weighted = jnp.where(usable, weights, 0.0)[:, None, None] * curvature
-    # Each pair's rows summed, then its (2F, 2F) block placed on vehicles i and j.
-    per_pair = weighted.reshape(num_pairs, num_trackers, *weighted.shape[1:]).sum(1)
+    # Each pair's rows summed, then its four (F, F) blocks added on vehicles i and j.
     local = (n - 3) * dim
-    full = jnp.zeros((num_vehicles * local, num_vehicles * local), z.dtype)
-    for p, (i, j) in enumerate(zip(pair_i, pair_j, strict=True)):
-        for block_row, vehicle_row in ((0, i), (1, j)):
-            for block_col, vehicle_col in ((0, i), (1, j)):
-                full = full.at[
-                    vehicle_row * local : (vehicle_row + 1) * local,
-                    vehicle_col * local : (vehicle_col + 1) * local,
-                ].add(
-                    per_pair[
-                        p,
-                        block_row * local : (block_row + 1) * local,
-                        block_col * local : (block_col + 1) * local,
-                    ]
-                )
-    return scaling.length**2 * full
+    per_pair = weighted.reshape(num_pairs, num_trackers, 2, local, 2, local).sum(1)
+    pairs = np.stack([pair_i, pair_j], -1)  # (P, 2)
+    full = jnp.zeros((num_vehicles, local, num_vehicles, local), z.dtype)
+    full = full.at[pairs[:, :, None], :, pairs[:, None, :], :].add(
+        per_pair.transpose(0, 1, 3, 2, 4)  # (P, 2, 2, F, F): block (row vehicle, column vehicle)
+    )
+    return scaling.length**2 * full.reshape(num_vehicles * local, num_vehicles * local)
 
 
 def _spatial_reduction(h_xx, h_xs, h_ss, params):

@@ -95,7 +95,7 @@ def candidate_rows(lin: Linearization, band: Array, count: int) -> tuple[Array, 
         ]
     )
     kinematic = jnp.take_along_axis(lin.kinematic, best[..., None], axis=1)
-    return chosen, Linearization(lin.values[chosen], kinematic, lin.separation)
+    return chosen, Linearization(lin.values[chosen], kinematic, lin.separation, lin.pairs)
 
 
 def convexified(exact: Array, fallback: Array, active: Array, damping: Array) -> Array:

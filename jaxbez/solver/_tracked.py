@@ -92,9 +92,9 @@ def _tracked_difference(ctrl: Array, trackers: Array, scenario: Scenario) -> Arr
 
 
 def _separation(z, scaling, scenario: Scenario, trackers, config: SolverConfig, with_jacobian):
-    """``(P K,)`` tracked separation rows, and their ``(P K, N)`` Jacobian or ``None``."""
+    """``(P K,)`` tracked separation rows, and their Jacobian's pair blocks ``(P, K, 2,
+    L)`` (`Linearization.separation`) or ``None``."""
     n, scale = scenario.degree, scaling.length
-    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     a, b = rows.pair_curves(z, scaling, scenario)
     (point_a, basis_a), (point_b, basis_b) = _at(a, trackers[..., 0]), _at(b, trackers[..., 1])
     diff = point_a - point_b
@@ -113,10 +113,8 @@ def _separation(z, scaling, scenario: Scenario, trackers, config: SolverConfig, 
     factor = scale / scenario.min_separation
     d_a = -factor * basis_a[..., 2 : n - 1, None] * unit[..., None, :]  # (P, K, n-3, d)
     d_b = factor * basis_b[..., 2 : n - 1, None] * unit[..., None, :]
-    one_hot = np.eye(scenario.num_vehicles)
-    jac = jnp.einsum("pv,pkl->pkvl", one_hot[pair_i], d_a.reshape(*d_a.shape[:2], -1))
-    jac += jnp.einsum("pv,pkl->pkvl", one_hot[pair_j], d_b.reshape(*d_b.shape[:2], -1))
-    return values, jac.reshape(values.shape[0], -1)
+    blocks = jnp.stack([d_a, d_b], axis=2)  # (P, K, 2, n-3, d)
+    return values, blocks.reshape(*blocks.shape[:3], -1)
 
 
 # ------------------------------------------------------------ trackers
@@ -187,10 +185,12 @@ def tracked_jacobian(
 ) -> Linearization:
     """The rows of `tracked_rows` and their Jacobian in closed form."""
     kin, jac = kinematic_rows(z, scaling, scenario, config, True)
+    pairs = jnp.asarray(np.stack(distance.pair_indices(scenario.num_vehicles), -1))
     if scenario.num_vehicles < 2:
-        return Linearization(kin, jac, jnp.zeros((0, z.shape[0]), z.dtype))
+        empty = jnp.zeros((0, config.separation_trackers, 2, jac.shape[-1]), z.dtype)
+        return Linearization(kin, jac, empty, pairs.reshape(0, 2))
     sep, jac_sep = _separation(z, scaling, scenario, trackers, config, True)
-    return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep)
+    return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep, pairs)
 
 
 def tracked_rows_along(
