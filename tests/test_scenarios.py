@@ -136,8 +136,8 @@ def test_overrides_and_unknown_names():
         scenarios.generate(0, 4, "nope")
     with pytest.raises(ValueError, match="num must be"):
         scenarios.generate(0, 0, "paper")
-    with pytest.raises(ValueError, match="swarm takes 2 to 16"):
-        scenarios.generate(0, 2, "swarm", num_vehicles=17)
+    with pytest.raises(ValueError, match="swarm takes 2 to 100"):
+        scenarios.generate(0, 2, "swarm", num_vehicles=1)
 
 
 def test_save_load_round_trip(tmp_path):
@@ -445,3 +445,34 @@ def test_a_bad_separation_is_refused_by_name(bad):
         Scenario(**{**fields, "separation": bad})
     with pytest.raises(ValueError, match="separation must be one of"):
         scenarios.generate(0, 2, "paper", separation=bad)
+
+
+def test_fleet_defaults_keep_the_smaller_draws_and_space_a_hundred_vehicles():
+    # The count-dependent defaults equal the old fixed ones where those applied, so the
+    # draws are the same bit for bit: crossing up to 20 vehicles, swarm up to 16.
+    for m in (4, 16, 20):
+        default = scenarios.generate(3, 8, "crossing", num_vehicles=m)
+        fixed = scenarios.generate(3, 8, "crossing", num_vehicles=m, angle_jitter=0.05)
+        for name in scenarios.FIELDS:
+            np.testing.assert_array_equal(getattr(default, name), getattr(fixed, name))
+    for m in (2, 8, 16):
+        default = scenarios.generate(3, 8, "swarm", num_vehicles=m)
+        fixed = scenarios.generate(3, 8, "swarm", num_vehicles=m, row_size=4)
+        for name in scenarios.FIELDS:
+            np.testing.assert_array_equal(getattr(default, name), getattr(fixed, name))
+    assert scenarios.parameters("crossing", 1, num_vehicles=100)["angle_jitter"] < 0.05
+    assert scenarios.parameters("swarm", 1, num_vehicles=100)["row_size"] == 10
+    # A hundred on the ring: the jitter shrinks with the spacing, so neighbours start
+    # apart (here no pair within E_min on 64 draws: none proven infeasible by its start).
+    ring = scenarios.generate(0, 64, "crossing", num_vehicles=100, separation="temporal")
+    start = np.asarray(ring.start)
+    gaps = np.linalg.norm(start[:, :, None] - start[:, None, :], axis=-1)
+    gaps[:, np.arange(100), np.arange(100)] = np.inf
+    assert np.mean(gaps.min(axis=(1, 2)) < 60.0) < 0.1
+    swarm = scenarios.generate(0, 4, "swarm", num_vehicles=100)  # validated: in the airspace
+    final = np.asarray(swarm.final)
+    gaps = np.linalg.norm(final[:, :, None] - final[:, None, :], axis=-1)
+    gaps[:, np.arange(100), np.arange(100)] = np.inf
+    np.testing.assert_allclose(gaps.min(axis=(1, 2)), 150.0, rtol=1e-12)  # a 10 x 10 grid
+    with pytest.raises(ValueError, match="swarm takes 2 to 100 vehicles"):
+        scenarios.generate(0, 1, "swarm", num_vehicles=101)

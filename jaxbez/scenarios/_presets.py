@@ -191,20 +191,21 @@ PRESETS: dict[str, dict] = {
     # final heading (line abreast) instead of world x.
     "abreast": dict(_LIMITS, **_REGION, **_HEADINGS, sampler="abreast"),
     # m vehicles (default 4) on a 4 km ring at equal angles (random rotation, 0.05 rad
-    # jitter), flying through the centre to the opposite point at 20 m/s.
+    # jitter, at most a sixth of the angle between neighbours: less above 20 vehicles),
+    # flying through the centre to the opposite point at 20 m/s.
     "crossing": dict(
         _LIMITS,
         num_vehicles=4,
         ring_radius=4000.0,
-        angle_jitter=0.05,
+        angle_jitter=None,
         altitude=100.0,
         speed=20.0,
         sampler="crossing",
     ),
-    # m = 8 (up to 16 by override) random starts, final grid formation 4 abreast with
-    # 150 m spacing, each row 150 m behind and 150 m above the one ahead, lead uniform
-    # in a 4 km disk at altitude 0.
-    "swarm": dict(_LIMITS, **_REGION, **_HEADINGS, num_vehicles=8, row_size=4, sampler="swarm"),
+    # m = 8 (2 to 100 by override) random starts, final grid formation row_size abreast
+    # (4 up to 16 vehicles, ceil(sqrt(m)) above) with 150 m spacing, each row 150 m
+    # behind and 150 m above the one ahead, lead uniform in a 4 km disk at altitude 0.
+    "swarm": dict(_LIMITS, **_REGION, **_HEADINGS, num_vehicles=8, row_size=None, sampler="swarm"),
 }
 
 
@@ -259,6 +260,21 @@ def _check_override(name: str, value, num: int):
     return float(array) if array.ndim == 0 else jnp.asarray(array)
 
 
+SWARM_MAX = 100
+
+
+def _fleet_defaults(params: dict) -> None:
+    """The defaults that depend on the vehicle count, in place: ``crossing``'s jitter is
+    0.05 rad, or a sixth of the angle between neighbours where that is less (above 20
+    vehicles: neighbours then start apart); ``swarm``'s rows are 4 abreast up to 16
+    vehicles, ``ceil(sqrt(m))`` above (a square formation)."""
+    m = params["num_vehicles"]
+    if "angle_jitter" in params and params["angle_jitter"] is None:
+        params["angle_jitter"] = min(0.05, 2 * math.pi / (6 * m))
+    if "row_size" in params and params["row_size"] is None:
+        params["row_size"] = 4 if m <= 16 else math.ceil(math.sqrt(m))
+
+
 def parameters(preset: str, num: int, **overrides) -> dict:
     """The preset's parameters with ``overrides`` applied and checked (no draw).
 
@@ -287,8 +303,9 @@ def parameters(preset: str, num: int, **overrides) -> dict:
         raise ValueError(f"num_vehicles must be >= 1; got {params['num_vehicles']}.")
     if params["degree"] < 4:
         raise ValueError(f"degree must be >= 4 (P2 free); got {params['degree']}.")
-    if preset == "swarm" and not 2 <= params["num_vehicles"] <= 16:
-        raise ValueError(f"swarm takes 2 to 16 vehicles; got {params['num_vehicles']}.")
+    if preset == "swarm" and not 2 <= params["num_vehicles"] <= SWARM_MAX:
+        raise ValueError(f"swarm takes 2 to {SWARM_MAX} vehicles; got {params['num_vehicles']}.")
+    _fleet_defaults(params)
     if params.get("row_size", 1) < 1:
         raise ValueError(f"row_size must be >= 1; got {params['row_size']}.")
     return params
