@@ -1,0 +1,124 @@
+"""Fleets: certified successes and solve time against the number of vehicles.
+
+For each preset of ``--presets``, each vehicle count of ``--sizes`` and each kind of
+separation of ``--kinds``, one fresh process (so that its peak memory is its own):
+draws ``--batch`` scenarios (seed 0; ``--batch-large`` from 64 vehicles on), solves them
+once batched (the first call, compilation included), again batched (compiled), and the
+first of them alone (compiled, a batch of one; whether that one is a certified
+success). The solver is the default `SolverConfig` but for ``group_size``, set to
+the batch (the default 64 lanes would compute 64 instances for every few), and
+``--method``. Reported: the certified
+successes, those `jaxbez.verify.verify` rejects (must be 0), the proven infeasible,
+the statuses, the median iterations, the times, the peak resident memory of the
+process, and per preset and kind the growth exponent of the batched time per scenario
+against m (least squares on log-log from m = 16 on). Writes the table to stdout and,
+with ``--json``, the rows to a file.
+
+Usage:
+    python experiments/fleet_scaling.py [--sizes 3,8,16,32,64,100]
+        [--presets crossing,swarm] [--kinds spatial,temporal] [--batch 4]
+        [--batch-large 2] [--method augmented-lagrangian] [--json docs/fleet_scaling.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+
+import numpy as np
+
+WORKER = r"""
+import json, resource, sys, time
+import numpy as np
+import jaxbez
+from jaxbez import Status, verify
+preset, kind, method = sys.argv[1], sys.argv[3], sys.argv[5]
+m, batch = int(sys.argv[2]), int(sys.argv[4])
+scen = jaxbez.scenarios.generate(0, batch, preset, num_vehicles=m, separation=kind)
+config = jaxbez.SolverConfig(method=method, group_size=batch, batch_size=batch)
+alone = jaxbez.SolverConfig(method=method, group_size=1, batch_size=1)
+start = time.perf_counter(); solution = jaxbez.solve(scen, config=config)
+first = time.perf_counter() - start
+start = time.perf_counter(); jaxbez.solve(scen, config=config)
+batched = time.perf_counter() - start
+jaxbez.solve(scen[:1], config=alone)  # compiles the batch of one
+start = time.perf_counter(); one = jaxbez.solve(scen[:1], config=alone)
+single = time.perf_counter() - start
+status = np.asarray(solution.status)
+success = np.asarray(solution.success)
+passed = np.asarray(verify.verify(scen, solution.ctrl).passed)
+attempted = status != int(Status.INFEASIBLE)
+iterations = np.asarray(solution.inner_iterations)[attempted]
+print(json.dumps(dict(
+    preset=preset, m=m, kind=kind, batch=batch, successes=int(success.sum()),
+    rejected=int(np.sum(success & ~passed)), infeasible=int(np.sum(~attempted)),
+    statuses={s.name.lower(): int(np.sum(status == s)) for s in Status if np.any(status == s)},
+    iterations=float(np.median(iterations)) if iterations.size else None,
+    first_s=first, batched_s=batched, per_scenario_s=batched / batch, alone_s=single,
+    alone_success=bool(one.success[0]),
+    peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+)))
+"""
+
+
+def _exponent(rows) -> float:
+    """The slope of log(batched time per scenario) against log(m), from m = 16 on."""
+    points = [(r["m"], r["per_scenario_s"]) for r in rows if r["m"] >= 16]
+    if len(points) < 2:
+        return float("nan")
+    m, t = np.log(np.array(points)).T
+    return float(np.polyfit(m, t, 1)[0])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", default="3,8,16,32,64,100")
+    parser.add_argument("--presets", default="crossing,swarm")
+    parser.add_argument("--kinds", default="spatial,temporal")
+    parser.add_argument("--batch", type=int, default=4)
+    parser.add_argument("--batch-large", type=int, default=2)
+    parser.add_argument("--method", default="augmented-lagrangian")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    machine = platform.processor() or platform.machine()
+    print(f"# {os.cpu_count()} cores ({machine}), {args.method}", flush=True)
+    print(
+        "| preset | m | kind | B | certified | rejected by verify | proven infeasible | statuses "
+        "| median iterations | first call (s) | batched per scenario (s) | alone (s) "
+        "| alone certified | peak MB |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
+    rows = []
+    for preset in args.presets.split(","):
+        for kind in args.kinds.split(","):
+            for m in (int(x) for x in args.sizes.split(",")):
+                batch = args.batch if m < 64 else args.batch_large
+                command = [sys.executable, "-c", WORKER, preset, str(m), kind, str(batch)]
+                done = subprocess.run(
+                    [*command, args.method], capture_output=True, text=True, check=True
+                )
+                row = json.loads(done.stdout.strip().splitlines()[-1])
+                rows.append(row)
+                statuses = ", ".join(f"{k} {v}" for k, v in row["statuses"].items())
+                iterations = "-" if row["iterations"] is None else f"{row['iterations']:.0f}"
+                print(
+                    f"| {preset} | {m} | {kind} | {batch} | {row['successes']} "
+                    f"| {row['rejected']} | {row['infeasible']} | {statuses} | {iterations} "
+                    f"| {row['first_s']:.1f} | {row['per_scenario_s']:.2f} "
+                    f"| {row['alone_s']:.2f} | {'yes' if row['alone_success'] else 'no'} "
+                    f"| {row['peak_mb']:.0f} |",
+                    flush=True,
+                )
+            same = [r for r in rows if r["preset"] == preset and r["kind"] == kind]
+            print(f"<!-- {preset} {kind}: growth exponent {_exponent(same):.2f} -->")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
