@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import numpy as np
 import pandas as pd
@@ -14,7 +15,7 @@ import pytest
 import jaxbez
 from jaxbez import scenarios, sweep
 from jaxbez.solver import Status
-from jaxbez.sweep import SweepSpec
+from jaxbez.sweep import SweepSpec, _work
 
 # A small sweep: 4 cells of 4 scenarios, chunks of 3 (the last one short, chunks that
 # straddle cells); heading 0 puts the paper's +x formation in trail (mostly proven
@@ -48,7 +49,9 @@ def uninterrupted(tmp_path_factory):
         (dict(grid={"max_accel": [0.4, "fast"]}), "axis max_accel: value 'fast' is not a number"),
         (dict(grid={"max_accel": [0.4, 0.4]}), "axis max_accel repeats a value"),
         (dict(grid={"final_heading": [40, 400]}), r"repeats a heading: .* \[40.0, 40.0\]"),
-        (dict(grid={"num_vehicles": [2, 3]}), "axis num_vehicles: it changes array shapes"),
+        (dict(grid={"num_vehicles": [2, 3]}), "axis num_vehicles: it changes the compiled"),
+        (dict(grid={"separation": ["spatial", "temporal"]}), "axis separation: it changes"),
+        (dict(overrides={"separation": "time"}), "overrides: separation must be one of"),
         (dict(grid={"ring_radius": [1e3]}), r"axis ring_radius, value 1000.0: .*'paper'"),
         (dict(ranges={"max_accel": [0.8, 0.4]}, num_points=4), "axis max_accel: .* low < high"),
         (dict(ranges={"max_accel": [0.4, 0.8]}), "ranges need num_points >= 1"),
@@ -63,6 +66,17 @@ def uninterrupted(tmp_path_factory):
 def test_bad_specs_fail_naming_the_axis_and_value(spec, message):
     with pytest.raises(ValueError, match=message):
         SweepSpec(**spec)
+
+
+def test_temporal_separation_is_an_override_of_the_whole_sweep():
+    spec = SweepSpec(
+        grid={"max_accel": [0.6, 0.8]}, overrides={"separation": "temporal"}, per_cell=3
+    )
+    again = SweepSpec.from_document(tomllib.loads(spec.to_toml()))
+    assert again.overrides == {"separation": "temporal"}
+    for chunk in range(spec.num_chunks):
+        scen, _, _ = _work.chunk_scenarios(spec, chunk)
+        assert scen.separation == "temporal"
 
 
 def test_a_value_that_fails_scenario_validation_fails_before_solving(tmp_path):

@@ -30,6 +30,14 @@ def _is_int(value) -> bool:
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
+def _refuse_structural(axis: str) -> None:
+    if axis in _STRUCTURAL:
+        raise ValueError(
+            f"axis {axis}: it changes the compiled solve (array shapes or the kind of "
+            "separation), so it cannot be swept; run one sweep per value (overrides)."
+        )
+
+
 def _number(axis: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"axis {axis}: value {value!r} is not a number.")
@@ -172,11 +180,6 @@ class SweepSpec:
     # -- validation ------------------------------------------------------------------
     def _check_value(self, axis: str, value, base: dict) -> None:
         """A value of an axis as ``generate`` would take it, or a ValueError naming both."""
-        if axis in _STRUCTURAL:
-            raise ValueError(
-                f"axis {axis}: it changes array shapes (one compiled solve per value), so it "
-                "cannot be swept; run one sweep per value (overrides)."
-            )
         try:
             scenarios.parameters(self.preset, 1, **{**base, axis: value})
         except ValueError as error:
@@ -193,6 +196,7 @@ class SweepSpec:
     def _checked_grid(self) -> dict:
         grid = {}
         for axis, values in dict(self.grid).items():
+            _refuse_structural(axis)
             if axis in self.overrides:
                 raise ValueError(f"axis {axis} is also an override; keep one.")
             values = [values] if np.ndim(values) == 0 else list(values)
@@ -215,6 +219,7 @@ class SweepSpec:
     def _checked_ranges(self) -> dict:
         ranges = {}
         for axis, bounds in dict(self.ranges).items():
+            _refuse_structural(axis)
             if axis in self.overrides or axis in self.grid:
                 raise ValueError(f"axis {axis} is given twice (range and grid or override).")
             if np.ndim(bounds) != 1 or len(bounds) != 2:
