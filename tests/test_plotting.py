@@ -157,3 +157,61 @@ def test_flown_separation_histograms_per_condition_and_the_limit():
     assert ax.lines[0].get_xdata()[0] == 60.0  # the E_min line
     with pytest.raises(ValueError, match="no finite separation"):
         plotting.plot_flown_separation({"a": [np.nan]}, [np.nan], 60.0)
+
+
+# -- fleets -----------------------------------------------------------------------------
+
+
+def _ring(m=24, radius=3000.0):
+    """``m`` straight paths on a ring, each to the opposite point, at one height each."""
+    angle = 2 * np.pi * np.arange(m) / m
+    start = np.stack([radius * np.cos(angle), radius * np.sin(angle), 70.0 * np.arange(m)], -1)
+    final = start * np.array([-1.0, -1.0, 1.0])
+    s = np.linspace(0.0, 1.0, 6)[None, :, None]
+    return start[:, None] + s * (final - start)[:, None]
+
+
+def test_fleet_top_view_colours_every_vehicle_from_the_colormap():
+    ctrl = _ring()
+    ax = plotting.plot_fleet(ctrl)
+    lines = ax.get_lines()
+    assert len(lines) == 24
+    colours = {tuple(np.round(line.get_color(), 6)) for line in lines}
+    assert len(colours) == 24  # one colour each, no legend of 24 entries
+    assert ax.get_legend() is None
+    assert len(ax.figure.axes) == 2  # the colour bar
+    np.testing.assert_allclose(lines[0].get_xydata()[0], ctrl[0, 0, :2])
+    np.testing.assert_allclose(lines[0].get_xydata()[-1], ctrl[0, -1, :2])
+
+
+def test_pair_distance_matrix_is_the_certified_closest_approach_of_each_pair():
+    ctrl = _ring(m=6)
+    ax = plotting.plot_pair_distances(ctrl, 60.0, separation="temporal")
+    shown = np.asarray(ax.get_images()[0].get_array())
+    # All pass the centre at s = 1/2, 70 m apart per step in height: |i - j| * 70 m.
+    expected = 70.0 * np.abs(np.arange(6)[:, None] - np.arange(6)[None, :]).astype(float)
+    off = ~np.eye(6, dtype=bool)
+    np.testing.assert_allclose(shown[off], expected[off], atol=1e-3)
+    assert np.all(shown[off] <= expected[off] + 1e-9)  # lower bounds
+    assert ": 70.0 m (E_min 60 m)" in ax.get_title()  # a neighbouring pair (all tie)
+    # The spatial matrix of the same paths: they cross above one another, so the same.
+    spatial = plotting.plot_pair_distances(ctrl, 60.0, separation="spatial", ax=plt.figure().gca())
+    np.testing.assert_allclose(
+        np.asarray(spatial.get_images()[0].get_array())[off], expected[off], atol=1e-2
+    )
+    with pytest.raises(ValueError, match="separation must be"):
+        plotting.plot_pair_distances(ctrl, 60.0, separation="both")
+
+
+def test_profile_bands_span_every_vehicles_speed():
+    scen = scenarios.generate(0, 1, "crossing", num_vehicles=24)[0]
+    ctrl = _ring()
+    top, bottom = plotting.plot_profile_bands(ctrl, scen)
+    speeds = np.linalg.norm(ctrl[:, -1] - ctrl[:, 0], axis=-1) / float(scen.duration)
+    band = top.collections[0].get_paths()[0].vertices[:, 1]  # all vehicles: min..max
+    assert band.min() == pytest.approx(speeds.min(), rel=1e-9)
+    assert band.max() == pytest.approx(speeds.max(), rel=1e-9)
+    assert len(top.get_lines()) == 3  # the median and two limits
+    assert bottom.get_ylabel() == "acceleration (m/s^2)"
+    with pytest.raises(ValueError, match="takes one scenario"):
+        plotting.plot_profile_bands(ctrl, scenarios.generate(0, 2, "crossing", num_vehicles=24))

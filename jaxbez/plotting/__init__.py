@@ -15,7 +15,10 @@ Paths (``_paths``): [`plot_curve`][jaxbez.plotting.plot_curve],
 [`plot_success_rates`][jaxbez.plotting.plot_success_rates],
 [`plot_clearance`][jaxbez.plotting.plot_clearance]. Flights (``_flights``):
 [`plot_flights`][jaxbez.plotting.plot_flights],
-[`plot_flown_separation`][jaxbez.plotting.plot_flown_separation].
+[`plot_flown_separation`][jaxbez.plotting.plot_flown_separation]. Fleets (``_fleets``), for
+tens to a hundred vehicles: [`plot_fleet`][jaxbez.plotting.plot_fleet],
+[`plot_pair_distances`][jaxbez.plotting.plot_pair_distances],
+[`plot_profile_bands`][jaxbez.plotting.plot_profile_bands].
 """
 
 from jaxbez.plotting._experiment import (
@@ -24,6 +27,7 @@ from jaxbez.plotting._experiment import (
     plot_iterations,
     plot_success_rates,
 )
+from jaxbez.plotting._fleets import plot_fleet, plot_pair_distances, plot_profile_bands
 from jaxbez.plotting._flights import plot_flights, plot_flown_separation
 from jaxbez.plotting._paths import (
     plot_control_points,
@@ -38,10 +42,13 @@ __all__ = [
     "plot_clearance",
     "plot_control_points",
     "plot_curve",
+    "plot_fleet",
     "plot_flights",
     "plot_flown_separation",
     "plot_iterations",
+    "plot_pair_distances",
     "plot_paths_3d",
+    "plot_profile_bands",
     "plot_profiles",
     "plot_speed_bounds",
     "plot_success_rates",
