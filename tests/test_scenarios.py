@@ -476,3 +476,20 @@ def test_fleet_defaults_keep_the_smaller_draws_and_space_a_hundred_vehicles():
     np.testing.assert_allclose(gaps.min(axis=(1, 2)), 150.0, rtol=1e-12)  # a 10 x 10 grid
     with pytest.raises(ValueError, match="swarm takes 2 to 100 vehicles"):
         scenarios.generate(0, 1, "swarm", num_vehicles=101)
+
+
+@pytest.mark.parametrize("m", [5, 32, 100])
+def test_letters_fly_a_grid_into_uav_with_room_at_the_end(m):
+    scen = scenarios.generate(0, 8, "letters", num_vehicles=m, separation="temporal")
+    final = np.asarray(scen.final)
+    assert np.all(final == final[:1])  # one formation for every draw
+    gaps = np.linalg.norm(final[0][:, None] - final[0][None, :], axis=-1)
+    gaps[np.arange(m), np.arange(m)] = np.inf
+    assert gaps.min() >= 60.0  # E_min: the letters leave room for every vehicle
+    # The letters' box: 8 units wide (3.2 km up to 32 vehicles), around (0, 2 km).
+    width = np.ptp(final[0, :, 0])
+    size = 400.0 * np.sqrt(max(m, 32) / 32)
+    assert width <= 8.0 * size + 1e-6 and (m < 12 or width == pytest.approx(8.0 * size))
+    assert np.allclose(np.asarray(scen.final_velocity), [0.0, 20.0, 0.0], atol=1e-12)  # north
+    bound = feasibility.clearance_bound(scen).bound
+    assert np.all(bound >= 60.0)  # never proven infeasible in time

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import jax
@@ -49,6 +50,8 @@ _POSITIVE = (
     "region_radius",
     "speed",
     "ring_radius",
+    "grid_spacing",
+    "letter_size",
 )
 
 
@@ -182,6 +185,75 @@ def _swarm(key, num, p):
     )
 
 
+# The strokes of the letters "UAV" (units: the letters are 2 wide and 3 high, 1 apart).
+_LETTER_STROKES = (
+    ((0.0, 3.0), (0.0, 0.0), (2.0, 0.0), (2.0, 3.0)),  # U
+    ((3.0, 0.0), (4.0, 3.0), (5.0, 0.0)),  # A
+    ((3.7, 1.5), (4.3, 1.5)),  # its bar, clear of the legs
+    ((6.0, 3.0), (7.0, 0.0), (8.0, 3.0)),  # V
+)
+
+
+def _letter_points(count: int) -> np.ndarray:
+    """``count`` points along the strokes of "UAV", ``(count, 2)`` in units, centred on
+    the origin: every stroke's corners and ends, and evenly spaced points between them
+    (each segment its share by length), so that no two points meet at a sharp corner.
+    Below 12 points (too few for the corners) evenly spaced by arc length."""
+    segments = [
+        (np.array(a), np.array(b))
+        for stroke in _LETTER_STROKES
+        for a, b in itertools.pairwise(stroke)
+    ]
+    lengths = np.array([np.linalg.norm(b - a) for a, b in segments])
+    corners = len(segments) + len(_LETTER_STROKES)  # each segment's start, each stroke's end
+    if count < corners:
+        ends = np.cumsum(lengths)
+        where = (np.arange(count) + 0.5) * ends[-1] / count
+        k = np.searchsorted(ends, where)
+        along = (where - (ends[k] - lengths[k])) / lengths[k]
+        steps = zip(k, along, strict=True)
+        points = np.array(
+            [segments[i][0] + u * (segments[i][1] - segments[i][0]) for i, u in steps]
+        )
+        return points - np.array([4.0, 1.5])
+    share = (count - corners) * lengths / lengths.sum()  # points inside each segment
+    inside = np.floor(share).astype(int)
+    inside[np.argsort(inside - share)[: count - corners - inside.sum()]] += 1  # largest remainders
+    points, k = [], 0
+    for stroke in _LETTER_STROKES:
+        for a, b in itertools.pairwise(np.array(stroke)):
+            fractions = np.arange(inside[k] + 1) / (inside[k] + 1)  # the start, then inside
+            points.extend(a + u * (b - a) for u in fractions)
+            k += 1
+        points.append(np.array(stroke[-1]))
+    return np.array(points) - np.array([4.0, 1.5])
+
+
+def _letters(key, num, p):
+    """A grid of vehicles flying north into the letters "UAV" (a formation to recognise)."""
+    m = p["num_vehicles"]
+    k1, k2 = jax.random.split(key)
+    columns = math.ceil(math.sqrt(m))
+    row, col = np.divmod(np.arange(m), columns)
+    grid = np.stack([col - (columns - 1) / 2, row - (row.max()) / 2], -1)  # (m, 2) units
+    spacing = _per(p["grid_spacing"], 3)
+    xy = (
+        spacing * grid
+        + jnp.array([0.0, -3000.0])
+        + jax.random.normal(k1, (num, m, 2)) * _per(p["start_jitter"], 3)
+    )
+    altitude = _per(p["altitude"], 3)
+    z = jax.random.uniform(k2, (num, m, 1), minval=-altitude, maxval=altitude)
+    start = jnp.concatenate([xy, z], -1)
+    # The vehicles from west to east take the letters' points from west to east.
+    points = _letter_points(m)
+    points[np.lexsort((grid[:, 1], grid[:, 0]))] = points[np.argsort(points[:, 0], kind="stable")]
+    letters = _per(p["letter_size"], 3) * points + jnp.array([0.0, 2000.0])
+    final = jnp.concatenate([jnp.broadcast_to(letters, (num, m, 2)), jnp.zeros((num, m, 1))], -1)
+    north = _heading(jnp.full((num, m), math.pi / 2), _per(p["speed"], 3))
+    return dict(start=start, start_velocity=north, final=final, final_velocity=north)
+
+
 PRESETS: dict[str, dict] = {
     # Exactly shared/DESIGN.md: the paper's Table I.
     "paper": dict(_LIMITS, **_REGION, **_HEADINGS, sampler="paper"),
@@ -206,6 +278,22 @@ PRESETS: dict[str, dict] = {
     # (4 up to 16 vehicles, ceil(sqrt(m)) above) with 150 m spacing, each row 150 m
     # behind and 150 m above the one ahead, lead uniform in a 4 km disk at altitude 0.
     "swarm": dict(_LIMITS, **_REGION, **_HEADINGS, num_vehicles=8, row_size=None, sampler="swarm"),
+    # m = 32 (2 to 100) vehicles on a grid (300 m spacing, 30 m jitter, altitude in
+    # [-100, 100] m) around (0, -3 km), flying north at 20 m/s into the letters "UAV"
+    # (evenly spaced along their strokes; 400 m per letter unit, 3.2 km wide and 1.2 km
+    # high, up to 32 vehicles, 400 sqrt(m / 32) m above; around (0, 2 km), altitude 0),
+    # arriving northbound: a formation for temporal separation, where vehicles end close
+    # ahead of others' approach lines.
+    "letters": dict(
+        _LIMITS,
+        num_vehicles=32,
+        grid_spacing=300.0,
+        start_jitter=30.0,
+        letter_size=None,
+        altitude=100.0,
+        speed=20.0,
+        sampler="letters",
+    ),
 }
 
 
@@ -215,6 +303,7 @@ _SAMPLERS = {
     "abreast": lambda key, num, p: _paper_like(key, num, p, formation="abreast"),
     "crossing": _crossing,
     "swarm": _swarm,
+    "letters": _letters,
 }
 
 
@@ -267,10 +356,13 @@ def _fleet_defaults(params: dict) -> None:
     """The defaults that depend on the vehicle count, in place: ``crossing``'s jitter is
     0.05 rad, or a sixth of the angle between neighbours where that is less (above 20
     vehicles: neighbours then start apart); ``swarm``'s rows are 4 abreast up to 16
-    vehicles, ``ceil(sqrt(m))`` above (a square formation)."""
+    vehicles, ``ceil(sqrt(m))`` above (a square formation); ``letters`` grow with the
+    square root of the vehicles above 32 (their spacing along the strokes stays)."""
     m = params["num_vehicles"]
     if "angle_jitter" in params and params["angle_jitter"] is None:
         params["angle_jitter"] = min(0.05, 2 * math.pi / (6 * m))
+    if "letter_size" in params and params["letter_size"] is None:
+        params["letter_size"] = 400.0 * math.sqrt(max(m, 32) / 32)
     if "row_size" in params and params["row_size"] is None:
         params["row_size"] = 4 if m <= 16 else math.ceil(math.sqrt(m))
 
@@ -303,8 +395,8 @@ def parameters(preset: str, num: int, **overrides) -> dict:
         raise ValueError(f"num_vehicles must be >= 1; got {params['num_vehicles']}.")
     if params["degree"] < 4:
         raise ValueError(f"degree must be >= 4 (P2 free); got {params['degree']}.")
-    if preset == "swarm" and not 2 <= params["num_vehicles"] <= SWARM_MAX:
-        raise ValueError(f"swarm takes 2 to {SWARM_MAX} vehicles; got {params['num_vehicles']}.")
+    if preset in ("swarm", "letters") and not 2 <= params["num_vehicles"] <= SWARM_MAX:
+        raise ValueError(f"{preset} takes 2 to {SWARM_MAX} vehicles; got {params['num_vehicles']}.")
     _fleet_defaults(params)
     if params.get("row_size", 1) < 1:
         raise ValueError(f"row_size must be >= 1; got {params['row_size']}.")
