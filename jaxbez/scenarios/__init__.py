@@ -36,8 +36,9 @@ every machine; [`concatenate`][jaxbez.scenarios.concatenate] joins batches;
 one field-to-key map).
 
 The package's private modules: ``_scenario`` (the pytree), ``_fields`` (its fields and
-fixed control points), ``_validation``, ``_presets`` and ``_files``; the names below are
-the API.
+fixed control points), ``_validation``, ``_draws`` (the samplers' random draws),
+``_fleets`` (the fleet presets' samplers), ``_presets`` and ``_files``; the names below
+are the API.
 """
 
 from jaxbez.scenarios._fields import fixed_control_points
