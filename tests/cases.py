@@ -2,6 +2,16 @@
 
 from jaxbez.scenarios import Scenario
 
+# The paper's limits and airspace, for one scenario (batch shape (1,)).
+PAPER_LIMITS = dict(
+    min_speed=[10.0],
+    max_speed=[40.0],
+    max_accel=[0.8],
+    min_separation=[60.0],
+    centre=[[0.0, 0.0, 0.0]],
+    radius=[8000.0],
+)
+
 
 def single_vehicle():
     return Scenario(
@@ -10,12 +20,7 @@ def single_vehicle():
         final=[[[6000.0, 1500.0, 50.0]]],
         final_velocity=[[[16.0, 12.0, 0.0]]],
         duration=[400.0],
-        min_speed=[10.0],
-        max_speed=[40.0],
-        max_accel=[0.8],
-        min_separation=[60.0],
-        centre=[[0.0, 0.0, 0.0]],
-        radius=[8000.0],
+        **PAPER_LIMITS,
     )
 
 
@@ -27,12 +32,7 @@ def crossing_pair():
         final=[[[3000.0, 150.0, 0.0], [3000.0, -150.0, 0.0]]],
         final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
         duration=[300.0],
-        min_speed=[10.0],
-        max_speed=[40.0],
-        max_accel=[0.8],
-        min_separation=[60.0],
-        centre=[[0.0, 0.0, 0.0]],
-        radius=[8000.0],
+        **PAPER_LIMITS,
     )
 
 
@@ -46,11 +46,6 @@ def trail_on_one_line(separation="temporal"):
         final=[[[3000.0, 0.0, 0.0], [2850.0, 0.0, 0.0]]],
         final_velocity=[[[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]],
         duration=[300.0],
-        min_speed=[10.0],
-        max_speed=[40.0],
-        max_accel=[0.8],
-        min_separation=[60.0],
-        centre=[[0.0, 0.0, 0.0]],
-        radius=[8000.0],
+        **PAPER_LIMITS,
         separation=separation,
     )

@@ -3,6 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cases import PAPER_LIMITS
 
 from jaxbez import bezier, scenarios
 from jaxbez.scenarios import Scenario
@@ -149,12 +150,7 @@ def _crossing_lines(b_start_y):
         start_velocity=[[[20.0, 0.0, 0.0], [0.0, 20.0, 0.0]]],
         final_velocity=[[[20.0, 0.0, 0.0], [0.0, 20.0, 0.0]]],
         duration=[DURATION],
-        min_speed=[10.0],
-        max_speed=[40.0],
-        max_accel=[0.8],
-        min_separation=[60.0],
-        centre=[[0.0, 0.0, 0.0]],
-        radius=[8000.0],
+        **PAPER_LIMITS,
     )
     return Scenario(**fields), jnp.asarray(ctrl)
 
