@@ -1,23 +1,25 @@
 """Fleets: certified successes and solve time against the number of vehicles.
 
 For each preset of ``--presets``, each vehicle count of ``--sizes`` and each kind of
-separation of ``--kinds``, one fresh process (so that its peak memory is its own):
-draws ``--batch`` scenarios (seed 0; ``--batch-large`` from 64 vehicles on), solves them
-once batched (the first call, compilation included), again batched (compiled), and the
-first of them alone (compiled, a batch of one; whether that one is a certified
-success). The solver is the default `SolverConfig` but for ``group_size``, set to
-the batch (the default 64 lanes would compute 64 instances for every few), and
-``--method``. Reported: the certified
-successes, those `jaxbez.verify.verify` rejects (must be 0), the proven infeasible,
-the statuses, the median iterations, the times, the peak resident memory of the
-process, and per preset and kind the growth exponent of the batched time per scenario
-against m (least squares on log-log from m = 16 on). Writes the table to stdout and,
-with ``--json``, the rows to a file.
+separation of ``--kinds``, one fresh process (so that its peak memory is its own): draws
+``--batch`` scenarios (seed 0; ``--batch-large`` from 64 vehicles on), solves them once
+batched (the first call, compilation included), again batched (compiled), and the first
+of them alone (compiled, a batch of one; whether that one is a certified success). The
+solver is the default `SolverConfig` but for ``group_size``, set to the batch (the
+default 64 lanes would compute 64 instances for every few), ``--method`` and
+``--pair-slots`` (``SolverConfig.pair_slots``: 0, the default, is automatic; a number at least
+``m (m-1) / 2`` gives every pair a slot, no culling). Reported: the certified successes,
+those `jaxbez.verify.verify` rejects (must be 0), the proven infeasible, the statuses,
+the median iterations, the times, the peak resident memory of the process, and per
+preset and kind the growth exponent of the batched time per scenario against m (least
+squares on log-log from m = 16 on). Writes the table to stdout and, with ``--json``, the
+rows to a file.
 
 Usage:
     python experiments/fleet_scaling.py [--sizes 3,8,16,32,64,100]
         [--presets crossing,swarm] [--kinds spatial,temporal] [--batch 4]
-        [--batch-large 2] [--method augmented-lagrangian] [--json docs/fleet_scaling.json]
+        [--batch-large 2] [--method augmented-lagrangian] [--pair-slots 0]
+        [--json docs/fleet_scaling.json]
 """
 
 from __future__ import annotations
@@ -37,10 +39,10 @@ import numpy as np
 import jaxbez
 from jaxbez import Status, verify
 preset, kind, method = sys.argv[1], sys.argv[3], sys.argv[5]
-m, batch = int(sys.argv[2]), int(sys.argv[4])
+m, batch, slots = int(sys.argv[2]), int(sys.argv[4]), int(sys.argv[6])
 scen = jaxbez.scenarios.generate(0, batch, preset, num_vehicles=m, separation=kind)
-config = jaxbez.SolverConfig(method=method, group_size=batch, batch_size=batch)
-alone = jaxbez.SolverConfig(method=method, group_size=1, batch_size=1)
+config = jaxbez.SolverConfig(method=method, group_size=batch, batch_size=batch, pair_slots=slots)
+alone = jaxbez.SolverConfig(method=method, group_size=1, batch_size=1, pair_slots=slots)
 start = time.perf_counter(); solution = jaxbez.solve(scen, config=config)
 first = time.perf_counter() - start
 start = time.perf_counter(); jaxbez.solve(scen, config=config)
@@ -82,10 +84,12 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--batch-large", type=int, default=2)
     parser.add_argument("--method", default="augmented-lagrangian")
+    parser.add_argument("--pair-slots", type=int, default=0)
     parser.add_argument("--json")
     args = parser.parse_args()
     machine = platform.processor() or platform.machine()
-    print(f"# {os.cpu_count()} cores ({machine}), {args.method}", flush=True)
+    slots = "automatic" if args.pair_slots == 0 else args.pair_slots
+    print(f"# {os.cpu_count()} cores ({machine}), {args.method}, pair_slots {slots}", flush=True)
     print(
         "| preset | m | kind | B | certified | rejected by verify | proven infeasible | statuses "
         "| median iterations | first call (s) | batched per scenario (s) | alone (s) "
@@ -99,7 +103,10 @@ def main() -> None:
                 batch = args.batch if m < 64 else args.batch_large
                 command = [sys.executable, "-c", WORKER, preset, str(m), kind, str(batch)]
                 done = subprocess.run(
-                    [*command, args.method], capture_output=True, text=True, check=True
+                    [*command, args.method, str(args.pair_slots)],
+                    capture_output=True,
+                    text=True,
+                    check=True,
                 )
                 row = json.loads(done.stdout.strip().splitlines()[-1])
                 rows.append(row)

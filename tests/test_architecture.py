@@ -123,7 +123,7 @@ def test_no_module_reads_another_modules_underscore_attributes():
 # the kernels and the pool's bookkeeping, and the entry points.
 SOLVER_LAYERS = [
     ["_options", "_legacy", "_solution", "_linearization"],
-    ["_scaling"],
+    ["_scaling", "_slots"],
     ["_kinematic"],
     ["rows"],
     ["_tracked", "_curvature", "_qp"],

@@ -19,6 +19,12 @@ Three tools for the path-to-path separation ``min over (s, t) |a(s) - b(t)|``:
 * [`paper_min_distance`][jaxbez.distance.paper_min_distance] -- the paper's procedure (Section
   III-B), kept for comparison: neither exact nor a bound.
 
+And a broad phase for fleets:
+
+* [`pair_lower_bounds`][jaxbez.distance.pair_lower_bounds] -- a cheap **certified lower
+  bound** of every pair's distance (spatial or at one instant) from boxes of subdivided
+  pieces, no search: a pair at least ``E_min`` away by it needs no fine test.
+
 And one tool for the closest approach *at the same instant*, ``min over s |a(s) - b(s)|``
 of two paths of one duration (the temporal separation, never below the spatial one):
 
@@ -30,7 +36,7 @@ axes broadcast); distances in the unit of the control points (metres for paths).
 The algorithms and their bounds are written up in ``docs/distance.md``.
 
 The package's modules, from the bottom: `segments` (segment
-geometry), `pairs` (vehicle pairs),
+geometry), `pairs` (vehicle pairs), `culling` (the broad phase),
 `branch_and_bound`, `separation`,
 `tracking` (local minima and the solver's trackers),
 `paper_procedure` and `temporal` (the closest approach at the same instant). The
@@ -38,6 +44,7 @@ names below are re-exported from them.
 """
 
 from jaxbez.distance.branch_and_bound import DistanceResult, min_distance, pairwise_min_distance
+from jaxbez.distance.culling import pair_lower_bounds
 from jaxbez.distance.pairs import pair_indices
 from jaxbez.distance.paper_procedure import paper_min_distance
 from jaxbez.distance.separation import (
@@ -60,6 +67,7 @@ __all__ = [
     "local_min_distance",
     "min_distance",
     "pair_indices",
+    "pair_lower_bounds",
     "pairwise_certified_separation",
     "pairwise_closest_approach",
     "pairwise_min_distance",

@@ -194,6 +194,7 @@ class AugmentedLagrangian(Method):
             steps=steps,
             evaluations=lane.evaluations + 1 + taken.trials,
             trackers=here.trackers,
+            pairs=lane.pairs,
         )
         new_own = AugmentedLagrangianState(
             penalty=penalty,
@@ -279,7 +280,7 @@ def _merit_along(
 
         def along(rates):
             trial_rows = _tracked.tracked_rows_along(
-                z, here.scale, here.scenario, here.trackers, direction, rates, config
+                z, here.scale, here.scenario, here.trackers, direction, rates, config, here.pairs
             )
             if config.objective == "energy":
                 costs = here.cost + rates * (slope_f + 0.5 * rates * curvature_f)

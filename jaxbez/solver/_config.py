@@ -157,6 +157,15 @@ class SolverConfig:
         "`j` of an instance's pass with `(j mod segment_steps) mod separation_search_every "
         "== 0`; in the others the trackers are only refined.",
     )
+    pair_slots: int = option(
+        0,
+        bounds=Bounds(0, 2**20),
+        why="0 is automatic",
+        doc="Vehicle pairs with trackers and rows in the loop, per instance: those whose "
+        "certified distance bound is smallest, re-culled at every grid search (the final "
+        "check is over all pairs). `0`: every pair for spatial separation, `4 m` for "
+        "temporal separation (never more than the `m (m-1) / 2` pairs).",
+    )
     certify_tol: float = option(
         1e-3,
         bounds=Bounds(0.0, 10.0, "(]"),

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario, is_valid
-from jaxbez.solver import _tracked, rows
+from jaxbez.solver import _slots, _tracked, rows
 from jaxbez.solver._linearization import Linearization
 from jaxbez.solver._solution import RUNNING, Status
 
@@ -61,7 +61,9 @@ class Lane(NamedTuple):
         outer: ``()`` multiplier updates (0 for a method without outer iterations).
         steps: ``()`` iterations.
         evaluations: ``()`` evaluations of the rows (line-search trials included).
-        trackers: ``(P, K, 2)`` closest-point parameters per vehicle pair.
+        trackers: ``(S, K, 2)`` closest-point parameters per pair slot.
+        pairs: ``(S, 2)`` the two vehicles of each pair slot (`jaxbez.solver._slots`:
+            every pair in order, unless the instance's pairs are culled).
     """
 
     z: Array
@@ -72,6 +74,7 @@ class Lane(NamedTuple):
     steps: Array
     evaluations: Array
     trackers: Array
+    pairs: Array
 
 
 class State(NamedTuple):
@@ -101,7 +104,9 @@ class Evaluation(NamedTuple):
 
     Attributes:
         scale: the instance's `Scaling`.
-        trackers: ``(P, K, 2)`` the trackers moved with the curves to ``z``.
+        trackers: ``(S, K, 2)`` the trackers moved with the curves to ``z``.
+        pairs: ``(S, 2)`` the pair slots' vehicles, or ``None`` where every pair has
+            a slot (in pair order).
         lin: the rows at ``z`` and their Jacobian (at these trackers).
         cost: ``()`` the scaled cost at ``z``; grad_cost: ``(N,)`` its gradient.
         cost_fn: the scaled cost at a point.
@@ -115,6 +120,7 @@ class Evaluation(NamedTuple):
     grad_cost: Array
     cost_fn: Callable[[Array], Array]
     scenario: Scenario
+    pairs: Array | None
 
 
 class Method:
@@ -160,8 +166,10 @@ def init(x0: Array, scenario: Scenario, config: SolverConfig) -> State:
     x0, input_ok = sanitize(x0, scenario)
     scale = rows.scaling(x0, scenario, config)
     z0 = jnp.zeros(x0.size)
-    trackers0 = _tracked.initial_trackers(z0, scale, scenario, config)
-    g0 = _tracked.tracked_rows(z0, scale, scenario, trackers0, config)
+    pairs0 = _slots.initial_pairs(x0, scenario, config)
+    culled = pairs0 if _slots.culls(scenario, config) else None
+    trackers0 = _tracked.initial_trackers(z0, scale, scenario, config, culled)
+    g0 = _tracked.tracked_rows(z0, scale, scenario, trackers0, config, culled)
     g0 = jnp.where(jnp.isfinite(g0), g0, 0.0)
 
     def cost(z):
@@ -177,6 +185,7 @@ def init(x0: Array, scenario: Scenario, config: SolverConfig) -> State:
         steps=jnp.array(0),
         evaluations=jnp.array(0),
         trackers=trackers0,
+        pairs=pairs0,
     )
     return State(lane, config.method.init(lane, start, config))
 
@@ -204,10 +213,35 @@ def evaluate(
     def cost(z):
         return rows.cost(z, scale, scenario, config)
 
-    trackers = _tracked.update_trackers(lane.z, scale, scenario, lane.trackers, config, search)
-    lin = _tracked.tracked_jacobian(lane.z, scale, scenario, trackers, config)
+    pairs = lane.pairs if _slots.culls(scenario, config) else None
+    trackers = _tracked.update_trackers(
+        lane.z, scale, scenario, lane.trackers, config, search, pairs
+    )
+    lin = _tracked.tracked_jacobian(lane.z, scale, scenario, trackers, config, pairs)
     f, grad_f = jax.value_and_grad(cost)(lane.z)
-    return Evaluation(scale, trackers, lin, f, grad_f, cost, scenario)
+    return Evaluation(scale, trackers, lin, f, grad_f, cost, scenario, pairs)
+
+
+def recull(state: State, x0: Array, scenario: Scenario, config: SolverConfig, search=True):
+    """The state with its pair slots re-culled at ``lane.z`` where ``search`` (a traced
+    bool is fine; `jaxbez.solver._slots.recull`); unchanged where every pair has a slot.
+
+    Called before `evaluate` at the iterations with the trackers' grid search, which
+    then finds the closest points of a pair that just took a slot.
+    """
+    if not _slots.culls(scenario, config):
+        return state
+    lane = state.lane
+    x0, _ = sanitize(x0, scenario)
+    free = rows.scaling(x0, scenario, config).free(lane.z)
+
+    def culled():
+        pairs, trackers, multipliers = _slots.recull(
+            lane.pairs, lane.trackers, lane.multipliers, free, scenario, config
+        )
+        return lane._replace(pairs=pairs, trackers=trackers, multipliers=multipliers)
+
+    return state._replace(lane=jax.lax.cond(search, culled, lambda: lane))
 
 
 def kkt(here: Evaluation, multipliers: Array, config: SolverConfig) -> tuple[Array, Array]:

@@ -134,7 +134,7 @@ def _row_hessian(a: Array, b: Array, params: Array, min_separation: Array):
 
 
 def separation_curvature(
-    z: Array, scaling: Scaling, scenario: Scenario, trackers: Array, weights: Array
+    z: Array, scaling: Scaling, scenario: Scenario, trackers: Array, weights: Array, pairs=None
 ) -> Array:
     """``(N, N)``: ``sum_r w_r d^2 g_r / dz^2`` over the ``P K`` tracked separation rows.
 
@@ -144,9 +144,13 @@ def separation_curvature(
         scenario: one scenario (at least two vehicles).
         trackers: ``(P, K, 2)`` the rows' closest-point parameters.
         weights: ``(P K,)`` one weight per separation row.
+        pairs: ``(S, 2)`` the two vehicles of each of the trackers' pair slots
+            (`jaxbez.solver._slots`), or ``None``: every pair in order.
     """
     num_vehicles, n, dim = scenario.num_vehicles, scenario.degree, scenario.dim
-    pair_i, pair_j = distance.pair_indices(num_vehicles)
+    if pairs is None:
+        pairs = np.stack(distance.pair_indices(num_vehicles), -1)  # (P, 2)
+    pair_i, pair_j = pairs[:, 0], pairs[:, 1]
     ctrl = problem.control_points(scaling.free(z), scenario)
     num_pairs, num_trackers = trackers.shape[:2]
     a = jnp.repeat(ctrl[pair_i], num_trackers, axis=0)
@@ -161,7 +165,6 @@ def separation_curvature(
     # Each pair's rows summed, then its four (F, F) blocks added on vehicles i and j.
     local = (n - 3) * dim
     per_pair = weighted.reshape(num_pairs, num_trackers, 2, local, 2, local).sum(1)
-    pairs = np.stack([pair_i, pair_j], -1)  # (P, 2)
     full = jnp.zeros((num_vehicles, local, num_vehicles, local), z.dtype)
     full = full.at[pairs[:, :, None], :, pairs[:, None, :], :].add(
         per_pair.transpose(0, 1, 3, 2, 4)  # (P, 2, 2, F, F): block (row vehicle, column vehicle)
@@ -220,10 +223,12 @@ def row_curvature(
     trackers: Array,
     weights: Array,
     config: SolverConfig,
+    pairs=None,
 ) -> Array:
     """``(N, N)``: ``sum_r w_r d^2 g_r / dz^2`` over all rows (kinematic, separation).
 
-    ``weights (G,)`` in the order of `jaxbez.solver.rows.tracked_rows`.
+    ``weights (G,)`` in the order of `jaxbez.solver.rows.tracked_rows`; ``pairs`` as
+    `separation_curvature`'s.
     """
     num_vehicles = scenario.num_vehicles
     kinematic_count = weights.shape[0] - trackers.shape[0] * trackers.shape[1]
@@ -235,4 +240,6 @@ def row_curvature(
     )
     if num_vehicles < 2:
         return out
-    return out + separation_curvature(z, scaling, scenario, trackers, weights[kinematic_count:])
+    return out + separation_curvature(
+        z, scaling, scenario, trackers, weights[kinematic_count:], pairs
+    )

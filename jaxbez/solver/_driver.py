@@ -22,7 +22,7 @@ from jaxbez._cache import StoredProgram
 from jaxbez._chunks import map_padded, take
 from jaxbez._threads import Executor
 from jaxbez.scenarios import FIELDS, Scenario, check_batch, is_valid
-from jaxbez.solver import _certification, _kernel, _pool, _tracked
+from jaxbez.solver import _certification, _kernel, _pool, _slots, _tracked
 from jaxbez.solver._config import SolverConfig
 from jaxbez.solver._solution import _NOT_ATTEMPTED, Solution, Status
 
@@ -160,6 +160,10 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
     def empty(*shape, dtype=jnp.float64):
         return jnp.zeros((0, *shape), dtype)
 
+    slots, per_slot = lane.trackers.shape[1:3]
+    num_pairs = m * (m - 1) // 2
+    kinematic_rows = lane.multipliers.shape[1] - slots * per_slot
+
     floats = ("cost", "energy", "length", "max_violation", "achieved_separation", "stationarity")
     ints = ("outer_iterations", "inner_iterations", "function_evaluations")
     scalars = {name: empty() for name in floats}
@@ -171,8 +175,8 @@ def _empty_solution(scenarios: Scenario, config: SolverConfig) -> Solution:
         **counts,
         status=empty(dtype=lane.status.dtype),
         success=empty(dtype=bool),
-        multipliers=empty(lane.multipliers.shape[1]),
-        trackers=empty(*lane.trackers.shape[1:], dtype=lane.trackers.dtype),
+        multipliers=empty(kinematic_rows + num_pairs * per_slot),
+        trackers=empty(num_pairs, per_slot, 2, dtype=lane.trackers.dtype),
         start_index=empty(dtype=jnp.int64),
     )
 
@@ -300,9 +304,12 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
 
     # Multipliers in Constraints.flat's block order (the solver keeps its rows
     # vehicle-major; the separation rows follow as they are), in the true cost's units.
-    num_rows = lane.multipliers.shape[1]
+    trackers, multipliers = _slots.every_pair(
+        lane.pairs, lane.trackers, lane.multipliers, scenarios.num_vehicles
+    )
+    num_rows = multipliers.shape[1]
     order = _tracked.solution_order(scenarios.num_vehicles, scenarios.degree, config, num_rows)
-    multipliers = lane.multipliers[:, order] * cost_unit[:, None]
+    multipliers = multipliers[:, order] * cost_unit[:, None]
     return Solution(
         ctrl=pick(ctrl),
         free=pick(free),
@@ -318,6 +325,6 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
         inner_iterations=pick(lane.steps),
         function_evaluations=pick(lane.evaluations),
         multipliers=pick(multipliers),
-        trackers=pick(lane.trackers),
+        trackers=pick(trackers),
         start_index=jnp.asarray(best),
     )

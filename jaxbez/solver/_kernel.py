@@ -97,8 +97,9 @@ def compiled_segment(config: SolverConfig):
     """
 
     def advance(state, x0, scenario, search):
-        here = _core.evaluate(state.lane, x0, scenario, config, search)
-        new = _strict(config.method.step(state, here, config))
+        culled = _core.recull(state, x0, scenario, config, search)
+        here = _core.evaluate(culled.lane, x0, scenario, config, search)
+        new = _strict(config.method.step(culled, here, config))
         running = state.lane.status == RUNNING
         return jax.tree.map(lambda a, b: jnp.where(running, a, b), new, state)
 

@@ -267,7 +267,9 @@ def _line_search(
 
     rates = 0.5 ** jnp.arange(method.max_backtracking + 1, dtype=g.dtype)
     slope_f, curvature_f = grad_f @ direction, direction @ hess_f @ direction
-    trial_rows = _tracked.tracked_rows_along(z, scale, scenario, trackers, direction, rates, config)
+    trial_rows = _tracked.tracked_rows_along(
+        z, scale, scenario, trackers, direction, rates, config, here.pairs
+    )
     trial = merit(trial_rows, f + rates * (slope_f + 0.5 * rates * curvature_f))
     here_merit = merit(g, f)
     predicted = here_merit - merit(
@@ -279,7 +281,7 @@ def _line_search(
         model, grad_f, sub, weight, qp, trial_rows[0][chosen] - sub.times(direction)
     )
     soc = corrected.direction
-    soc_rows = _tracked.tracked_rows(z + soc, scale, scenario, trackers, config)
+    soc_rows = _tracked.tracked_rows(z + soc, scale, scenario, trackers, config, here.pairs)
     soc_merit = merit(soc_rows, f + grad_f @ soc + 0.5 * soc @ hess_f @ soc)
     soc_ok = ~ok[0] & (here_merit - soc_merit >= 1e-4 * predicted) & (predicted > 0)
     soc_ok &= jnp.isfinite(soc_merit)

@@ -141,7 +141,7 @@ def model_hessian(lane: Lane, own, here: Evaluation, config: SolverConfig) -> Ar
         config: the solver options.
     """
     curvature = row_curvature(
-        lane.z, here.scale, here.scenario, here.trackers, lane.multipliers, config
+        lane.z, here.scale, here.scenario, here.trackers, lane.multipliers, config, here.pairs
     )
     exact = own.hess_cost + curvature
     mu = lane.multipliers

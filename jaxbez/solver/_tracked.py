@@ -6,7 +6,9 @@ and along a line in closed form:
 
 * **kinematic rows**, ``R`` per vehicle, vehicle-major (row ``v R + r``)
   (`jaxbez.solver._kinematic`);
-* **tracked separation rows**, ``K = separation_trackers`` per vehicle pair:
+* **tracked separation rows**, ``K = separation_trackers`` per vehicle pair (or per
+  pair slot: every function takes ``pairs (S, 2)``, the slots' vehicles, `jaxbez.solver._slots`;
+  ``None`` is every pair in order):
   ``1 - |a(s) - b(t)| / E_min`` at the parameters ``trackers (P, K, 2)`` of tracked
   local minima of the pair's distance (`jaxbez.distance.tracking`), which
   `initial_trackers` finds and `update_trackers` moves with the curves. For
@@ -85,17 +87,22 @@ def _at(ctrl: Array, params: Array) -> tuple[Array, Array]:
     return jnp.einsum("pki,pid->pkd", basis, ctrl), basis
 
 
-def _tracked_difference(ctrl: Array, trackers: Array, scenario: Scenario) -> Array:
+def _tracked_difference(ctrl: Array, trackers: Array, scenario: Scenario, pairs=None) -> Array:
     """``(m, n+1, d)`` -> ``(P, K, d)``: pair point on ``a`` minus the one on ``b``."""
-    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
+    if pairs is None:
+        pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
+    else:
+        pair_i, pair_j = pairs[:, 0], pairs[:, 1]
     return _at(ctrl[pair_i], trackers[..., 0])[0] - _at(ctrl[pair_j], trackers[..., 1])[0]
 
 
-def _separation(z, scaling, scenario: Scenario, trackers, config: SolverConfig, with_jacobian):
+def _separation(
+    z, scaling, scenario: Scenario, trackers, config: SolverConfig, with_jacobian, pairs=None
+):
     """``(P K,)`` tracked separation rows, and their Jacobian's pair blocks ``(P, K, 2,
     L)`` (`Linearization.separation`) or ``None``."""
     n, scale = scenario.degree, scaling.length
-    a, b = rows.pair_curves(z, scaling, scenario)
+    a, b = rows.pair_curves(z, scaling, scenario, pairs)
     (point_a, basis_a), (point_b, basis_b) = _at(a, trackers[..., 0]), _at(b, trackers[..., 1])
     diff = point_a - point_b
     dist = safe_norm(diff)
@@ -120,7 +127,9 @@ def _separation(z, scaling, scenario: Scenario, trackers, config: SolverConfig, 
 # ------------------------------------------------------------ trackers
 
 
-def initial_trackers(z, scaling: Scaling, scenario: Scenario, config: SolverConfig) -> Array:
+def initial_trackers(
+    z, scaling: Scaling, scenario: Scenario, config: SolverConfig, pairs=None
+) -> Array:
     """``(P, K, 2)`` distinct local minima of every pair's distance at ``z``, best first."""
     if scenario.num_vehicles < 2:
         return jnp.zeros((0, config.separation_trackers, 2))
@@ -131,11 +140,17 @@ def initial_trackers(z, scaling: Scaling, scenario: Scenario, config: SolverConf
         num_starts=config.separation_starts,
         num_trackers=config.separation_trackers,
     )
-    return jax.vmap(start)(*rows.pair_curves(z, scaling, scenario))
+    return jax.vmap(start)(*rows.pair_curves(z, scaling, scenario, pairs))
 
 
 def update_trackers(
-    z, scaling: Scaling, scenario: Scenario, trackers: Array, config: SolverConfig, search=True
+    z,
+    scaling: Scaling,
+    scenario: Scenario,
+    trackers: Array,
+    config: SolverConfig,
+    search=True,
+    pairs=None,
 ) -> Array:
     """The trackers moved with the curves to ``z`` (not differentiated).
 
@@ -151,7 +166,7 @@ def update_trackers(
         refine_steps=config.separation_refine,
     )
     refine = functools.partial(kind.refine_trackers, refine_steps=config.separation_refine)
-    a, b = rows.pair_curves(z, scaling, scenario)
+    a, b = rows.pair_curves(z, scaling, scenario, pairs)
     return jax.lax.cond(
         search,
         lambda: jax.vmap(update)(a, b, trackers),
@@ -172,29 +187,41 @@ def solution_order(num_vehicles: int, n: int, config: SolverConfig, num_rows: in
     return np.concatenate([kinematic, np.arange(len(kinematic), num_rows)])
 
 
-def tracked_rows(z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig):
+def tracked_rows(
+    z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig, pairs=None
+):
     """``(G,)`` the solver's rows at ``z``: kinematic, then tracked separation."""
     kin, _ = kinematic_rows(z, scaling, scenario, config, False)
     if scenario.num_vehicles < 2:
         return kin
-    return jnp.concatenate([kin, _separation(z, scaling, scenario, trackers, config, False)[0]])
+    sep, _ = _separation(z, scaling, scenario, trackers, config, False, pairs)
+    return jnp.concatenate([kin, sep])
 
 
 def tracked_jacobian(
-    z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig
+    z, scaling: Scaling, scenario: Scenario, trackers, config: SolverConfig, pairs=None
 ) -> Linearization:
     """The rows of `tracked_rows` and their Jacobian in closed form."""
     kin, jac = kinematic_rows(z, scaling, scenario, config, True)
-    pairs = jnp.asarray(np.stack(distance.pair_indices(scenario.num_vehicles), -1))
+    slot_pairs = pairs
+    if pairs is None:
+        slot_pairs = jnp.asarray(np.stack(distance.pair_indices(scenario.num_vehicles), -1))
     if scenario.num_vehicles < 2:
         empty = jnp.zeros((0, config.separation_trackers, 2, jac.shape[-1]), z.dtype)
-        return Linearization(kin, jac, empty, pairs.reshape(0, 2))
-    sep, jac_sep = _separation(z, scaling, scenario, trackers, config, True)
-    return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep, pairs)
+        return Linearization(kin, jac, empty, slot_pairs.reshape(0, 2))
+    sep, jac_sep = _separation(z, scaling, scenario, trackers, config, True, pairs)
+    return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep, slot_pairs)
 
 
 def tracked_rows_along(
-    z, scaling: Scaling, scenario: Scenario, trackers, direction, rates, config: SolverConfig
+    z,
+    scaling: Scaling,
+    scenario: Scenario,
+    trackers,
+    direction,
+    rates,
+    config: SolverConfig,
+    pairs=None,
 ) -> Array:
     """``(T, G)``: `tracked_rows` at ``z + rates[t] * direction`` for all ``T`` rates.
 
@@ -225,8 +252,8 @@ def tracked_rows_along(
     kin = c0 + rates[:, None] * (c1 + rates[:, None] * c2)  # (T, m R)
     if scenario.num_vehicles < 2:
         return kin
-    diff = _tracked_difference(ctrl, trackers, scenario) + rates[:, None, None, None] * (
-        _tracked_difference(dctrl, trackers, scenario)
+    diff = _tracked_difference(ctrl, trackers, scenario, pairs) + rates[:, None, None, None] * (
+        _tracked_difference(dctrl, trackers, scenario, pairs)
     )  # (T, P, K, d)
     dist = safe_norm(diff).reshape(len(rates), -1)
     return jnp.concatenate(

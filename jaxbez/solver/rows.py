@@ -62,13 +62,18 @@ def cost(z: Array, scaling: Scaling, scenario: Scenario, config: SolverConfig) -
     return problem.objective(scaling.free(z), scenario, config.objective) / scaling.cost
 
 
-def pair_curves(z: Array, scaling: Scaling, scenario: Scenario) -> tuple[Array, Array]:
-    """The control points of every vehicle pair: ``a, b (P, n+1, d)`` (m).
+def pair_curves(
+    z: Array, scaling: Scaling, scenario: Scenario, pairs: Array | None = None
+) -> tuple[Array, Array]:
+    """The control points of the vehicle pairs: ``a, b (P, n+1, d)`` (m).
 
-    Pairs in [`jaxbez.distance.pair_indices`][] order.
+    Every pair in [`jaxbez.distance.pair_indices`][] order, or the ``(S, 2)``
+    vehicles of ``pairs`` (the solver's pair slots, `jaxbez.solver._slots`).
     """
-    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     ctrl = problem.control_points(scaling.free(z), scenario)
+    if pairs is not None:
+        return ctrl[pairs[:, 0]], ctrl[pairs[:, 1]]
+    pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     return ctrl[pair_i], ctrl[pair_j]
 
 
