@@ -103,11 +103,12 @@ def main() -> None:
                 batch = args.batch if m < 64 else args.batch_large
                 command = [sys.executable, "-c", WORKER, preset, str(m), kind, str(batch)]
                 done = subprocess.run(
-                    [*command, args.method, str(args.pair_slots)],
-                    capture_output=True,
-                    text=True,
-                    check=True,
+                    [*command, args.method, str(args.pair_slots)], capture_output=True, text=True
                 )
+                if done.returncode != 0:  # reported, and the study goes on
+                    error = (done.stderr.strip().splitlines() or ["?"])[-1]
+                    print(f"| {preset} | {m} | {kind} | {batch} | failed: {error} |", flush=True)
+                    continue
                 row = json.loads(done.stdout.strip().splitlines()[-1])
                 rows.append(row)
                 statuses = ", ".join(f"{k} {v}" for k, v in row["statuses"].items())

@@ -18,6 +18,10 @@ if _OWN_CACHE:
         else tempfile.mkdtemp(prefix="jaxbez-tests-jit-")
     )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+# A size limit turns on JAX's file lock around every cache read and write. Without it
+# JAX writes an entry in place, unlocked, and a worker could read an entry that another
+# is still writing; jaxbez.enable_compilation_cache sets one for the same reason.
+os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(16 * 2**30))
 
 import jax  # noqa: E402
 

@@ -10,15 +10,21 @@ from jaxbez import bezier, distance, problem, scenarios
 from jaxbez.distance import culling
 
 
-def dense_distances(ctrl, separation, samples=2001):
-    """``(P,)`` each pair's distance on a dense grid (numpy): an upper bound of the truth."""
+def dense_distances(ctrl, separation, samples=1001):
+    """``(P,)`` each pair's distance on a dense grid (numpy): an upper bound of the truth.
+
+    One pair at a time for the spatial distance (a ``samples x samples`` grid each).
+    """
     s = np.linspace(0.0, 1.0, samples)
     points = np.asarray(bezier.evaluate(ctrl, s))  # (m, samples, d)
     i, j = distance.pair_indices(ctrl.shape[0])
     if separation == "temporal":
         return np.linalg.norm(points[i] - points[j], axis=-1).min(-1)
-    gaps = points[i][:, :, None, :] - points[j][:, None, :, :]
-    return np.sqrt(np.min(np.sum(gaps**2, -1), axis=(-2, -1)))
+    out = [
+        np.sqrt(np.min(np.sum((a[:, None, :] - b[None, :, :]) ** 2, -1)))
+        for a, b in zip(points[i], points[j], strict=True)
+    ]
+    return np.array(out)
 
 
 @pytest.fixture

@@ -33,7 +33,7 @@ def _evaluation(values, grad):
         separation=jnp.zeros((0, 1, 2, 2)),
         pairs=jnp.zeros((0, 2), int),
     )
-    return _core.Evaluation(None, None, lin, jnp.asarray(1.0), jnp.asarray(grad), None, None)
+    return _core.Evaluation(None, None, lin, jnp.asarray(1.0), jnp.asarray(grad), None, None, None)
 
 
 def _state(*, multipliers, penalty, measure, since_update):
@@ -46,6 +46,7 @@ def _state(*, multipliers, penalty, measure, since_update):
         steps=jnp.asarray(0),
         evaluations=jnp.asarray(0),
         trackers=jnp.zeros((0, 3, 2)),
+        pairs=jnp.zeros((0, 2), jnp.int32),
     )
     own = _al.AugmentedLagrangianState(
         penalty=jnp.asarray(penalty),

@@ -28,6 +28,7 @@ def idle_state(lanes=LANES):
         steps=np.zeros(lanes, int),
         evaluations=np.zeros(lanes, int),
         trackers=np.zeros((lanes, 1, 1, 2)),
+        pairs=np.zeros((lanes, 1, 2), np.int32),
     )
     return State(lane, Own(zeros.copy()))
 

@@ -146,7 +146,9 @@ def test_kkt_measures_the_lagrangians_gradient_feasibility_and_complementarity()
         separation=jnp.zeros((0, 1, 2, 2)),
         pairs=jnp.zeros((0, 2), int),
     )
-    here = _core.Evaluation(None, None, lin, jnp.asarray(0.0), jnp.array([-2.0, -3.0]), None, None)
+    here = _core.Evaluation(
+        None, None, lin, jnp.asarray(0.0), jnp.array([-2.0, -3.0]), None, None, None
+    )
     stationarity, converged = _core.kkt(here, jnp.array([0.0, 3.0, 2.0]), config)
     assert float(stationarity) == pytest.approx(2.0)  # |(-2 + 2, -3 + 3 + 2)|_inf
     assert not bool(converged)

@@ -64,7 +64,7 @@ def pair_lower_bounds(ctrl: ArrayLike, *, separation: str = "spatial", depth: in
         >>> from jaxbez.distance import culling
         >>> line = np.linspace([0.0, 0.0], [1.0, 0.0], 4)
         >>> ctrl = np.stack([line, line + [0.0, 2.0]])  # two parallel segments 2 apart
-        >>> round(float(culling.pair_lower_bounds(ctrl)[0]), 12)
+        >>> round(float(culling.pair_lower_bounds(ctrl)[0]), 6)  # less a rounding allowance
         2.0
     """
     ctrl = require_group(ctrl)

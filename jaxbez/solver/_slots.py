@@ -13,7 +13,9 @@ At every iteration with the trackers' grid search the slots are *re-culled*
 that pairs far apart never displace one another, and a pair already in a slot wins a
 tie) keep or take a slot. A pair that keeps its slot keeps its trackers and
 multipliers; a slot that takes a new pair starts with spread trackers (the grid
-search that follows finds the pair's closest points) and zero multipliers.
+search that follows finds the pair's closest points) and zero multipliers. A method's
+own per-row state (the SQP's warm start of its QP) is left as it is: it is only where
+the next QP starts.
 
 Culling changes which rows the optimiser sees, never what counts as a success: the
 final check (`jaxbez.solver._certification`) is over all pairs, and a pair that

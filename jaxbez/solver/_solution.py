@@ -92,10 +92,13 @@ class Solution:
             vehicle-major; ``airspace``, ``m (n-3)``), then ``P K`` separation rows,
             row ``p K + k`` the distance of pair ``p`` ([`jaxbez.distance.pair_indices`][]
             order) at its tracker ``k`` (see ``trackers``): ``1 - |a(s) - b(t)| /
-            E_min``. All zeros where the scenario was not attempted.
+            E_min``. All zeros where the scenario was not attempted, and for a
+            pair that had no rows at the end (``SolverConfig.pair_slots``).
         trackers: ``(B, P, K, 2)`` the final trackers of every vehicle pair: the
             curve parameters ``(s, t)`` of ``K`` tracked local minima of the pair's
-            path distance, those of the separation rows of ``multipliers``.
+            path distance (``s = t`` for temporal separation), those of the
+            separation rows of ``multipliers``; spread on ``s = t`` for a pair that
+            had no rows.
         start_index: ``(B,)`` the winning start (0: 45-degree, 1: line, 2+: random).
     """
 
