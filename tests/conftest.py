@@ -2,6 +2,8 @@
 
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 
 # One persistent compilation cache for the whole test run, shared by the pytest-xdist
@@ -43,7 +45,72 @@ def rng():
     return np.random.default_rng(20261212)
 
 
+# ------------------------------------------------- a worker that crashed
+
+# XLA (jaxlib 0.10.2) has been seen to kill a pytest-xdist worker with a segmentation
+# fault while serialising a freshly compiled program for the persistent cache (twice in
+# about ten full runs, in the same doctest; never reproduced alone: docs/devnotes.md).
+# The test that was running then failed without having run. Such a test, and only
+# such a test, is run once more at the end of the session in a fresh process, without
+# xdist; the session passes only if every one of them passes there, and the summary
+# names them. A test that failed an assertion is never run again.
+
+
+class _CrashedWorkers:
+    """Collects the tests that crashed a worker (xdist's `pytest_handlecrashitem`)."""
+
+    def __init__(self):
+        self.crashed: list[str] = []
+        self.rerun_passed = False
+
+    def pytest_handlecrashitem(self, crashitem, report, sched):
+        if crashitem not in self.crashed:
+            self.crashed.append(crashitem)
+
+    def rerun(self, session) -> None:
+        """Runs the crashed tests again in one fresh process; passes the session if
+        they all pass and they were the session's only failures."""
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        failed = reporter.stats.get("failed", []) if reporter is not None else []
+        errors = reporter.stats.get("error", []) if reporter is not None else []
+        if not self.crashed or errors or {r.nodeid for r in failed} != set(self.crashed):
+            return
+        command = [sys.executable, "-m", "pytest", "-n", "0", "-p", "no:cacheprovider"]
+        try:
+            done = subprocess.run(
+                [*command, *self.crashed], cwd=session.config.rootpath, timeout=1800
+            )
+        except subprocess.TimeoutExpired:
+            return
+        if done.returncode == 0:
+            self.rerun_passed = True
+            session.exitstatus = pytest.ExitCode.OK
+            if reporter is not None:  # counted apart in the summary line, not as failed
+                again = [r for r in failed if r.nodeid in self.crashed]
+                reporter.stats["failed"] = [r for r in failed if r.nodeid not in self.crashed]
+                reporter.stats["crashed a worker, passed again"] = again
+
+    def pytest_terminal_summary(self, terminalreporter):
+        if not self.crashed:
+            return
+        verdict = "passed" if self.rerun_passed else "not run again or failed"
+        terminalreporter.section("tests that crashed a worker")
+        for nodeid in self.crashed:
+            terminalreporter.write_line(f"{nodeid}: run again in a fresh process: {verdict}")
+
+
+def pytest_configure(config):
+    if config.pluginmanager.hasplugin("xdist") and "PYTEST_XDIST_WORKER" not in os.environ:
+        config.pluginmanager.register(_CrashedWorkers(), "jaxbez-crashed-workers")
+
+
 def pytest_sessionfinish(session, exitstatus):
-    """The process that made the run's cache (not a worker) removes it at the end."""
-    if _OWN_CACHE and "PYTEST_XDIST_WORKER" not in os.environ:
+    """The controller runs the tests that crashed a worker once more, then the process
+    that made the run's cache (not a worker) removes it."""
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        return
+    crashed = session.config.pluginmanager.get_plugin("jaxbez-crashed-workers")
+    if crashed is not None:
+        crashed.rerun(session)
+    if _OWN_CACHE:
         shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
