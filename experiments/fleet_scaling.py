@@ -6,19 +6,23 @@ separation of ``--kinds``, one fresh process (so that its peak memory is its own
 batched (the first call, compilation included), again batched (compiled), and the first
 of them alone (compiled, a batch of one; whether that one is a certified success). The
 solver is the default `SolverConfig` but for ``group_size``, set to the batch (the
-default 64 lanes would compute 64 instances for every few), ``--method`` and
+default 64 lanes would compute 64 instances for every few), the method and
 ``--pair-slots`` (``SolverConfig.pair_slots``: 0, the default, is automatic; a number at least
 ``m (m-1) / 2`` gives every pair a slot, no culling). Reported: the certified successes,
 those `jaxbez.verify.verify` rejects (must be 0), the proven infeasible, the statuses,
 the median iterations, the times, the peak resident memory of the process, and per
 preset and kind the growth exponent of the batched time per scenario against m (least
-squares on log-log from m = 16 on). Writes the table to stdout and, with ``--json``, the
-rows to a file.
+squares on log-log from m = 16 on). ``--methods`` takes several methods: each cell then
+runs them back to back (in the order given), and the table has a column with the
+batched time per scenario of each method over the first one's, measured in the same
+cell. A cell whose worker stopped with `HangError` (XLA's CPU deadlock, see
+`jaxbez._threads`) is run again with ``JAXBEZ_THREADS=1`` and marked. Writes the table
+to stdout and, with ``--json``, the rows to a file.
 
 Usage:
     python experiments/fleet_scaling.py [--sizes 3,8,16,32,64,100]
         [--presets crossing,swarm] [--kinds spatial,temporal] [--batch 4]
-        [--batch-large 2] [--method augmented-lagrangian] [--pair-slots 0]
+        [--batch-large 2] [--methods augmented-lagrangian[,sqp]] [--pair-slots 0]
         [--json docs/fleet_scaling.json]
 """
 
@@ -61,7 +65,7 @@ print(json.dumps(dict(
     statuses={s.name.lower(): int(np.sum(status == s)) for s in Status if np.any(status == s)},
     iterations=float(np.median(iterations)) if iterations.size else None,
     first_s=first, batched_s=batched, per_scenario_s=batched / batch, alone_s=single,
-    alone_success=bool(one.success[0]),
+    alone_success=bool(one.success[0]), method=method,
     peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
 )))
 """
@@ -76,6 +80,33 @@ def _exponent(rows) -> float:
     return float(np.polyfit(m, t, 1)[0])
 
 
+def _cell(preset, m, kind, batch, method, pair_slots) -> dict:
+    """One worker process; again with one thread for compiled calls after a `HangError`."""
+    command = [
+        sys.executable,
+        "-c",
+        WORKER,
+        preset,
+        str(m),
+        kind,
+        str(batch),
+        method,
+        str(pair_slots),
+    ]
+    for threads in (None, 1):
+        env = dict(os.environ)
+        if threads is not None:
+            env["JAXBEZ_THREADS"] = str(threads)
+        done = subprocess.run(command, capture_output=True, text=True, env=env)
+        if done.returncode == 0:
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+            return row | ({"threads": threads} if threads else {})
+        error = (done.stderr.strip().splitlines() or ["?"])[-1]
+        if "HangError" not in done.stderr:
+            break
+    return {"error": error}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", default="3,8,16,32,64,100")
@@ -83,46 +114,61 @@ def main() -> None:
     parser.add_argument("--kinds", default="spatial,temporal")
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--batch-large", type=int, default=2)
-    parser.add_argument("--method", default="augmented-lagrangian")
+    parser.add_argument("--methods", "--method", default="augmented-lagrangian")
     parser.add_argument("--pair-slots", type=int, default=0)
     parser.add_argument("--json")
     args = parser.parse_args()
     machine = platform.processor() or platform.machine()
     slots = "automatic" if args.pair_slots == 0 else args.pair_slots
-    print(f"# {os.cpu_count()} cores ({machine}), {args.method}, pair_slots {slots}", flush=True)
+    methods = args.methods.split(",")
+    print(f"# {os.cpu_count()} cores ({machine}), {args.methods}, pair_slots {slots}", flush=True)
     print(
-        "| preset | m | kind | B | certified | rejected by verify | proven infeasible | statuses "
-        "| median iterations | first call (s) | batched per scenario (s) | alone (s) "
-        "| alone certified | peak MB |"
+        "| preset | m | kind | method | B | certified | rejected by verify | proven infeasible "
+        "| statuses | median iterations | first call (s) | batched per scenario (s) "
+        f"| time / {methods[0]} | alone (s) | alone certified | peak MB |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
     rows = []
     for preset in args.presets.split(","):
         for kind in args.kinds.split(","):
             for m in (int(x) for x in args.sizes.split(",")):
                 batch = args.batch if m < 64 else args.batch_large
-                command = [sys.executable, "-c", WORKER, preset, str(m), kind, str(batch)]
-                done = subprocess.run(
-                    [*command, args.method, str(args.pair_slots)], capture_output=True, text=True
-                )
-                if done.returncode != 0:  # reported, and the study goes on
-                    error = (done.stderr.strip().splitlines() or ["?"])[-1]
-                    print(f"| {preset} | {m} | {kind} | {batch} | failed: {error} |", flush=True)
-                    continue
-                row = json.loads(done.stdout.strip().splitlines()[-1])
-                rows.append(row)
-                statuses = ", ".join(f"{k} {v}" for k, v in row["statuses"].items())
-                iterations = "-" if row["iterations"] is None else f"{row['iterations']:.0f}"
-                print(
-                    f"| {preset} | {m} | {kind} | {batch} | {row['successes']} "
-                    f"| {row['rejected']} | {row['infeasible']} | {statuses} | {iterations} "
-                    f"| {row['first_s']:.1f} | {row['per_scenario_s']:.2f} "
-                    f"| {row['alone_s']:.2f} | {'yes' if row['alone_success'] else 'no'} "
-                    f"| {row['peak_mb']:.0f} |",
-                    flush=True,
-                )
-            same = [r for r in rows if r["preset"] == preset and r["kind"] == kind]
-            print(f"<!-- {preset} {kind}: growth exponent {_exponent(same):.2f} -->")
+                first = None
+                for method in methods:
+                    row = _cell(preset, m, kind, batch, method, args.pair_slots)
+                    if "error" in row:  # reported, and the study goes on
+                        print(
+                            f"| {preset} | {m} | {kind} | {method} | {batch} | failed: "
+                            f"{row['error']} |",
+                            flush=True,
+                        )
+                        continue
+                    rows.append(row)
+                    first = row if method == methods[0] else first
+                    ratio = (
+                        "-"
+                        if first is None
+                        else f"{row['per_scenario_s'] / first['per_scenario_s']:.2f}"
+                    )
+                    statuses = ", ".join(f"{k} {v}" for k, v in row["statuses"].items())
+                    iterations = "-" if row["iterations"] is None else f"{row['iterations']:.0f}"
+                    marked = " (threads 1)" if row.get("threads") == 1 else ""
+                    print(
+                        f"| {preset} | {m} | {kind} | {method}{marked} | {batch} "
+                        f"| {row['successes']} "
+                        f"| {row['rejected']} | {row['infeasible']} | {statuses} | {iterations} "
+                        f"| {row['first_s']:.1f} | {row['per_scenario_s']:.2f} | {ratio} "
+                        f"| {row['alone_s']:.2f} | {'yes' if row['alone_success'] else 'no'} "
+                        f"| {row['peak_mb']:.0f} |",
+                        flush=True,
+                    )
+            for method in methods:
+                same = [
+                    r
+                    for r in rows
+                    if (r["preset"], r["kind"], r["method"]) == (preset, kind, method)
+                ]
+                print(f"<!-- {preset} {kind} {method}: growth exponent {_exponent(same):.2f} -->")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
