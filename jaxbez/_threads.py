@@ -124,13 +124,26 @@ def factorisation_guard(elements: int):
 
 
 def _hang_message(kernel: str, seconds: float) -> str:
-    return (
+    stalled = (
         f"jaxbez: the compiled call {kernel!r} made no progress for {seconds:g} s (the "
-        "process used no CPU time): XLA's CPU runtime appears to be deadlocked, which "
-        "it has been seen to do when several compiled calls run at once on threads. "
-        f"Workaround: set the environment variable {THREADS_VARIABLE}=1 (one compiled "
-        "call at a time; slower) and run again. Please report it with your jax and "
-        f"jaxlib versions. ({WATCHDOG_VARIABLE} sets this watchdog's time; 0 turns it off.)"
+        "process used no CPU time): XLA's CPU runtime appears to be deadlocked"
+    )
+    report = (
+        " Please report it with your jax and jaxlib versions. "
+        f"({WATCHDOG_VARIABLE} sets this watchdog's time; 0 turns it off.)"
+    )
+    if worker_count() == 1:  # one call at a time already: the deadlock is inside one call
+        return (
+            f"{stalled} inside one call ({THREADS_VARIABLE} is 1), which it has been seen "
+            "to do when one compiled call runs two batched factorisations at once (the "
+            "SQP method on instances of 16 vehicles or more, several lanes per group). "
+            "Workaround: the default method, or group_size=1 (one instance per call)." + report
+        )
+    return (
+        f"{stalled}, which it has been seen to do when several compiled calls run at once "
+        f"on threads. Workaround: set the environment variable {THREADS_VARIABLE}=1 (one "
+        "compiled call at a time; slower) and run again; if it comes back with that, the "
+        "default method or group_size=1." + report
     )
 
 

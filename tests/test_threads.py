@@ -37,7 +37,10 @@ def test_a_calls_exception_reaches_the_caller():
         executor.map(lambda k: 1 / k, [1, 0], kernel="divide")
 
 
-def test_a_call_without_progress_raises_hang_error_naming_the_kernel_and_the_workaround():
+def test_a_call_without_progress_raises_hang_error_naming_the_kernel_and_the_workaround(
+    monkeypatch,
+):
+    monkeypatch.setenv("JAXBEZ_THREADS", "2")
     release = threading.Event()
     with Executor(1) as executor:
         future = executor.submit(release.wait)  # asleep: no CPU time, as a wedged call
@@ -47,6 +50,17 @@ def test_a_call_without_progress_raises_hang_error_naming_the_kernel_and_the_wor
         waited = time.monotonic() - start
         release.set()
     assert 0.5 <= waited < 5.0
+
+
+def test_with_one_thread_already_the_hang_message_names_the_in_call_workaround(monkeypatch):
+    monkeypatch.setenv("JAXBEZ_THREADS", "1")
+    release = threading.Event()
+    with Executor(1) as executor:
+        future = executor.submit(release.wait)
+        with pytest.raises(HangError, match=r"inside one call.*group_size=1") as raised:
+            wait_all([future], kernel="segment", seconds=0.5)
+        release.set()
+    assert "set the environment variable" not in str(raised.value)
 
 
 def test_a_call_that_computes_is_waited_for_past_the_watchdogs_time():
