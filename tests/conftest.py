@@ -1,5 +1,6 @@
 """Test configuration: float64 everywhere, reproducible property tests, one compilation cache."""
 
+import gc
 import os
 import shutil
 import subprocess
@@ -43,6 +44,38 @@ settings.load_profile("jaxbez")
 def rng():
     """A fresh, seeded numpy generator per test."""
     return np.random.default_rng(20261212)
+
+
+# ------------------------------------------------- a worker's memory mappings
+
+# Every compiled program keeps about six memory mappings of the process for as long as
+# JAX caches it, and a pytest-xdist worker compiles thousands. Past Linux's limit
+# (`vm.max_map_count`, 65530 by default) the next `mmap` fails, and XLA does not survive
+# that (docs/devnotes.md, "A worker that crashes"). A worker that holds more than half of
+# the limit drops JAX's in-memory caches after the test; the programs it needs again
+# come back from the persistent cache.
+_MAPPINGS_LIMIT = 65530
+try:
+    with open("/proc/sys/vm/max_map_count") as _file:
+        _MAPPINGS_LIMIT = int(_file.read())
+except (OSError, ValueError):
+    pass
+
+
+def _mapping_count() -> int:
+    """The number of memory mappings of this process (0 where /proc has none)."""
+    try:
+        with open("/proc/self/maps", "rb") as maps:
+            return sum(1 for _ in maps)
+    except OSError:
+        return 0
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item):
+    if _mapping_count() > _MAPPINGS_LIMIT // 2:
+        jax.clear_caches()
+        gc.collect()
 
 
 # ------------------------------------------------- a worker that crashed
