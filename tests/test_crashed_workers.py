@@ -67,3 +67,30 @@ def test_a_test_that_crashes_again_fails_the_session(tmp_path):
     assert done.returncode == 1, done.stdout[-3000:]
     assert "test_crashes_x: run again in a fresh process: not run again or failed" in done.stdout
     assert "passed again" not in done.stdout.splitlines()[-1]
+
+
+def test_a_worker_past_half_of_its_mapping_limit_drops_jaxs_caches(monkeypatch):
+    import ctypes
+    import mmap
+
+    import conftest
+    import jax
+
+    # The count is this process's: a new mapping (split in two by its protections) adds two.
+    before = conftest._mapping_count()
+    region = mmap.mmap(-1, 2 * mmap.PAGESIZE)
+    address = ctypes.addressof(ctypes.c_char.from_buffer(region))
+    ctypes.CDLL(None).mprotect(ctypes.c_void_p(address), mmap.PAGESIZE, mmap.PROT_READ)
+    assert conftest._mapping_count() >= before + 2
+    del address
+    region.close()
+
+    cleared = []
+    monkeypatch.setattr(jax, "clear_caches", lambda: cleared.append(True))
+    half = conftest._MAPPINGS_LIMIT // 2
+    monkeypatch.setattr(conftest, "_mapping_count", lambda: half)
+    conftest.pytest_runtest_teardown(None)
+    assert cleared == []
+    monkeypatch.setattr(conftest, "_mapping_count", lambda: half + 1)
+    conftest.pytest_runtest_teardown(None)
+    assert cleared == [True]
