@@ -51,15 +51,16 @@ def rng():
 # Every compiled program keeps about six memory mappings of the process for as long as
 # JAX caches it, and a pytest-xdist worker compiles thousands. Past Linux's limit
 # (`vm.max_map_count`, 65530 by default) the next `mmap` fails, and XLA does not survive
-# that (docs/devnotes.md, "A worker that crashes"). A worker that holds more than half of
-# the limit drops JAX's in-memory caches after the test; the programs it needs again
-# come back from the persistent cache.
+# that (docs/devnotes.md, "A worker that crashes"). A worker that holds more than three
+# quarters of the limit drops JAX's in-memory caches after the test (a test adds at
+# most a few thousand); the programs it needs again come back from the persistent cache.
 _MAPPINGS_LIMIT = 65530
 try:
     with open("/proc/sys/vm/max_map_count") as _file:
         _MAPPINGS_LIMIT = int(_file.read())
 except (OSError, ValueError):
     pass
+_CLEAR_ABOVE = 3 * _MAPPINGS_LIMIT // 4
 
 
 def _mapping_count() -> int:
@@ -73,18 +74,18 @@ def _mapping_count() -> int:
 
 @pytest.hookimpl(trylast=True)
 def pytest_runtest_teardown(item):
-    if _mapping_count() > _MAPPINGS_LIMIT // 2:
+    if _mapping_count() > _CLEAR_ABOVE:
         jax.clear_caches()
         gc.collect()
 
 
 # ------------------------------------------------- a worker that crashed
 
-# XLA (jaxlib 0.10.2) has been seen to kill a pytest-xdist worker with a segmentation
-# fault while serialising a freshly compiled program for the persistent cache (twice in
-# about ten full runs, in the same doctest; never reproduced alone: docs/devnotes.md).
-# The test that was running then failed without having run. Such a test, and only
-# such a test, is run once more at the end of the session in a fresh process, without
+# XLA (jaxlib 0.10.2) kills a process with a segmentation fault when it runs out of
+# memory mappings (above; experiments/repro_map_limit.py), and such crashes killed a
+# pytest-xdist worker three times before the caches were dropped. Should a worker crash
+# again, the test that was running fails without having run. Such a test, and only such
+# a test, is run once more at the end of the session in a fresh process, without
 # xdist; the session passes only if every one of them passes there, and the summary
 # names them. A test that failed an assertion is never run again.
 

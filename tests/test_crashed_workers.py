@@ -69,7 +69,7 @@ def test_a_test_that_crashes_again_fails_the_session(tmp_path):
     assert "passed again" not in done.stdout.splitlines()[-1]
 
 
-def test_a_worker_past_half_of_its_mapping_limit_drops_jaxs_caches(monkeypatch):
+def test_a_worker_near_its_mapping_limit_drops_jaxs_caches(monkeypatch):
     import ctypes
     import mmap
 
@@ -87,10 +87,10 @@ def test_a_worker_past_half_of_its_mapping_limit_drops_jaxs_caches(monkeypatch):
 
     cleared = []
     monkeypatch.setattr(jax, "clear_caches", lambda: cleared.append(True))
-    half = conftest._MAPPINGS_LIMIT // 2
-    monkeypatch.setattr(conftest, "_mapping_count", lambda: half)
+    mark = conftest._CLEAR_ABOVE
+    monkeypatch.setattr(conftest, "_mapping_count", lambda: mark)
     conftest.pytest_runtest_teardown(None)
     assert cleared == []
-    monkeypatch.setattr(conftest, "_mapping_count", lambda: half + 1)
+    monkeypatch.setattr(conftest, "_mapping_count", lambda: mark + 1)
     conftest.pytest_runtest_teardown(None)
     assert cleared == [True]
