@@ -101,6 +101,19 @@ def test_budget_exhaustion_keeps_the_bound_certified(rng):
     check_certified(result, wiggle, shifted)
 
 
+def test_a_new_iteration_budget_runs_the_same_compiled_search(rng):
+    """``max_iterations`` is an argument of the compiled search, not a constant in it."""
+    a, b = random_pair(rng, 3, 2, 3)
+    budget = dict(tol=1e-12, capacity=16, batch=2, retry=False)
+    distance.min_distance(a, b, max_iterations=1, **budget)
+    compiled = branch_and_bound._min_distance_flat._cache_size()
+    for limit in (0, 3, 7):
+        result = distance.min_distance(a, b, max_iterations=limit, **budget)
+        assert int(result.iterations) == limit  # tol 1e-12 is not reached in 7 steps
+        check_certified(result, a, b)
+    assert branch_and_bound._min_distance_flat._cache_size() == compiled
+
+
 @pytest.mark.slow
 def test_batched_equals_loop_and_broadcasting(rng):
     pairs = [random_pair(rng, 4, 3, 3) for _ in range(6)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 from math import comb
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -59,7 +60,7 @@ def bernstein(n: int, s: ArrayLike) -> Array:
         Array([[0.25, 0.5 , 0.25]], dtype=float64)
     """
     n = as_count(n, "n", 0)
-    return _bernstein(n, as_params(s, ndim=None))
+    return _compiled_bernstein(n, as_params(s, ndim=None))
 
 
 def _combine(weights, ctrl: Array) -> Array:
@@ -94,7 +95,7 @@ def evaluate(ctrl: ControlPoints, s: Params) -> Array:
         ValueError: bad shapes, no control point, or ``s`` outside ``[0, 1]``
             (checked when ``s`` is concrete).
     """
-    return _evaluate(as_ctrl(ctrl), as_params(s))
+    return _compiled_evaluate(as_ctrl(ctrl), as_params(s))
 
 
 def _split(ctrl: Array, t: Array) -> tuple[Array, Array]:
@@ -127,7 +128,7 @@ def split(ctrl: ControlPoints, s0: ArrayLike) -> tuple[ControlPoints, ControlPoi
     """
     ctrl = as_ctrl(ctrl)
     check_unit_interval(s0, "s0")
-    return _split(ctrl, jnp.asarray(s0, dtype=jnp.float64))
+    return _compiled_split(ctrl, jnp.asarray(s0, dtype=jnp.float64))
 
 
 @functools.lru_cache(maxsize=64)
@@ -177,7 +178,7 @@ def subdivide(ctrl: ControlPoints, depth: int) -> Array:
         ValueError: bad shapes, or ``depth`` not an int in ``[0, 20]``.
     """
     depth = as_count(depth, "depth", 0, _MAX_SUBDIVISION_DEPTH)
-    return _subdivide(as_ctrl(ctrl), depth)
+    return _compiled_subdivide(as_ctrl(ctrl), depth)
 
 
 def _hodograph(ctrl: Array) -> Array:
@@ -209,11 +210,16 @@ def derivative(ctrl: ControlPoints, order: int = 1, duration: ArrayLike = 1.0) -
     ctrl = as_ctrl(ctrl)
     order = as_count(order, "order", 0, ctrl.shape[-2] - 1)
     duration = as_duration(duration)
+    if order == 0:
+        return ctrl
+    return _compiled_derivative(ctrl, order, duration)
+
+
+def _derivative(ctrl: Array, order: int, duration: Array) -> Array:
+    """``order >= 1`` hodographs, divided by ``duration**order``; no checks."""
     points = ctrl
     for _ in range(order):
         points = _hodograph(points)
-    if order == 0:
-        return points
     return points / _batch_scalar(duration) ** order
 
 
@@ -239,6 +245,21 @@ def elevate(ctrl: ControlPoints, times: int = 1) -> ControlPoints:
     """
     ctrl = as_ctrl(ctrl)
     times = as_count(times, "times", 0)
+    return _compiled_elevate(ctrl, times) if times else ctrl
+
+
+def _elevate(ctrl: Array, times: int) -> Array:
     for _ in range(times):
         ctrl = _elevate_once(ctrl)
     return ctrl
+
+
+# The public entry points run these, compiled once per shape (and static argument):
+# eager, every operation of a de Casteljau step or a basis would be dispatched, and for
+# a new shape compiled, on its own. Library code that traces uses the private functions.
+_compiled_bernstein = jax.jit(_bernstein, static_argnums=0)
+_compiled_evaluate = jax.jit(_evaluate)
+_compiled_split = jax.jit(_split)
+_compiled_subdivide = jax.jit(_subdivide, static_argnums=1)
+_compiled_derivative = jax.jit(_derivative, static_argnums=1)
+_compiled_elevate = jax.jit(_elevate, static_argnums=1)

@@ -79,7 +79,10 @@ def energy(ctrl: ControlPoints, duration: ArrayLike = 1.0) -> Array:
     Returns:
         ``(...)`` energies in m**2 / s.
     """
-    ctrl = as_ctrl(ctrl, min_points=2)
-    duration = as_duration(duration)
+    return _energy(as_ctrl(ctrl, min_points=2), as_duration(duration))
+
+
+@jax.jit  # once per shape, as _arc_length
+def _energy(ctrl: Array, duration: Array) -> Array:
     hodograph = _hodograph(ctrl)
     return jnp.mean(_product(hodograph, hodograph), axis=-1) / duration

@@ -62,7 +62,10 @@ def product(a: ControlPoints, b: ControlPoints) -> BernsteinCoeffs:
             f"a and b must have the same dimension d (axis -1); got {a.shape[-1]} and "
             f"{b.shape[-1]}."
         )
-    return _product(a, b)
+    return _compiled_product(a, b)
+
+
+_compiled_product = jax.jit(_product)  # the public entry point's, once per shape
 
 
 @functools.lru_cache(maxsize=64)

@@ -220,8 +220,8 @@ def search(a, b, tol, *, capacity, batch, max_iterations, initial_depth) -> Dist
     """Branch and bound for one curve pair ``a (n+1, d)``, ``b (m+1, d)``; no checks.
 
     What [`min_distance`][jaxbez.distance.branch_and_bound.min_distance] runs for each pair (without
-    its retry), to be ``vmap``-ped inside other compiled code. ``tol`` (metres, ``()``) may be
-    traced; the budgets are static (see
+    its retry), to be ``vmap``-ped inside other compiled code. ``tol`` (metres, ``()``) and
+    ``max_iterations`` may be traced; ``capacity``, ``batch`` and ``initial_depth`` are static (see
     [`min_distance`][jaxbez.distance.branch_and_bound.min_distance]).
 
     Returns:
@@ -247,9 +247,7 @@ def search(a, b, tol, *, capacity, batch, max_iterations, initial_depth) -> Dist
     )
 
 
-@functools.partial(
-    jax.jit, static_argnames=("capacity", "batch", "max_iterations", "initial_depth")
-)
+@functools.partial(jax.jit, static_argnames=("capacity", "batch", "initial_depth"))
 def _min_distance_flat(a, b, tol, *, capacity, batch, max_iterations, initial_depth):
     one_pair = functools.partial(
         search,
@@ -293,7 +291,8 @@ def min_distance(
         tol: absolute target for ``upper - lower``, in the unit of the curves.
         capacity: frontier size (static).
         batch: piece pairs split per iteration (static, ``<= capacity``).
-        max_iterations: budget (static).
+        max_iterations: budget (a new value does not compile again, unlike the
+            other budgets, which size the frontier).
         initial_depth: both curves are first cut into ``2**initial_depth``
             pieces (static; ``4**initial_depth <= capacity``).
         retry: when the inputs are concrete (not under ``jit``), re-run the pairs

@@ -23,6 +23,9 @@ the control points.
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 
 from jaxbez import bezier
@@ -72,8 +75,13 @@ def pair_lower_bounds(ctrl: ArrayLike, *, separation: str = "spatial", depth: in
         raise ValueError(f"separation must be 'spatial' or 'temporal'; got {separation!r}.")
     if not 0 <= int(depth) <= 10:
         raise ValueError(f"depth must be in [0, 10]; got {depth}.")
+    return _pair_lower_bounds(ctrl, separation, int(depth))
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2))  # once per shape, kind and depth
+def _pair_lower_bounds(ctrl: Array, separation: str, depth: int) -> Array:
     pair_i, pair_j = pair_indices(ctrl.shape[-3])
-    pieces = bezier.subdivide(ctrl, int(depth))  # (..., m, 2**depth, n+1, d)
+    pieces = bezier.subdivide(ctrl, depth)  # (..., m, 2**depth, n+1, d)
     allowance = _ROUNDING * (1.0 + jnp.max(jnp.abs(ctrl), axis=(-3, -2, -1)))[..., None]
     if separation == "temporal":
         diff = pieces[..., pair_i, :, :, :] - pieces[..., pair_j, :, :, :]  # (..., P, k, n+1, d)

@@ -119,7 +119,7 @@ def polygon_deviation(ctrl: ControlPoints, *, depth: int = 0) -> Array:
     """
     ctrl = as_ctrl(ctrl)
     depth = as_count(depth, "depth", 0, 12)
-    return worst_polygon_deviation(ctrl, depth)
+    return _compiled_polygon_deviation(ctrl, depth)
 
 
 def separation_margin(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> Array:
@@ -136,7 +136,14 @@ def separation_margin(a: ControlPoints, b: ControlPoints, *, depth: int = 3) -> 
     """
     a, b, _ = check_pair(a, b)
     depth = as_count(depth, "depth", 0, 12)
+    return _jit_static(_separation_margin)(a, b, depth)
+
+
+def _separation_margin(a, b, depth):
     return worst_polygon_deviation(a, depth) + worst_polygon_deviation(b, depth)
+
+
+_compiled_polygon_deviation = jax.jit(worst_polygon_deviation, static_argnums=1)
 
 
 def piece_deviation(ctrl, depth):
@@ -285,6 +292,11 @@ def pairwise_separation(ctrl: ControlPoints, *, depth: int = 3) -> tuple[Array, 
     """
     ctrl = require_group(ctrl)
     depth = as_count(depth, "depth", 0, 12)
+    return _pairwise_separation(ctrl, depth)
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _pairwise_separation(ctrl, depth):
     i, j = pair_indices(ctrl.shape[-3])
     deviation = worst_polygon_deviation(ctrl, depth)
     value = _separation(ctrl[..., i, :, :], ctrl[..., j, :, :], depth)
@@ -301,5 +313,10 @@ def pairwise_certified_separation(ctrl: ControlPoints, *, depth: int = 3) -> Arr
     """
     ctrl = require_group(ctrl)
     depth = as_count(depth, "depth", 0, 12)
+    return _pairwise_certified_separation(ctrl, depth)
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _pairwise_certified_separation(ctrl, depth):
     i, j = pair_indices(ctrl.shape[-3])
     return _certified_separation(ctrl[..., i, :, :], ctrl[..., j, :, :], depth)
