@@ -63,7 +63,7 @@ nav:
       - jaxbez.problem: api/problem.md
       - jaxbez.solver: api/solver.md
       - Solver options: generated/options.md
-      - jaxbez.verify and reference: api/verify.md
+      - jaxbez.verify, airframe and reference: api/verify.md
       - jaxbez.analysis and feasibility: api/analysis.md
       - jaxbez.sweep: api/sweep.md
       - jaxbez.tables and testing: api/tables.md

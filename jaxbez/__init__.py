@@ -20,6 +20,7 @@ from jaxbez._cache import enable_compilation_cache, enable_from_environment  # n
 enable_from_environment()
 
 from jaxbez import (  # noqa: E402
+    airframe,
     bezier,
     distance,
     dynamics,
@@ -54,6 +55,7 @@ __all__ = [
     "SolverConfig",
     "Status",
     "__version__",
+    "airframe",
     "bezier",
     "derivative_status",
     "distance",

@@ -144,6 +144,7 @@ def test_the_checks_catch_what_they_should():
 # (its blocks build on each other). The README and docs/testing.md have their own tests.
 EXAMPLE_PAGES = [
     "docs/getting-started.md",
+    "docs/problem.md",
     "docs/solver.md",
     "docs/differentiation.md",
     "docs/sweeps.md",
