@@ -5,6 +5,8 @@ and differentiated (`jaxbez.sensitivity` + `jaxbez.derivative_status`), both alr
 compiled; the ratio of the two wall times is the figure. Then one batch of another size
 (``--other``) is differentiated: the time it adds over a warm call of its own size is
 what a new batch size costs (a recompilation, unless the sizes share a padded size).
+Last, ``d x*/d min_separation`` of the first batch (`jax.jvp` of `jaxbez.optimal_free`),
+the first call (compilation included) and a second one.
 
 Usage:
     python experiments/bench_derivatives.py [--batch 128] [--other 100] [--repeats 3]
@@ -56,6 +58,15 @@ def main() -> None:
     new_size = _timed(lambda: _derivatives(other, other_sol))
     again = _timed(lambda: _derivatives(other, other_sol))
 
+    def point_derivative():
+        return jax.jvp(
+            lambda e: jaxbez.optimal_free(warm.replace(min_separation=e), warm_sol),
+            (warm.min_separation,),
+            (jax.numpy.ones(args.batch),),
+        )
+
+    first_point, again_point = _timed(point_derivative), _timed(point_derivative)
+
     print(f"first derivatives of {args.batch} (compilation included): {first:.2f} s")
     print(f"solve of {args.batch}, warm: median {statistics.median(solves):.2f} s {solves}")
     print(
@@ -64,6 +75,10 @@ def main() -> None:
     )
     print(f"ratio derivatives / solve: median {statistics.median(ratios):.3f} {ratios}")
     print(f"a new batch size ({args.other}): {new_size:.2f} s, then {again:.2f} s warm")
+    print(
+        f"jvp of optimal_free of {args.batch}: first {first_point:.2f} s (compilation "
+        f"included), then {again_point:.3f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -187,12 +187,28 @@ def follow_trackers(a, b, trackers, regular=1e-9):
     whose closest points are not isolated).
     """
 
-    def half_distance2(st):
-        diff = bezier.evaluate(a, st[:1])[0] - bezier.evaluate(b, st[1:])[0]
-        return 0.5 * jnp.sum(diff**2)
+    # The gradient and Hessian of |a(s) - b(t)|^2 / 2 in (s, t), in closed form from the
+    # hodographs (automatic differentiation here would nest two more levels inside the
+    # derivatives that the adjoint takes of the result, and compile much longer).
+    st0 = jax.lax.stop_gradient(trackers)
+    pa, da, dda = _point_and_derivatives(a, st0[:, 0])  # (K, d) each
+    pb, db, ddb = _point_and_derivatives(b, st0[:, 1])
+    diff = pa - pb
 
-    def one(st0):
-        grad, hess = jax.grad(half_distance2)(st0), jax.hessian(half_distance2)(st0)
+    def dot(u, v):
+        return jnp.sum(u * v, -1)
+
+    grad = jnp.stack([dot(diff, da), -dot(diff, db)], -1)  # (K, 2)
+    cross = -dot(da, db)
+    hess = jnp.stack(
+        [
+            jnp.stack([dot(da, da) + dot(diff, dda), cross], -1),
+            jnp.stack([cross, dot(db, db) - dot(diff, ddb)], -1),
+        ],
+        -2,
+    )  # (K, 2, 2)
+
+    def one(st0, grad, hess):
         interior = (st0 > 0.0) & (st0 < 1.0)
         grad = jnp.where(interior, grad, 0.0)
         hess = jnp.where(interior[:, None] & interior[None, :], hess, jnp.eye(2))
@@ -211,7 +227,21 @@ def follow_trackers(a, b, trackers, regular=1e-9):
         )
         return st0 - jnp.where(ok, step, 0.0), ok
 
-    return jax.vmap(one)(jax.lax.stop_gradient(trackers))
+    return jax.vmap(one)(st0, grad, hess)
+
+
+def _point_and_derivatives(ctrl, s):
+    """``P(s), P'(s), P''(s)``, each ``(K, d)``, for ``ctrl (n+1, d)`` at ``s (K,)``
+    (a derivative of an order above ``n`` is zero)."""
+    out, points = [], ctrl
+    for _ in range(3):
+        if points.shape[-2] == 0:
+            out.append(jnp.zeros((s.shape[0], ctrl.shape[-1]), ctrl.dtype))
+            continue
+        out.append(bezier.evaluate(points, s))
+        n = points.shape[-2] - 1
+        points = n * (points[1:] - points[:-1])
+    return tuple(out)
 
 
 def initial_trackers(a, b, num_samples, num_starts, num_trackers, same=1e-3):
