@@ -7,8 +7,12 @@ angle, fastest horizontal turn and largest load factor: the smallest limit that
 bound is within ``--tol`` of that smallest limit). Prints their distribution over the
 paths, and the share of solved scenarios (all vehicles) that fly within a grid of limits.
 
+With ``--figure PATH``, a PNG of the share of paths and of scenarios (every vehicle)
+within each limit, against the limit (empirical distribution functions).
+
 Usage:
     python experiments/airframe_paper.py [--runs 252] [--seed 0] [--depth 6] [--tol 1e-4]
+        [--figure docs/airframe_paper.png]
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--depth", type=int, default=6)
     parser.add_argument("--tol", type=float, default=1e-4)
+    parser.add_argument("--figure", default=None, help="write the figure here (PNG)")
     args = parser.parse_args()
     scen = jaxbez.scenarios.generate(args.seed, args.runs, "paper")
     solution = jax.block_until_ready(jaxbez.solve(scen))
@@ -84,6 +89,35 @@ def main():
     for name, values in GRID.items():
         within = [f"{v:g}: {np.mean(np.all(extremes[name] <= v, axis=1)):.1%}" for v in values]
         print(f"| {name} | {', '.join(within)} |")
+    if args.figure:
+        figure(extremes, args.figure, len(solved), args.seed)
+
+
+def figure(extremes: dict, path: str, num_solved: int, seed: int) -> None:
+    """The share of paths and of scenarios within each limit, against the limit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(extremes), figsize=(12, 3.6), constrained_layout=True)
+    for ax, (name, values) in zip(axes, extremes.items(), strict=True):
+        for sample, label in ((values.ravel(), "paths"), (values.max(axis=1), "scenarios")):
+            x = np.sort(sample)
+            ax.step(x, np.arange(1, x.size + 1) / x.size, where="post", label=label)
+        ax.set_xlabel(f"limit: {name}")
+        ax.set_ylabel("share within the limit")
+        ax.grid(alpha=0.3)
+        if name.startswith("turn"):
+            ax.set_xscale("log")
+    axes[0].legend(loc="lower right")
+    fig.suptitle(
+        f"The paper preset's certified paths ({num_solved} scenarios, seed {seed}) "
+        "against airframe limits (certified bounds)"
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
