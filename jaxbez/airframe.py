@@ -74,7 +74,9 @@ def airframe_margins(
 
     Args:
         ctrl: ``(..., n+1, 3)`` control points (m), ``z`` up, degree ``n >= 2``.
-        duration: ``T`` (s) of each path, a scalar or ``(...)``.
+        duration: ``T`` (s) of each path, a scalar or ``(...)``. It and the limits
+            broadcast against the batch shape ``(...)`` as numpy does (the trailing axes
+            first: limits per scenario of ``ctrl (B, m, n+1, 3)`` are ``(B, 1)``).
         max_climb_angle: ``gamma_max`` (rad) in ``(0, pi/2)``: ``|z'| <= tan(gamma_max)
             |(x', y')|`` (climb and dive alike); ``None``: no limit.
         max_turn_rate: ``omega_max`` (rad/s) ``> 0``: the horizontal heading rate,
@@ -105,7 +107,7 @@ def airframe_margins(
     ctrl = as_ctrl(ctrl, min_points=3)
     if ctrl.shape[-1] != 3:
         raise ValueError(f"ctrl must be 3-D paths (..., n+1, 3); got d = {ctrl.shape[-1]}.")
-    duration = jnp.broadcast_to(as_duration(duration), ctrl.shape[:-2])
+    duration = _broadcast(as_duration(duration), ctrl.shape[:-2], "duration")
     depth = as_count(depth, "depth", 0, 12)
     if not (np.isfinite(gravity) and gravity > 0):
         raise ValueError(f"gravity must be finite and > 0; got {gravity!r}.")
@@ -115,8 +117,18 @@ def airframe_margins(
         max_load_factor=_limit(max_load_factor, "max_load_factor"),
     )
     present = tuple(name for name, value in limits.items() if value is not None)
-    values = {name: jnp.broadcast_to(limits[name], ctrl.shape[:-2]) for name in present}
+    values = {name: _broadcast(limits[name], ctrl.shape[:-2], name) for name in present}
     return _margins(ctrl, duration, values, float(gravity), depth)
+
+
+def _broadcast(value: Array, shape: tuple, name: str) -> Array:
+    try:
+        return jnp.broadcast_to(value, shape)
+    except ValueError as err:
+        raise ValueError(
+            f"{name} has shape {jnp.shape(value)}, which does not broadcast to the paths' "
+            f"batch shape {shape}."
+        ) from err
 
 
 def _limit(value, name: str, upper: float = np.inf):

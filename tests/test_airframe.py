@@ -130,3 +130,26 @@ def test_non_finite_paths_never_pass_and_bad_limits_are_named(rng):
         airframe.airframe_margins(ctrl[:, :2], 300.0, max_turn_rate=0.1)
     with pytest.raises(ValueError, match="duration"):
         airframe.airframe_margins(ctrl, -1.0, max_turn_rate=0.1)
+    batch = np.stack([ctrl] * 3).reshape(1, 3, *ctrl.shape)  # (B = 1, m = 3, n+1, 3)
+    with pytest.raises(ValueError, match=r"max_turn_rate has shape \(2,\)"):
+        airframe.airframe_margins(batch, 300.0, max_turn_rate=np.array([0.1, 0.2]))
+
+
+def test_margins_are_differentiable_in_the_limits_and_the_path(rng):
+    """The margins' derivatives against central differences (one piece of the bound
+    binds: a smooth function there)."""
+    import jax
+
+    ctrl = random_path(rng, 5)
+
+    def turn(omega, ctrl):
+        return airframe.airframe_margins(ctrl, 300.0, max_turn_rate=omega).turn_rate
+
+    grad_omega, grad_ctrl = jax.grad(turn, argnums=(0, 1))(0.05, ctrl)
+    step = 1e-7
+    central = (turn(0.05 + step, ctrl) - turn(0.05 - step, ctrl)) / (2 * step)
+    np.testing.assert_allclose(grad_omega, central, rtol=1e-6)
+    direction = rng.normal(size=ctrl.shape)
+    h = 1e-4
+    central = (turn(0.05, ctrl + h * direction) - turn(0.05, ctrl - h * direction)) / (2 * h)
+    np.testing.assert_allclose(np.sum(grad_ctrl * direction), central, rtol=1e-5)
