@@ -14,8 +14,8 @@ load factor     ``|P''|^2 + 2 g z'' + g^2 (1 - n_max^2)``           ``2n - 4``
 
 (the turn rate's cross term, of degree ``2n - 3``, and the load factor's ``z''``, of
 degree ``n - 2``, are degree-elevated to add them to the squares.)
-[`airframe_margins`][jaxbez.airframe.airframe_margins] returns, per path, a certified lower
-bound of each limit's dimensionless margin: ``>= 0`` proves the limit along the whole path.
+[`airframe_margins`][jaxbez.airframe.airframe_margins] returns, per path, each limit's
+dimensionless margin from these bounds: ``>= 0`` proves the limit along the whole path.
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez import bezier
-from jaxbez._checks import as_count, as_ctrl, as_duration
+from jaxbez._checks import as_count, as_ctrl, as_duration, is_concrete
 from jaxbez._types import Array, ArrayLike, ControlPoints
 
 __all__ = ["GRAVITY", "AirframeMargins", "airframe_margins"]
 
-GRAVITY = 9.80665  # m/s^2, standard gravity (as jaxbez.dynamics.GRAVITY)
+GRAVITY = 9.80665  # m/s^2, standard gravity (also jaxbez.dynamics.GRAVITY)
 
 
 class AirframeMargins(NamedTuple):
@@ -52,7 +52,8 @@ class AirframeMargins(NamedTuple):
         turn_rate: ``scale = omega_max max(x'^2 + y'^2)``: near ``1 - |chi'| / omega_max``
             at the fastest turn (``chi`` the heading).
         load_factor: ``scale = n_max^2 g^2``: ``1 - (n / n_max)^2`` at the largest
-            load factor ``n = |P'' + g e_z| / g`` (the bound is exact for it).
+            load factor ``n = |P'' + g e_z| / g``, up to the bound's excess (no
+            approximation in the definition, unlike the other two).
     """
 
     climb: Array
@@ -134,8 +135,9 @@ def _broadcast(value: Array, shape: tuple, name: str) -> Array:
 def _limit(value, name: str, upper: float = np.inf):
     if value is None:
         return None
-    array = np.asarray(value, dtype=np.float64) if not isinstance(value, jax.core.Tracer) else None
-    if array is not None and not np.all((array > 0) & (array < upper)):
+    if is_concrete(value) and not np.all(
+        (np.asarray(value, np.float64) > 0) & (np.asarray(value, np.float64) < upper)
+    ):
         rule = f"in (0, {upper:.6g})" if np.isfinite(upper) else "finite and > 0"
         raise ValueError(f"{name} must be {rule}; got {value!r}.")
     return jnp.asarray(value, dtype=jnp.float64)

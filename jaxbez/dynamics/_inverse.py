@@ -18,10 +18,10 @@ import numpy as np
 
 from jaxbez import bezier
 from jaxbez._types import Array, ArrayLike
+from jaxbez.airframe import GRAVITY
 
 __all__ = ["AEROSONDE", "GRAVITY", "Airframe", "FlightState", "along_paths", "point_mass"]
 
-GRAVITY = 9.80665
 """Standard gravity (m/s^2)."""
 
 
