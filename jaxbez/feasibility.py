@@ -6,7 +6,10 @@
   ([`jaxbez.SolverConfig`][]'s ``screen``);
 * [`kinematic_bound`][jaxbez.feasibility.kinematic_bound] -- a linear relaxation of each vehicle's
   speed and acceleration budget; above 1 no path of that vehicle meets its bound;
-* [`proven_infeasible`][jaxbez.feasibility.proven_infeasible] -- either proof holds.
+* [`proven_infeasible`][jaxbez.feasibility.proven_infeasible] -- either proof holds;
+* [`end_climb_margin`][jaxbez.feasibility.end_climb_margin] -- a scenario with a climb-angle limit
+  (``max_climb_angle``) whose start or final velocity is steeper than it is infeasible: the path's
+  velocity at its ends is that velocity. The solver's screen uses it too.
 
 The clearance grid is jit-compiled and runs in padded chunks of a fixed size (one
 compilation for every batch size); the kinematic bound is scipy's ``linprog`` on the
@@ -31,6 +34,7 @@ __all__ = [
     "KINEMATIC_SLACK",
     "Clearance",
     "clearance_bound",
+    "end_climb_margin",
     "kinematic_bound",
     "proven_infeasible",
 ]
@@ -259,6 +263,32 @@ def proven_infeasible(clearance, min_separation, kinematic) -> np.ndarray:
     """
     clearance, kinematic = np.asarray(clearance, float), np.asarray(kinematic, float)
     return (clearance < np.asarray(min_separation, float)) | (kinematic > 1.0 + KINEMATIC_SLACK)
+
+
+def end_climb_margin(scenarios: Scenario) -> np.ndarray:
+    """``(B,)`` the climb-angle limit minus the steepest boundary velocity's angle (rad).
+
+    Negative: a start or final velocity climbs or dives more steeply than
+    ``max_climb_angle`` allows, and no path of the scenario meets the limit (its
+    hodograph at ``s = 0, 1`` is that velocity). ``+inf`` where the scenario has no
+    climb limit (absent or NaN).
+
+    Examples:
+        >>> import numpy as np
+        >>> from jaxbez.scenarios import generate
+        >>> level = generate(0, 2, "paper", max_climb_angle=np.deg2rad(5.0))  # level ends
+        >>> np.degrees(end_climb_margin(level)).round(6)
+        array([5., 5.])
+    """
+    check_batch(scenarios)
+    if "max_climb_angle" not in scenarios.limits:
+        return np.full(scenarios.batch_shape, np.inf)
+    ends = np.concatenate(
+        [np.asarray(scenarios.start_velocity), np.asarray(scenarios.final_velocity)], axis=-2
+    )  # (B, 2m, 3)
+    angle = np.arctan2(np.abs(ends[..., 2]), np.linalg.norm(ends[..., :2], axis=-1))
+    margin = np.asarray(scenarios.max_climb_angle) - np.max(angle, axis=-1)
+    return np.where(np.isnan(margin), np.inf, margin)
 
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:

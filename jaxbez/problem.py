@@ -18,8 +18,21 @@ speed_min      ``1 - |v(tau_k)|^2 / f_min^2``        ``1 - c / f_min^2``, ``c`` 
 speed_max      ``|v(tau_k)|^2 / f_max^2 - 1``        ``c / f_max^2 - 1``
 accel          ``|a(tau_k)|^2 / s_max^2 - 1``        same with ``|a|^2``'s coefficients
 airspace       ``|P_i - c|^2 / R^2 - 1`` for the free points (both modes)
+climb          ``(cos^2 g z'^2 - sin^2 g h'^2) /     the same polynomial's Bernstein
+               f_max^2``                             coefficients on ``2**bound_depth``
+                                                     pieces (every airframe block)
+turn_rate      ``(+-(x'y'' - y'x'') - w h'^2) /
+               (w f_max^2)``, both signs
+load_factor    ``(|a|^2 + 2 g a_z) / (n_max g)^2
+               + 1 / n_max^2 - 1``
 separation     ``1 - sep / E_min``                   ``1 - lower / E_min``
 =============  ===================================  ===================================
+
+The three airframe blocks (``docs/problem.md``, "Airframe limits") have rows only for
+the limits a scenario has (`Scenario.limits`): ``g`` the climb limit
+``max_climb_angle``, ``w`` the turn-rate limit ``max_turn_rate``, ``n_max`` the
+load-factor limit ``max_load_factor``, ``h'^2 = x'^2 + y'^2``; their rows are ``-1``
+in a scenario whose limit is NaN (no limit there).
 
 ``sep`` is `jaxbez.distance.separation` (no error margin, like the paper's
 polygon search) and ``lower`` is [`jaxbez.distance.certified_separation`][], a
@@ -44,6 +57,7 @@ from jaxbez import bezier, distance
 from jaxbez._checks import as_count, check_free
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
+from jaxbez.airframe import GRAVITY
 from jaxbez.scenarios import Scenario, fixed_control_points
 
 __all__ = [
@@ -56,7 +70,16 @@ __all__ = [
     "objective",
 ]
 
-BLOCKS = ("speed_min", "speed_max", "accel", "airspace", "separation")
+BLOCKS = (
+    "speed_min",
+    "speed_max",
+    "accel",
+    "airspace",
+    "climb",
+    "turn_rate",
+    "load_factor",
+    "separation",
+)
 
 
 class Constraints(NamedTuple):
@@ -66,6 +89,9 @@ class Constraints(NamedTuple):
     speed_max: Array
     accel: Array
     airspace: Array
+    climb: Array
+    turn_rate: Array
+    load_factor: Array
     separation: Array
 
     def flat(self) -> Array:
@@ -218,6 +244,64 @@ def _temporal_separation(ctrl: Array, mode: str, num_samples: int, depth: int) -
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, lower, 1.0)), 0.0)
 
 
+def _pieces(coeffs: Array, depth: int) -> Array:
+    """``(..., N)`` Bernstein coefficients -> ``(..., 2**depth * N)``, every piece's."""
+    sub = bezier.subdivide(coeffs[..., None], depth)[..., 0]
+    return sub.reshape(*coeffs.shape[:-1], -1)
+
+
+def _airframe_rows(velocity, accel, scenario: Scenario, num_samples: int, pieces) -> dict:
+    """The climb, turn_rate and load_factor blocks, ``(..., m, rows)`` each (time units).
+
+    ``velocity (..., m, n, 3)`` and ``accel (..., m, n-1, 3)`` are the hodographs in
+    m/s and m/s^2; ``pieces`` bounds on subdivided pieces (certified) or ``None``
+    (samples at ``num_samples`` parameters). A limit the scenario lacks has 0 rows.
+    """
+    empty = jnp.zeros((*velocity.shape[:-2], 0))
+    rows = dict(climb=empty, turn_rate=empty, load_factor=empty)
+    if not scenario.limits:
+        return rows
+
+    def limit(name):  # (..., 1, 1) and where it is NaN
+        value = getattr(scenario, name)[..., None, None]
+        return jnp.where(jnp.isnan(value), 1.0, value), jnp.isnan(value)
+
+    if pieces is None:  # samples: products of values
+        s = jnp.linspace(0.0, 1.0, num_samples)
+        v, a = bezier.evaluate(velocity, s), bezier.evaluate(accel, s)  # (..., m, K, 3)
+        horizontal2 = v[..., 0] ** 2 + v[..., 1] ** 2
+        vertical2, cross = v[..., 2] ** 2, v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]
+        accel2, lift = jnp.sum(a**2, -1), a[..., 2]
+    else:  # Bernstein coefficients, raised to one degree, then on each piece
+        horizontal2 = bezier.product(velocity[..., :2], velocity[..., :2])  # degree 2n-2
+        vertical2 = bezier.product(velocity[..., 2:], velocity[..., 2:])
+        rotated = jnp.stack([accel[..., 1], -accel[..., 0]], axis=-1)
+        cross = bezier.elevate(bezier.product(velocity[..., :2], rotated)[..., None], 1)[..., 0]
+        accel2 = bezier.product(accel, accel)  # degree 2n-4
+        lift = bezier.elevate(accel[..., 2:], accel.shape[-2] - 1)[..., 0]
+        horizontal2, vertical2, cross, accel2, lift = map(
+            pieces, (horizontal2, vertical2, cross, accel2, lift)
+        )
+    f_max2 = (scenario.max_speed**2)[..., None, None]
+    if "max_climb_angle" in scenario.limits:
+        gamma, none = limit("max_climb_angle")
+        row = (jnp.cos(gamma) ** 2 * vertical2 - jnp.sin(gamma) ** 2 * horizontal2) / f_max2
+        rows["climb"] = jnp.where(none, -1.0, row)
+    if "max_turn_rate" in scenario.limits:
+        omega, none = limit("max_turn_rate")
+        row = (
+            jnp.concatenate([cross, -cross], -1) / (omega * f_max2)
+            - jnp.concatenate([horizontal2, horizontal2], -1) / f_max2
+        )
+        rows["turn_rate"] = jnp.where(none, -1.0, row)
+    if "max_load_factor" in scenario.limits:
+        n_max, none = limit("max_load_factor")
+        scale = (n_max * GRAVITY) ** 2
+        row = (accel2 + 2.0 * GRAVITY * lift) / scale + 1.0 / n_max**2 - 1.0
+        rows["load_factor"] = jnp.where(none, -1.0, row)
+    return rows
+
+
 def _flatten_rows(x: Array, batch_ndim: int) -> Array:
     return x.reshape(*x.shape[:batch_ndim], -1)
 
@@ -259,8 +343,10 @@ def constraints(
     Returns:
         [`Constraints`][jaxbez.problem.Constraints] with blocks of ``(..., rows)``: speed_min,
         speed_max and accel have ``m K`` rows (sampled, ``K = num_samples``) or ``m 2**bound_depth
-        (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``; separation ``m
-        (m-1) / 2``.
+        (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``; climb,
+        turn_rate and load_factor ``m K``, ``2 m K``, ``m K`` (sampled) or ``m 2**bound_depth
+        (2n-1)``, twice that, ``m 2**bound_depth (2n-3)`` (certified) where the scenario has the
+        limit, else 0; separation ``m (m-1) / 2``.
     """
     if mode not in ("sampled", "certified"):
         raise ValueError(f"mode must be 'sampled' or 'certified'; got {mode!r}.")
@@ -325,12 +411,8 @@ def _constraints(
     else:
         depth = bound_depth
 
-        def pieces(coeffs):  # (..., m, N) -> (..., m, 2**depth * N)
-            sub = bezier.subdivide(coeffs[..., None], depth)[..., 0]
-            return sub.reshape(*coeffs.shape[:-1], -1)
-
-        speed2 = pieces(bezier.product(velocity, velocity))
-        accel2 = pieces(bezier.product(accel, accel))
+        speed2 = _pieces(bezier.product(velocity, velocity), depth)
+        accel2 = _pieces(bezier.product(accel, accel), depth)
 
     rows = dict(
         speed_min=1.0 - speed2 / f_min2,
@@ -341,6 +423,8 @@ def _constraints(
     radius2 = (scenario.radius**2)[..., None, None]
     free_ctrl = ctrl[..., 2:-2, :]
     rows["airspace"] = jnp.sum((free_ctrl - centre) ** 2, -1) / radius2 - 1.0
+    pieces = None if mode == "sampled" else functools.partial(_pieces, depth=bound_depth)
+    rows.update(_airframe_rows(velocity, accel, scenario, num_samples, pieces))
     rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
 
     if scenario.num_vehicles >= 2 and include_separation:

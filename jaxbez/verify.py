@@ -17,6 +17,10 @@ speed_max       ``1 - upper(|v|^2) / f_max^2``
 accel           ``1 - upper(|a|^2) / s_max^2``
 airspace        ``1 - max_i |P_i - c|^2 / R^2`` over **all** control points (the
                 convex hull then lies in the sphere)
+climb,          the airframe limits a scenario has (`Scenario.limits`):
+turn_rate,      [`jaxbez.airframe.airframe_margins`][] of the paths at
+load_factor     ``bound_depth`` (its own derivation from ``bezier.product``); ``+inf``
+                where the scenario has no such limit
 separation      ``lower / E_min - 1``, ``lower`` the branch-and-bound certified
                 minimum path-to-path distance of every pair
                 ([`jaxbez.distance.min_distance`][]); for a scenario with temporal
@@ -38,11 +42,21 @@ import numpy as np
 from jaxbez import bezier, distance
 from jaxbez._checks import as_count
 from jaxbez._types import Array
+from jaxbez.airframe import airframe_margins
 from jaxbez.scenarios import Scenario, check_batch
 
 __all__ = ["MARGINS", "Verification", "verify"]
 
-MARGINS = ("speed_min", "speed_max", "accel", "airspace", "separation")
+MARGINS = (
+    "speed_min",
+    "speed_max",
+    "accel",
+    "airspace",
+    "separation",
+    "climb",
+    "turn_rate",
+    "load_factor",
+)
 _LIMITS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
 
 
@@ -59,6 +73,9 @@ class Verification(NamedTuple):
         min_separation: certified lower bound of the smallest path-to-path
             distance (m), or for temporal separation of the smallest distance of two
             vehicles at one instant.
+        climb, turn_rate, load_factor: the worst margin of each airframe limit over
+            vehicles ([`jaxbez.airframe.AirframeMargins`][]); ``+inf`` where the
+            scenario has no such limit (the field absent, or NaN in that scenario).
         passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``
             (and the scenario's limits positive, ``min_speed < max_speed``: a scenario
             built without validation can break them).
@@ -72,10 +89,14 @@ class Verification(NamedTuple):
     separation: Array
     min_separation: Array
     passed: Array
+    climb: Array | None = None
+    turn_rate: Array | None = None
+    load_factor: Array | None = None
 
     def worst(self) -> tuple[Array, Array]:
         """``(name index (B,), margin (B,))`` of each scenario's tightest constraint."""
-        margins = jnp.stack([getattr(self, name) for name in MARGINS], axis=-1)
+        present = [getattr(self, name) for name in MARGINS]
+        margins = jnp.stack([m for m in present if m is not None], axis=-1)
         return jnp.argmin(margins, axis=-1), jnp.min(margins, axis=-1)
 
 
@@ -121,7 +142,8 @@ def verify(
             raise ValueError(f"{name} must be finite and >= 0; got {value}.")
     if distance_tol <= 0:
         raise ValueError(f"distance_tol must be > 0; got {distance_tol}.")
-    margins = _margins(ctrl, scenarios, as_count(bound_depth, "bound_depth", 0, 12))
+    bound_depth = as_count(bound_depth, "bound_depth", 0, 12)
+    margins = _margins(ctrl, scenarios, bound_depth)
     temporal_depth = as_count(temporal_depth, "temporal_depth", 0, 20)
     if scenarios.num_vehicles >= 2 and scenarios.separation == "temporal":
         found = distance.pairwise_closest_approach(ctrl, depth=temporal_depth)
@@ -144,15 +166,47 @@ def verify(
     # (a negative radius, min_speed >= max_speed) never passes.
     limits = [getattr(scenarios, name) for name in _LIMITS]
     sound = jnp.all(jnp.stack(limits) > 0, axis=0) & (scenarios.min_speed < scenarios.max_speed)
+    airframe = _airframe(ctrl, scenarios, finite, bound_depth)
     passed = (
         sound
         & (boundary_error <= boundary_tol)
         & (jnp.minimum(jnp.minimum(speed_min, speed_max), jnp.minimum(accel, airspace)) >= -tol)
         & (separation >= -tol)
+        & jnp.all(jnp.stack([m >= -tol for m in airframe]), axis=0)
     )
     return Verification(
-        boundary_error, speed_min, speed_max, accel, airspace, separation, min_separation, passed
+        boundary_error,
+        speed_min,
+        speed_max,
+        accel,
+        airspace,
+        separation,
+        min_separation,
+        passed,
+        *airframe,
     )
+
+
+def _airframe(ctrl, s: Scenario, finite, depth: int) -> tuple[Array, Array, Array]:
+    """The worst margin of each airframe limit over vehicles, ``(B,)`` each."""
+    unlimited = jnp.full(s.batch_shape, jnp.inf)
+    if not s.limits:
+        return unlimited, unlimited, unlimited
+    given = {name: getattr(s, name) for name in s.limits}
+    # NaN (no limit in that scenario): measured against a placeholder, reported +inf.
+    placeholders = dict(max_climb_angle=0.5, max_turn_rate=1.0, max_load_factor=2.0)
+    limits = {
+        name: jnp.where(jnp.isnan(value), placeholders[name], value)[:, None]
+        for name, value in given.items()
+    }
+    margins = airframe_margins(ctrl, s.duration[:, None], depth=depth, **limits)
+    out = []
+    names = ("max_climb_angle", "max_turn_rate", "max_load_factor")
+    for name, margin in zip(names, margins, strict=True):
+        worst = jnp.min(margin, axis=-1)
+        worst = jnp.where(finite, worst, -jnp.inf)
+        out.append(jnp.where(jnp.isnan(given[name]), jnp.inf, worst) if name in given else worst)
+    return tuple(out)
 
 
 @functools.partial(jax.jit, static_argnums=2)

@@ -324,6 +324,38 @@ def test_squared_derivative_forms_give_the_squared_derivative(rng, n, order, dep
         assert coeffs[p].max() >= truth.max() - 1e-9 * truth.max()
 
 
+@pytest.mark.parametrize(
+    "n, orders, degree, depth", [(5, (1, 2), 8, 2), (5, (2,), 6, 1), (4, (1,), 5, 0)]
+)
+def test_derivative_forms_give_the_raised_subdivided_products(rng, n, orders, degree, depth):
+    ctrl = random_curves(rng, n, 3, 1, scale=100.0)[0]
+    u_coord, v_coord = ctrl[:, 0], ctrl[:, 1]
+    forms = bezier.derivative_forms(n, orders, degree, depth)
+    pieces = 2**depth
+    assert forms.shape[0] == pieces * (degree + 1)
+    if len(orders) == 2:
+        coeffs = np.einsum("qij,i,j->q", forms, u_coord, v_coord)
+    else:
+        coeffs = forms @ u_coord
+    coeffs = coeffs.reshape(pieces, degree + 1)
+    # Each piece's polynomial at local u is the product at (p + u) / 2**depth.
+    u = np.linspace(0.0, 1.0, 7)
+    for p in range(pieces):
+        s = (p + u) / pieces
+        first = np.asarray(bezier.evaluate(bezier.derivative(ctrl, orders[0]), s))[:, 0]
+        if len(orders) == 2:
+            second = np.asarray(bezier.evaluate(bezier.derivative(ctrl, orders[1]), s))[:, 1]
+            truth = first * second
+        else:
+            truth = first
+        local = np.asarray(bezier.evaluate(coeffs[p][:, None], u))[:, 0]
+        np.testing.assert_allclose(local, truth, atol=1e-11 * np.abs(truth).max())
+    samples = bezier.derivative_forms(n, orders, degree, num_samples=5)
+    assert samples.shape[0] == 5
+    with pytest.raises(ValueError, match="degree"):
+        bezier.derivative_forms(n, orders, sum(n - r for r in orders) - 1)
+
+
 @pytest.mark.slow
 @given(
     hnp.arrays(

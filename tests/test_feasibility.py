@@ -149,3 +149,24 @@ def test_temporal_clearance_is_above_the_closest_approach_of_admissible_paths():
     peak = np.asarray(scen.max_accel) * np.sqrt(1.0 - np.asarray(check.accel))
     bound = clearance_bound(scen.replace(max_accel=peak * (1 + 1e-9))).bound
     assert np.all(np.asarray(check.min_separation) <= bound + 1e-9)
+
+
+def test_end_climb_margin_proves_a_steep_boundary_velocity_infeasible():
+    base = scenarios.generate(0, 3, "paper")
+    assert np.all(np.isinf(feasibility.end_climb_margin(base)))  # no climb limit
+    velocity = np.array(base.start_velocity)
+    heading = velocity[1, 0, :2] / np.linalg.norm(velocity[1, 0, :2])
+    velocity[1, 0] = [*(np.sqrt(20.0**2 - 5.0**2) * heading), 5.0]  # climbs at 5 m/s of 20
+    steep = base.replace(start_velocity=velocity)
+    angle = np.arctan2(5.0, np.linalg.norm(velocity[1, 0, :2]))
+    for limit, infeasible in ((angle * 1.001, False), (angle * 0.999, True)):
+        limited = steep.replace(max_climb_angle=np.array([0.1, limit, np.nan]))
+        margin = feasibility.end_climb_margin(limited)
+        np.testing.assert_allclose(margin[:2], [0.1, limit - angle], atol=1e-12)
+        assert np.isinf(margin[2])
+        assert (margin[1] < 0) == infeasible
+    # Any path of that scenario has the boundary velocity, so the proof is sound: the
+    # verifier rejects the initial guess for the same reason.
+    limited = steep.replace(max_climb_angle=np.array([0.1, 0.999 * angle, np.nan]))
+    ctrl = problem.control_points(problem.initial_guess(limited), limited)
+    assert float(verify.verify(limited, ctrl).climb[1]) < 0

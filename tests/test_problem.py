@@ -348,3 +348,79 @@ def test_temporal_separation_rows_are_differentiable():
         return problem.constraints(x, scen, "certified", separation_depth=6).separation
 
     check_grads(rows, (free,), order=1, modes=["rev"], atol=1e-5, rtol=1e-5, eps=1e-3)
+
+
+def _flight_quantities(ctrl, duration, s, gravity=9.80665):
+    """Climb angle (rad), turn rate (rad/s) and load factor along ``ctrl (m, n+1, 3)`` at
+    ``s``, from central differences of the positions (independent of the hodographs)."""
+    h = 1e-4
+    at = [np_evaluate(np.asarray(ctrl), np.clip(s + k * h, -1.0, 2.0)) for k in (-1, 0, 1)]
+    velocity = (at[2] - at[0]) / (2 * h * duration)
+    accel = (at[2] - 2 * at[1] + at[0]) / (h * duration) ** 2
+    horizontal2 = velocity[..., 0] ** 2 + velocity[..., 1] ** 2
+    climb = np.arctan2(np.abs(velocity[..., 2]), np.sqrt(horizontal2))
+    turn = (velocity[..., 0] * accel[..., 1] - velocity[..., 1] * accel[..., 0]) / horizontal2
+    load = np.linalg.norm(accel + np.array([0.0, 0.0, gravity]), axis=-1) / gravity
+    return climb, np.abs(turn), load
+
+
+LIMITS = dict(max_climb_angle=0.2, max_turn_rate=0.02, max_load_factor=1.01)
+
+
+def test_airframe_rows_against_flight_quantities_on_dense_samples(paper):
+    scen = paper[3].replace(**LIMITS)
+    free = problem.initial_guess(scen, "random", key=jax.random.key(3), spread=1000.0)
+    ctrl = np.asarray(problem.control_points(free, scen))
+    T = float(scen.duration)
+    climb, turn, load = _flight_quantities(ctrl, T, DENSE)
+    sampled = problem.constraints(free, scen, "sampled", num_samples=len(DENSE))
+    k = len(DENSE)
+    # Each row is <= 0 exactly where its limit holds, and reads as the limit's formula.
+    rows = dict(
+        climb=np.asarray(sampled.climb).reshape(3, k),
+        turn_rate=np.asarray(sampled.turn_rate).reshape(3, 2, k).max(1),
+        load_factor=np.asarray(sampled.load_factor).reshape(3, k),
+    )
+    quantity = dict(climb=climb, turn_rate=turn, load_factor=load)
+    limit = dict(climb=0.2, turn_rate=0.02, load_factor=1.01)
+    for name, row in rows.items():
+        clear = np.abs(quantity[name] / limit[name] - 1.0) > 1e-4  # away from the limit
+        np.testing.assert_array_equal((row <= 0)[clear], (quantity[name] <= limit[name])[clear])
+        assert np.any(row > 0) and np.any(row < 0), name  # the case tests both sides
+    speed2 = np.sum(np.asarray(bezier.evaluate(bezier.derivative(ctrl, 1, T), DENSE)) ** 2, -1)
+    f_max2 = float(scen.max_speed) ** 2
+    np.testing.assert_allclose(
+        rows["load_factor"], (load / 1.01) ** 2 - 1.0, atol=1e-6
+    )  # the load factor's row is exact: (n / n_max)^2 - 1
+    # The climb row: speed^2 (cos^2 g_max sin^2 g - sin^2 g_max cos^2 g) / f_max^2.
+    np.testing.assert_allclose(
+        rows["climb"],
+        speed2 * np.sin(climb - 0.2) * np.sin(climb + 0.2) / f_max2,
+        atol=1e-6,
+    )
+    # Certified rows bound the dense values from above, tightly at depth 6.
+    for depth, slack in ((2, np.inf), (6, 1e-2)):
+        certified = problem.constraints(free, scen, bound_depth=depth)
+        dense = dict(
+            climb=rows["climb"].max(),
+            turn_rate=rows["turn_rate"].max(),
+            load_factor=rows["load_factor"].max(),
+        )
+        for name, top in dense.items():
+            bound = float(np.max(getattr(certified, name)))
+            assert top - 1e-9 <= bound <= top + slack, (name, depth, bound, top)
+
+
+def test_airframe_blocks_are_empty_without_limits_and_minus_one_where_nan(paper):
+    free = problem.initial_guess(paper)
+    plain = problem.constraints(free, paper)
+    for name in ("climb", "turn_rate", "load_factor"):
+        assert getattr(plain, name).shape == (16, 0)
+    nan = np.where(np.arange(16) % 2, np.nan, 0.02)
+    limited = problem.constraints(free, paper.replace(max_turn_rate=nan))
+    assert limited.turn_rate.shape == (16, 2 * 3 * 4 * 9)  # 2 signs, m 2**depth (2n-1)
+    np.testing.assert_array_equal(limited.turn_rate[1::2], -1.0)
+    assert np.all(np.max(limited.turn_rate[::2], axis=-1) > -1.0)
+    # The other blocks do not change.
+    for name in ("speed_min", "speed_max", "accel", "airspace", "separation"):
+        np.testing.assert_array_equal(getattr(limited, name), getattr(plain, name))

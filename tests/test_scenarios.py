@@ -493,3 +493,69 @@ def test_letters_fly_a_grid_into_uav_with_room_at_the_end(m):
     assert np.allclose(np.asarray(scen.final_velocity), [0.0, 20.0, 0.0], atol=1e-12)  # north
     bound = feasibility.clearance_bound(scen).bound
     assert np.all(bound >= 60.0)  # never proven infeasible in time
+
+
+def test_airframe_limits_are_optional_fields_kept_by_every_operation(tmp_path):
+    plain = scenarios.generate(0, 4, "paper")
+    assert plain.limits == () and plain.max_turn_rate is None
+    assert len(jax.tree.leaves(plain)) == len(scenarios.FIELDS)  # as before limits existed
+    limited = plain.replace(max_climb_angle=0.25, max_turn_rate=np.array([0.1, np.nan, 0.1, 0.2]))
+    assert limited.limits == ("max_climb_angle", "max_turn_rate")  # in LIMIT_FIELDS order
+    assert limited.max_climb_angle.shape == (4,)  # broadcast to the batch
+    assert np.isnan(limited[1].max_turn_rate)  # NaN: no limit in that scenario
+    np.testing.assert_array_equal(limited[2:].max_turn_rate, [0.1, 0.2])
+    for name in scenarios.FIELDS:  # the limits change no other field
+        np.testing.assert_array_equal(getattr(limited, name), getattr(plain, name))
+    # Leaves of the pytree where present, and part of its structure.
+    assert len(jax.tree.leaves(limited)) == len(scenarios.FIELDS) + 2
+    assert jax.jit(lambda s: s)(limited).limits == limited.limits
+    doubled = jax.vmap(lambda s: s.replace(max_turn_rate=2.0 * s.max_turn_rate))(limited)
+    np.testing.assert_array_equal(doubled.max_turn_rate, 2.0 * limited.max_turn_rate)
+    assert jax.tree.structure(limited) != jax.tree.structure(plain)
+    # Joined with a batch without them: NaN there.
+    joined = scenarios.concatenate([plain, limited])
+    assert joined.limits == limited.limits
+    assert np.all(np.isnan(joined.max_climb_angle[:4])) and np.all(
+        joined.max_climb_angle[4:] == 0.25
+    )
+    # Files keep them; files without their keys have none.
+    scenarios.save(tmp_path / "l.npz", limited)
+    loaded = scenarios.load(tmp_path / "l.npz")
+    assert loaded.limits == limited.limits
+    np.testing.assert_array_equal(loaded.max_turn_rate, limited.max_turn_rate)
+    assert Scenario(**limited.as_numpy()).limits == limited.limits
+    assert scenarios.from_arrays(scenarios.to_arrays(plain)).limits == ()
+    # Removed again by replacing with None.
+    assert limited.replace(max_climb_angle=None, max_turn_rate=None).limits == ()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            dict(max_climb_angle=0.0),
+            r"max_climb_angle must be in \(0, 1.5708\) or NaN .*scenario 0",
+        ),
+        (dict(max_climb_angle=np.array([0.2, 0.2, 2.0])), r"max_climb_angle .*scenario 2 has 2.0"),
+        (dict(max_turn_rate=-0.1), "max_turn_rate must be finite and > 0"),
+        (dict(max_turn_rate=np.inf), "max_turn_rate must be finite and > 0"),
+        (dict(max_load_factor=1.0), "max_load_factor must be finite and > 1"),
+        (dict(max_load_factor=np.ones(2)), "max_load_factor must broadcast to the batch shape"),
+    ],
+)
+def test_bad_airframe_limits_are_named_with_the_scenario(change, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.generate(0, 3, "paper").replace(**change)
+
+
+def test_airframe_limits_need_three_dimensions_and_is_valid_checks_their_range():
+    fields = scenarios.generate(0, 2, "paper").as_numpy()
+    for name in ("start", "start_velocity", "final", "final_velocity", "centre"):
+        fields[name] = fields[name][..., :2]
+    with pytest.raises(ValueError, match="max_turn_rate needs 3-D scenarios"):
+        Scenario(**fields, max_turn_rate=0.1)
+    limited = scenarios.generate(0, 3, "paper").replace(max_load_factor=np.array([1.5, np.nan, 2]))
+    np.testing.assert_array_equal(scenarios.is_valid(limited), [True, True, True])
+    leaves, tree = jax.tree.flatten(limited)  # a Scenario built without validation
+    broken = jax.tree.unflatten(tree, [*leaves[:-1], np.array([1.5, 0.5, np.nan])])
+    np.testing.assert_array_equal(scenarios.is_valid(broken), [True, False, True])

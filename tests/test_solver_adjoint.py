@@ -299,3 +299,22 @@ def test_solution_rows_are_the_problems_constraints_in_the_solutions_order(lone)
     rows = lagrangian.solution_rows(sol.free[0], one, sol.trackers[0], TIGHT)
     blocks = problem.constraints(sol.free[:1], scen, "certified", bound_depth=TIGHT.bound_depth)
     np.testing.assert_allclose(rows, blocks.flat()[0] + TIGHT.constraint_margin, atol=1e-12)
+
+
+def test_the_optimum_is_differentiable_in_an_airframe_limit():
+    # Paper scenarios whose 20-degree climb limit binds at the optimum: d E* / d gamma_max
+    # from the adjoint against central differences of tight re-solves.
+    limit = np.deg2rad(20.0)
+    scen = scenarios.generate(0, 16, "paper")[3:6].replace(max_climb_angle=limit)
+    config = TIGHT
+    solution = jaxbez.solve(scen, config=config)
+    assert np.all(np.asarray(solution.status) == Status.CONVERGED)
+    grad = np.asarray(jaxbez.sensitivity(scen, solution, config=config).max_climb_angle)
+    h = 1e-4
+    up, down = (
+        jaxbez.solve(scen.replace(max_climb_angle=limit + sign * h), config=config)
+        for sign in (1.0, -1.0)
+    )
+    central = (np.asarray(up.cost) - np.asarray(down.cost)) / (2 * h)
+    assert np.all(grad < 0)  # a looser limit lowers the energy: it binds
+    np.testing.assert_allclose(grad, central, rtol=1e-3)

@@ -36,9 +36,13 @@ def _stationary_trackers(z, scale, scen):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("degree", [7])
-def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree):
+@pytest.mark.parametrize(
+    "degree, limits",
+    [(7, {}), (6, dict(max_turn_rate=0.05, max_load_factor=1.2, max_climb_angle=0.3))],
+)
+def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree, limits):
     scen, scale, z = _instance(degree=degree)
+    scen = scen.replace(**limits)
     trackers = _tracked.initial_trackers(z, scale, scen, CONFIG)
     values = _tracked.tracked_rows(z, scale, scen, trackers, CONFIG)
     count = values.shape[0] - trackers.shape[0] * trackers.shape[1]

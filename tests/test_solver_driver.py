@@ -153,3 +153,32 @@ def test_multipliers_are_in_the_true_costs_units_and_the_trackers_give_their_row
     assert bool(active[len(order) :].any())
     np.testing.assert_allclose(values[active], 0.0, atol=1e-6)
     assert float(jnp.max(values[~active])) < 0.0
+
+
+@pytest.mark.slow
+def test_airframe_limits_are_enforced_certified_and_screened():
+    plain = scenarios.generate(0, 8, "paper")
+    limit = np.deg2rad(20.0)
+    velocity = np.array(plain.start_velocity)  # scenario 7, vehicle 0: a 30-degree climb
+    heading = velocity[7, 0, :2] / np.linalg.norm(velocity[7, 0, :2])
+    velocity[7, 0] = [*(20.0 * np.cos(np.pi / 6) * heading), 20.0 * np.sin(np.pi / 6)]
+    limited = plain.replace(start_velocity=velocity, max_climb_angle=limit, max_turn_rate=0.1)
+    config = SolverConfig(method="sqp", max_steps=1000)
+    free_run = solve(plain, config=config)
+    solution = solve(limited, config=config)
+    check = verify(limited, solution.ctrl)
+    success = np.asarray(solution.success)
+    # Every success passes the independent check of the limits (0 rejections) ...
+    assert success[:7].sum() >= 4
+    assert np.all(np.asarray(check.passed)[success])
+    assert np.all(np.asarray(check.climb)[success] >= 0.0)
+    assert np.all(np.asarray(check.turn_rate)[success] >= 0.0)
+    # ... the limit binds: paths solved without it climb more steeply somewhere ...
+    unlimited = verify(limited, free_run.ctrl).climb
+    assert np.any((np.asarray(unlimited) < 0.0) & success)
+    assert np.all(
+        np.asarray(solution.energy)[success] >= np.asarray(free_run.energy)[success] * (1 - 1e-9)
+    )
+    # ... and a boundary velocity steeper than the limit is proven infeasible, not tried.
+    assert int(solution.status[7]) == Status.INFEASIBLE and not success[7]
+    assert int(solution.inner_iterations[7]) == 0

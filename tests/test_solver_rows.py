@@ -31,6 +31,13 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
     "m10-temporal": lambda: scenarios.generate(
         7, 1, "swarm", num_vehicles=10, separation="temporal"
     )[0],
+    # Every airframe limit (its rows after the airspace's), and one of them NaN.
+    "paper-airframe": lambda: scenarios.generate(7, 1, "paper", degree=6)[0].replace(
+        max_climb_angle=0.3, max_turn_rate=0.05, max_load_factor=1.2
+    ),
+    "m5-airframe-nan": lambda: scenarios.generate(7, 1, "swarm", num_vehicles=5)[0].replace(
+        max_climb_angle=np.nan, max_turn_rate=0.05
+    ),
 }
 
 
@@ -42,6 +49,9 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
         pytest.param("certified", "m5-degree7", marks=pytest.mark.slow),
         pytest.param("certified", "m10-temporal", marks=pytest.mark.slow),
+        pytest.param("certified", "paper-airframe", marks=pytest.mark.slow),
+        pytest.param("sampled", "paper-airframe", marks=pytest.mark.slow),
+        pytest.param("certified", "m5-airframe-nan", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
@@ -70,7 +80,7 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     # The closed-form rows are problem.constraints' rows (plus the margin) and the
     # distances at the trackers.
     cold = jax.jit(lambda z: rows.cold_rows(z, scale, scen, config))(z)
-    order = rows.kinematic_order(scen.num_vehicles, scen.degree, config)
+    order = rows.kinematic_order(scen.num_vehicles, scen.degree, config, scen.limits)
     np.testing.assert_allclose(values[order], cold[: len(order)], atol=1e-13)
     ctrl = problem.control_points(scale.free(z), scen)
     i, j = distance.pair_indices(scen.num_vehicles)

@@ -180,3 +180,32 @@ def test_temporal_separation_rejects_a_pass_closer_than_e_min_at_one_instant():
     assert float(check.min_separation[0]) == pytest.approx(59.9 / np.sqrt(2.0), abs=1e-3)
     with pytest.raises(ValueError, match="temporal_depth"):
         verify(scen.replace(separation="temporal"), ctrl, temporal_depth=21)
+
+
+def test_airframe_limits_are_verified_against_dense_flight_quantities():
+    # A path that climbs 5.7 degrees, then levels off and turns: its margins against
+    # the limits read off dense samples of the flight quantities.
+    scen, ctrl = pair_and_scenario()
+    assert np.isinf(verify(scen, ctrl).climb[0])  # no limits: +inf, and nothing changes
+    climbing = ctrl.at[..., 2, 2].set(150.0).at[..., 3, 2].set(150.0)
+    s = jnp.linspace(0.0, 1.0, 200_001)
+    velocity = bezier.evaluate(bezier.derivative(climbing[0], 1, DURATION), s)  # (2, K, 3)
+    angle = float(
+        jnp.max(jnp.arctan2(jnp.abs(velocity[..., 2]), jnp.linalg.norm(velocity[..., :2], axis=-1)))
+    )
+    for factor, passes in ((1.002, True), (0.998, False)):
+        limited, _ = pair_and_scenario(max_climb_angle=factor * angle)
+        result = verify(limited, climbing, bound_depth=10)
+        assert bool(result.passed[0]) == passes, factor
+        assert np.isinf(result.turn_rate[0]) and np.isinf(result.load_factor[0])
+        assert (float(result.climb[0]) >= 0) == passes
+    # NaN: no limit in that scenario.
+    none, _ = pair_and_scenario(max_climb_angle=np.nan)
+    result = verify(none, climbing)
+    assert np.isinf(result.climb[0]) and bool(result.passed[0])
+    # The load factor of a path that accelerates: exact at depth 10.
+    limited, _ = pair_and_scenario(max_load_factor=1.5)
+    result = verify(limited, ctrl, bound_depth=10)
+    accel = bezier.evaluate(bezier.derivative(ctrl[0], 2, DURATION), s) + jnp.array([0, 0, 9.80665])
+    load = float(jnp.max(jnp.linalg.norm(accel, axis=-1))) / 9.80665
+    np.testing.assert_allclose(result.load_factor[0], 1.0 - (load / 1.5) ** 2, atol=1e-6)

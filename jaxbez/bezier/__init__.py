@@ -35,13 +35,19 @@ Examples:
 
 from jaxbez.bezier._curves import bernstein, derivative, elevate, evaluate, split, subdivide
 from jaxbez.bezier._paths import arc_length, energy
-from jaxbez.bezier._polynomials import bounds, product, squared_derivative_forms
+from jaxbez.bezier._polynomials import (
+    bounds,
+    derivative_forms,
+    product,
+    squared_derivative_forms,
+)
 
 __all__ = [
     "arc_length",
     "bernstein",
     "bounds",
     "derivative",
+    "derivative_forms",
     "elevate",
     "energy",
     "evaluate",

@@ -126,6 +126,88 @@ def squared_derivative_forms(
     return forms
 
 
+def _derivative_matrix(n: int, order: int) -> np.ndarray:
+    """``(n - order + 1, n+1)``: the ``s``-derivative's control points from the curve's."""
+    matrix = np.eye(n + 1)
+    for _ in range(order):
+        matrix = _hodograph(matrix)
+    return matrix
+
+
+def _elevation_matrix(p: int, q: int) -> np.ndarray:
+    """``(q+1, p+1)``: degree-``p`` Bernstein coefficients raised to degree ``q >= p``."""
+    matrix = np.eye(p + 1)
+    for k in range(p, q):  # degree k -> k + 1
+        ratio = (np.arange(1, k + 1) / (k + 1))[:, None]
+        interior = ratio * matrix[:-1] + (1.0 - ratio) * matrix[1:]
+        matrix = np.concatenate([matrix[:1], interior, matrix[-1:]])
+    return matrix
+
+
+@functools.lru_cache(maxsize=64)
+def derivative_forms(
+    n: int,
+    orders: tuple[int, ...],
+    degree: int,
+    depth: int | None = 0,
+    num_samples: int | None = None,
+) -> np.ndarray:
+    """Linear (one order) or bilinear (two orders) forms of derivative polynomials.
+
+    For one coordinate sequence ``u (n+1,)`` of a curve's control points (and ``v``
+    for a second), the Bernstein coefficients of ``u^(r)(s)`` (``orders = (r,)``) or
+    of the product ``u^(r1)(s) v^(r2)(s)`` (``orders = (r1, r2)``), raised to
+    ``degree`` and taken on each of the ``2**depth`` pieces (or, with
+    ``num_samples``, the values at ``K`` equally spaced parameters) are ``F[q] @ u``
+    or ``u @ F[q] @ v``. The airframe rows of the solver are built from them (a turn
+    rate's ``x' y'' - y' x''`` is ``x @ F @ y - y @ F @ x`` with ``orders = (1, 2)``).
+    ``s``-derivatives; the matrices are built on the host (cached).
+
+    Args:
+        n: degree of the curve.
+        orders: one or two derivative orders in ``[0, n]``.
+        degree: the degree to raise the polynomial to (coefficient forms), at least
+            its own (``n - r`` or ``2 n - r1 - r2``).
+        depth: subdivision depth (coefficient forms).
+        num_samples: number of samples (sample forms), or ``None``.
+
+    Returns:
+        ``(Q, n+1)`` (one order) or ``(Q, n+1, n+1)`` (two), ``Q = 2**depth (degree+1)``
+        or ``num_samples``.
+
+    Examples:
+        >>> derivative_forms(3, (1, 2), 3).shape  # x' y'' of a cubic, degree 3
+        (4, 4, 4)
+    """
+    n = as_count(n, "n", 1)
+    if len(orders) not in (1, 2):
+        raise ValueError(f"orders must hold one or two derivative orders; got {orders!r}.")
+    orders = tuple(as_count(r, "order", 0, n) for r in orders)
+    matrices = [_derivative_matrix(n, r) for r in orders]  # (n - r + 1, n+1) each
+    own = sum(n - r for r in orders)
+    if num_samples is not None:
+        samples = np.linspace(0.0, 1.0, as_count(num_samples, "num_samples", 1))
+        values = [
+            _bernstein(n - r, samples, xp=np) @ m for r, m in zip(orders, matrices, strict=True)
+        ]
+        forms = values[0] if len(values) == 1 else values[0][:, :, None] * values[1][:, None, :]
+    else:
+        degree = as_count(degree, "degree", own)
+        depth = as_count(depth, "depth", 0, _MAX_SUBDIVISION_DEPTH)
+        if len(orders) == 1:
+            coefficients = matrices[0]  # (own+1, n+1)
+        else:
+            tensor = _product_tensor(n - orders[0], n - orders[1])
+            coefficients = np.einsum("ijk,ia,jb->kab", tensor, *matrices)
+        raised = np.einsum("qk,k...->q...", _elevation_matrix(own, degree), coefficients)
+        pieces = _subdivision_matrices(degree, depth)  # (2**depth, degree+1, degree+1)
+        forms = np.einsum("plk,k...->pl...", pieces, raised)
+        forms = forms.reshape(-1, *forms.shape[2:])
+    forms = np.ascontiguousarray(forms, dtype=np.float64)
+    forms.setflags(write=False)
+    return forms
+
+
 def _rounding_allowance(coeffs: Array, depth: int) -> Array:
     """A bound on the float64 error of subdivided coefficients, per polynomial.
 

@@ -22,7 +22,17 @@ field                  shape             meaning
                                          ``E_min`` apart) or ``"temporal"`` (the
                                          vehicles stay ``E_min`` apart at every
                                          instant)
+``max_climb_angle``    ``(...)``, opt.   climb and dive angle limit (rad, in
+                                         ``(0, pi/2)``)
+``max_turn_rate``      ``(...)``, opt.   horizontal turn-rate limit (rad/s, ``> 0``)
+``max_load_factor``    ``(...)``, opt.   load-factor limit (``> 1``; 1 in level
+                                         flight)
 =====================  ================  ==========================================
+
+The three airframe limits (``LIMIT_FIELDS``, ``docs/problem.md``) are optional:
+``None`` (the default) leaves the limit out of the problem and of the pytree's leaves
+(``Scenario.limits`` names those present; 3-D scenarios only, ``z`` up); NaN in a
+scenario means no limit there, so that batches with and without a limit join.
 
 Building a ``Scenario`` validates it on the host (``ValueError`` naming the field and
 the scenario index). JAX transformations rebuild scenarios without validation, so a
@@ -42,13 +52,14 @@ are the API.
 """
 
 from jaxbez.scenarios._fields import fixed_control_points
-from jaxbez.scenarios._files import FIELDS, from_arrays, load, save, to_arrays
+from jaxbez.scenarios._files import FIELDS, LIMIT_FIELDS, from_arrays, load, save, to_arrays
 from jaxbez.scenarios._presets import PRESETS, generate, parameters
 from jaxbez.scenarios._scenario import Scenario, check_batch, concatenate
 from jaxbez.scenarios._validation import is_valid, validate
 
 __all__ = [
     "FIELDS",
+    "LIMIT_FIELDS",
     "PRESETS",
     "Scenario",
     "check_batch",

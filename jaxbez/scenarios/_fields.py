@@ -29,6 +29,24 @@ _DATA_FIELDS = (
 )
 
 
+# Optional airframe limits, one value per scenario (``None``: the field is absent;
+# NaN in a scenario: no limit there). Present ones are pytree leaves after the data
+# fields; which are present is part of the static structure.
+_LIMIT_FIELDS = ("max_climb_angle", "max_turn_rate", "max_load_factor")
+
+# Each limit's open range of values (rad, rad/s, dimensionless).
+_LIMIT_RANGES = {
+    "max_climb_angle": (0.0, 1.5707963267948966),
+    "max_turn_rate": (0.0, float("inf")),
+    "max_load_factor": (1.0, float("inf")),
+}
+
+
+def data_fields(s: Scenario) -> tuple[str, ...]:
+    """The data fields of ``s`` in pytree order: the required ones, then its limits."""
+    return (*_DATA_FIELDS, *s.limits)
+
+
 def fixed_control_points(s: Scenario) -> Array:
     """The four fixed control points ``P0, P1, P(n-1), Pn`` of every path.
 

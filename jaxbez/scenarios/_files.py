@@ -7,12 +7,16 @@ from collections.abc import Collection, Mapping
 
 import numpy as np
 
-from jaxbez.scenarios._fields import _DATA_FIELDS
+from jaxbez.scenarios._fields import _DATA_FIELDS, _LIMIT_FIELDS
 from jaxbez.scenarios._scenario import Scenario
 
 FIELDS = _DATA_FIELDS
-"""The data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order (``degree`` and
-``separation`` are static)."""
+"""The required data fields of a [`Scenario`][jaxbez.scenarios.Scenario], in pytree order
+(``degree`` and ``separation`` are static)."""
+
+LIMIT_FIELDS = _LIMIT_FIELDS
+"""The optional airframe limits of a [`Scenario`][jaxbez.scenarios.Scenario] (leaves after
+``FIELDS`` where present)."""
 
 
 def to_arrays(
@@ -28,12 +32,13 @@ def to_arrays(
             broadcasts them back); written whole where they differ.
 
     Returns:
-        ``{key: array}`` for every field, plus ``"degree"`` and ``"separation"`` (a string).
+        ``{key: array}`` for every field (the airframe limits where present), plus
+        ``"degree"`` and ``"separation"`` (a string).
     """
     names = {} if names is None else names
     out = {}
     batch = len(scenario.batch_shape)
-    for field in FIELDS:
+    for field in (*FIELDS, *scenario.limits):
         value = np.asarray(getattr(scenario, field))
         each = value.reshape(-1, *value.shape[batch:])
         if field in shared and batch and len(each) and np.all(each == each[0]):
@@ -61,7 +66,7 @@ def from_arrays(
         source: what to call ``arrays`` in error messages (e.g. a file name).
 
     A mapping without a ``"separation"`` key (files written before scenarios had one)
-    gives spatial separation.
+    gives spatial separation; one without an airframe limit's key, no such limit.
     """
     names = {} if names is None else names
     keys = {field: names.get(field, field) for field in FIELDS}
@@ -79,8 +84,10 @@ def from_arrays(
     separation = np.asarray(arrays["separation"]) if "separation" in arrays else "spatial"
     if isinstance(separation, np.ndarray) and (separation.shape or separation.dtype.kind != "U"):
         raise ValueError(f"{source}: separation must be one string; got {separation!r}.")
+    limits = {field: names.get(field, field) for field in LIMIT_FIELDS}
     return Scenario(
         **{field: np.asarray(arrays[key]) for field, key in keys.items()},
+        **{field: np.asarray(arrays[key]) for field, key in limits.items() if key in arrays},
         degree=degree,
         separation=separation,
     )

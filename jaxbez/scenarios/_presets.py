@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxbez.scenarios._draws import _angles, _heading, _per, _uniform_ball, _uniform_disk
+from jaxbez.scenarios._fields import _LIMIT_FIELDS
 from jaxbez.scenarios._fleets import SWARM_MAX, _crossing, _fleet_defaults, _letters, _swarm
 from jaxbez.scenarios._scenario import SEPARATIONS, Scenario
 
@@ -246,7 +247,9 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
             uniformly), ``final_heading_spread=10.0``, ``start_heading``;
             ``separation="temporal"`` asks for the vehicles to stay apart at every
             instant instead of their paths (every preset's default is ``"spatial"``,
-            the paper's).
+            the paper's). The airframe limits ``max_climb_angle`` (rad),
+            ``max_turn_rate`` (rad/s) and ``max_load_factor`` are taken by every
+            preset (none by default) and change no draw.
 
     Returns:
         A validated [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(num,)``, ``d = 3``.
@@ -263,6 +266,7 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
         >>> generate(0, 2, "paper", final_heading=90.0).final_velocity[0, 0]
         Array([1.2246468e-15, 2.0000000e+01, 0.0000000e+00], dtype=float64)
     """
+    limits = {name: overrides.pop(name) for name in _LIMIT_FIELDS if name in overrides}
     params = parameters(preset, num, **overrides)
     if isinstance(seed_or_key, int | np.integer) and not isinstance(seed_or_key, bool):
         if not 0 <= int(seed_or_key) < 2**63:
@@ -284,4 +288,5 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
         radius=params["radius"],
         degree=params["degree"],
         separation=params["separation"],
+        **limits,
     )

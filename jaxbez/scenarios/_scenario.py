@@ -13,8 +13,10 @@ from jaxbez._checks import check_batch_index
 from jaxbez._types import Array
 from jaxbez.scenarios._fields import (
     _DATA_FIELDS,
+    _LIMIT_FIELDS,
     _SCALAR_FIELDS,
     _VEHICLE_FIELDS,
+    data_fields,
 )
 from jaxbez.scenarios._validation import validate
 
@@ -36,6 +38,9 @@ class Scenario:
     radius: Array
     degree: int = 5
     separation: str = "spatial"
+    max_climb_angle: Array | None = None
+    max_turn_rate: Array | None = None
+    max_load_factor: Array | None = None
 
     def __post_init__(self):
         _refuse_ambiguous_vehicles(self)
@@ -46,6 +51,12 @@ class Scenario:
     def batch_shape(self) -> tuple[int, ...]:
         """The batch shape ``(...)``."""
         return tuple(self.duration.shape)
+
+    @property
+    def limits(self) -> tuple[str, ...]:
+        """The airframe limits present (``max_climb_angle``, ``max_turn_rate``,
+        ``max_load_factor``, in that order); ``()`` for the paper's problem."""
+        return tuple(name for name in _LIMIT_FIELDS if getattr(self, name) is not None)
 
     @property
     def num_vehicles(self) -> int:
@@ -72,7 +83,7 @@ class Scenario:
         if not self.batch_shape:
             raise IndexError("an unbatched Scenario cannot be indexed.")
         check_batch_index(index, self.batch_shape[0], "Scenario")
-        fields = {name: getattr(self, name)[index] for name in _DATA_FIELDS}
+        fields = {name: getattr(self, name)[index] for name in data_fields(self)}
         return _built(fields, self.degree, self.separation)
 
     def replace(self, **changes) -> Scenario:
@@ -85,20 +96,21 @@ class Scenario:
         """
         traced = [name for name, value in changes.items() if isinstance(value, jax.core.Tracer)]
         if not traced and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(self)):
-            unknown = sorted(set(changes) - {*_DATA_FIELDS, *_STATIC_FIELDS})
+            unknown = sorted(set(changes) - {*_DATA_FIELDS, *_LIMIT_FIELDS, *_STATIC_FIELDS})
             if unknown:
                 raise TypeError(f"Scenario has no fields {unknown}.")
-            fields = {name: changes.get(name, getattr(self, name)) for name in _DATA_FIELDS}
+            names = (*_DATA_FIELDS, *_LIMIT_FIELDS)
+            fields = {name: changes.get(name, getattr(self, name)) for name in names}
             return _built(
                 fields,
                 changes.get("degree", self.degree),
                 changes.get("separation", self.separation),
             )
-        unknown = sorted(set(changes) - set(_DATA_FIELDS))
+        unknown = sorted(set(changes) - set(data_fields(self)))
         if unknown:
-            raise ValueError(f"a traced replace changes data fields only; got {unknown}.")
+            raise ValueError(f"a traced replace changes present data fields only; got {unknown}.")
         leaves = []
-        for name in _DATA_FIELDS:
+        for name in data_fields(self):
             old = getattr(self, name)
             if name not in changes:
                 leaves.append(old)
@@ -109,11 +121,13 @@ class Scenario:
                 raise ValueError(
                     f"{name} must broadcast to {old.shape}; got {jnp.shape(changes[name])}."
                 ) from err
-        return _unflatten((self.degree, self.separation), leaves)
+        return _unflatten((self.degree, self.separation, self.limits), leaves)
 
     def as_numpy(self) -> dict[str, np.ndarray]:
-        """Fields as numpy arrays (plus ``degree`` and ``separation``), e.g. for saving."""
-        out = {name: np.asarray(getattr(self, name)) for name in _DATA_FIELDS}
+        """Fields as numpy arrays (plus ``degree`` and ``separation``), e.g. for saving.
+
+        The airframe limits present are included; absent ones are not."""
+        out = {name: np.asarray(getattr(self, name)) for name in data_fields(self)}
         out["degree"] = np.asarray(self.degree)
         out["separation"] = np.asarray(self.separation)
         return out
@@ -125,27 +139,33 @@ SEPARATIONS = ("spatial", "temporal")
 
 
 def _flatten(scenario: Scenario):
-    leaves = tuple(getattr(scenario, name) for name in _DATA_FIELDS)
-    return leaves, (scenario.degree, scenario.separation)
+    leaves = tuple(getattr(scenario, name) for name in data_fields(scenario))
+    return leaves, (scenario.degree, scenario.separation, scenario.limits)
 
 
 def _unflatten(static, children) -> Scenario:
     # Built without __init__: transformations pass tracers or placeholders here.
     scenario = object.__new__(Scenario)
-    for name, value in zip(_DATA_FIELDS, children, strict=True):
+    degree, separation, limits = static
+    for name, value in zip((*_DATA_FIELDS, *limits), children, strict=True):
         object.__setattr__(scenario, name, value)
-    object.__setattr__(scenario, "degree", static[0])
-    object.__setattr__(scenario, "separation", static[1])
+    for name in _LIMIT_FIELDS:
+        if name not in limits:
+            object.__setattr__(scenario, name, None)
+    object.__setattr__(scenario, "degree", degree)
+    object.__setattr__(scenario, "separation", separation)
     return scenario
 
 
 def _serialized_static(static) -> bytes:
-    return f"{static[0]},{static[1]}".encode()
+    degree, separation, limits = static
+    text = f"{degree},{separation}"  # the paper's problem: as before the limits existed
+    return (text + "," + "+".join(limits) if limits else text).encode()
 
 
-def _deserialized_static(data) -> tuple[int, str]:
-    degree, separation = bytes(data).decode().split(",")
-    return int(degree), separation
+def _deserialized_static(data) -> tuple[int, str, tuple[str, ...]]:
+    degree, separation, *limits = bytes(data).decode().split(",")
+    return int(degree), separation, tuple(limits[0].split("+")) if limits else ()
 
 
 jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
@@ -161,8 +181,8 @@ jax.export.register_pytree_node_serialization(
 def _built(fields: dict, degree, separation) -> Scenario:
     """A Scenario of ``fields`` (an index or a replace of a validated one), validated."""
     scenario = object.__new__(Scenario)
-    for name in _DATA_FIELDS:
-        object.__setattr__(scenario, name, fields[name])
+    for name in (*_DATA_FIELDS, *_LIMIT_FIELDS):
+        object.__setattr__(scenario, name, fields.get(name))
     object.__setattr__(scenario, "degree", degree)
     object.__setattr__(scenario, "separation", separation)
     _normalise_and_validate(scenario)
@@ -204,7 +224,7 @@ def _normalise(s: Scenario) -> dict[str, Array]:
     object.__setattr__(s, "degree", int(s.degree))
     object.__setattr__(s, "separation", _separation_kind(s.separation))
     out = {}
-    for name in _DATA_FIELDS:
+    for name in data_fields(s):
         value = getattr(s, name)
         if isinstance(value, jax.core.Tracer):
             raise ValueError(f"build Scenario outside jit: field {name} is a tracer.")
@@ -237,6 +257,18 @@ def _normalise(s: Scenario) -> dict[str, Array]:
             f"{batch}: start must be (..., m, d) (a batch of one-vehicle scenarios is (B, 1, d))."
         )
     for name in _SCALAR_FIELDS:
+        try:
+            out[name] = jnp.broadcast_to(out[name], batch)
+        except ValueError as err:
+            raise ValueError(
+                f"{name} must broadcast to the batch shape {batch}; got {out[name].shape}."
+            ) from err
+    for name in s.limits:
+        if d != 3:
+            raise ValueError(
+                f"{name} needs 3-D scenarios (z up: climb, turn and load are measured "
+                f"against the vertical); these have d = {d}."
+            )
         try:
             out[name] = jnp.broadcast_to(out[name], batch)
         except ValueError as err:
@@ -318,4 +350,14 @@ def concatenate(batches) -> Scenario:
         name: np.concatenate([np.asarray(getattr(b, name)) for b in batches])
         for name in _DATA_FIELDS
     }
+    for name in sorted({name for b in batches for name in b.limits}):
+        # A batch without the limit has none: NaN in each of its scenarios.
+        fields[name] = np.concatenate(
+            [
+                np.full(len(b), np.nan)
+                if getattr(b, name) is None
+                else np.asarray(getattr(b, name))
+                for b in batches
+            ]
+        )
     return Scenario(**fields, degree=first.degree, separation=first.separation)

@@ -10,6 +10,7 @@ import numpy as np
 from jaxbez._types import Array
 from jaxbez.scenarios._fields import (
     _DATA_FIELDS,
+    _LIMIT_RANGES,
     _SCALAR_FIELDS,
     _VEHICLE_FIELDS,
     fixed_control_points,
@@ -40,7 +41,11 @@ def validate(s: Scenario) -> None:
         ValueError: naming the field and the first offending scenario (and vehicle):
             non-finite values; non-positive duration, limits or radius;
             ``min_speed >= max_speed``; boundary speeds outside
-            ``[min_speed, max_speed]``; fixed control points outside the airspace.
+            ``[min_speed, max_speed]``; fixed control points outside the airspace;
+            an airframe limit outside its range (``max_climb_angle`` in ``(0, pi/2)``
+            rad, ``max_turn_rate > 0`` rad/s, ``max_load_factor > 1``; NaN is no
+            limit). A boundary velocity steeper than the climb limit is not an error
+            but a proven infeasibility ([`jaxbez.feasibility`][]).
     """
     batch = tuple(s.duration.shape)
     values = {name: np.asarray(getattr(s, name)) for name in _DATA_FIELDS}
@@ -49,6 +54,16 @@ def validate(s: Scenario) -> None:
         if bad.any():
             where = _where(bad.any(-1) if name == "centre" else bad, batch)
             raise ValueError(f"{name} is not finite in {where}.")
+    for name in s.limits:
+        value = np.asarray(getattr(s, name))
+        low, high = _LIMIT_RANGES[name]
+        bad = ~np.isnan(value) & ~((value > low) & (value < high))
+        if bad.any():
+            rule = f"in ({low:.6g}, {high:.6g})" if np.isfinite(high) else f"finite and > {low:g}"
+            raise ValueError(
+                f"{name} must be {rule} or NaN (no limit); {_where(bad, batch)} has "
+                f"{value[bad][0]}."
+            )
     for name in _SCALAR_FIELDS:
         bad = values[name] <= 0
         if bad.any():
@@ -91,11 +106,11 @@ def is_valid(s: Scenario) -> Array:
 
     The same conditions (finite values, positive duration, limits and radius,
     ``min_speed < max_speed``, boundary speeds within them, the fixed control points
-    inside the airspace) as a ``batch_shape`` bool array instead of an error, for code
-    that may meet a Scenario built without validation (by a JAX transformation, or from
-    a pytree's leaves): the solver does not attempt an invalid scenario and its
-    certified check never accepts one. The float64 precision check of the end
-    velocities is not repeated.
+    inside the airspace, airframe limits in range or NaN) as a ``batch_shape`` bool
+    array instead of an error, for code that may meet a Scenario built without
+    validation (by a JAX transformation, or from a pytree's leaves): the solver does
+    not attempt an invalid scenario and its certified check never accepts one. The
+    float64 precision check of the end velocities is not repeated.
     """
     finite = [jnp.isfinite(getattr(s, name)) for name in _DATA_FIELDS]
     ok = jnp.all(finite[_DATA_FIELDS.index("centre")], axis=-1)
@@ -113,6 +128,10 @@ def is_valid(s: Scenario) -> Array:
         ok &= jnp.all((speed >= lo * (1 - 1e-12)) & (speed <= hi * (1 + 1e-12)), axis=-1)
     distance = jnp.linalg.norm(fixed_control_points(s) - s.centre[..., None, None, :], axis=-1)
     ok &= jnp.all(distance <= s.radius[..., None, None] * (1 + 1e-12), axis=(-2, -1))
+    for name in s.limits:
+        value = getattr(s, name)
+        low, high = _LIMIT_RANGES[name]
+        ok &= jnp.isnan(value) | ((value > low) & (value < high))
     return ok
 
 

@@ -46,7 +46,15 @@ def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple
         free, scenario, "certified", bound_depth=bound_depth, include_separation=False
     )
     worst = jnp.max(
-        jnp.concatenate([blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace])
+        jnp.concatenate(
+            [
+                blocks.speed_min,
+                blocks.speed_max,
+                blocks.accel,
+                blocks.airspace,
+                *(blocks.climb, blocks.turn_rate, blocks.load_factor),  # 0 rows without limits
+            ]
+        )
     )
     pair_i, pair_j = distance.pair_indices(scenario.num_vehicles)
     if len(pair_i) and scenario.separation == "temporal":

@@ -32,7 +32,7 @@ from jaxbez import bezier, distance, problem
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver._kinematic import kinematic_model, kinematic_sizes
+from jaxbez.solver._kinematic import airframe_model, kinematic_model, kinematic_sizes
 from jaxbez.solver._scaling import Scaling
 
 if TYPE_CHECKING:
@@ -62,9 +62,9 @@ def kinematic_curvature(
     model = kinematic_model(scenario, config)
     n, dim = scenario.degree, scenario.dim
     num_vehicles = scenario.num_vehicles
-    w_min, w_max, w_acc, w_air = jnp.split(
-        weights.reshape(num_vehicles, -1), np.cumsum(kinematic_sizes(n, config))[:-1], axis=1
-    )
+    sizes = kinematic_sizes(n, config)
+    weights = weights.reshape(num_vehicles, -1)
+    w_min, w_max, w_acc, w_air = jnp.split(weights[:, : sum(sizes)], np.cumsum(sizes)[:-1], axis=1)
     speed = model.speed_forms + np.swapaxes(model.speed_forms, 1, 2)
     accel = model.accel_forms + np.swapaxes(model.accel_forms, 1, 2)
     free = slice(2, n - 1)
@@ -76,7 +76,11 @@ def kinematic_curvature(
         + jax.vmap(jnp.diag)(2.0 * w_air / model.radius2)
     )  # (v, n-3, n-3)
     eye = jnp.eye(dim, dtype=form.dtype)
-    blocks = scaling.length**2 * form[:, :, None, :, None] * eye[None, None, :, None, :]
+    blocks = form[:, :, None, :, None] * eye[None, None, :, None, :]
+    if scenario.limits:  # the airframe rows follow the first four blocks
+        airframe = airframe_model(scenario, config)
+        blocks = blocks + airframe.curvature(weights[:, sum(sizes) :], free)
+    blocks = scaling.length**2 * blocks
     local = (n - 3) * dim
     return blocks.reshape(num_vehicles, local, local)
 

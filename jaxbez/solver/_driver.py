@@ -34,11 +34,16 @@ SCREEN_TIMES = 33
 
 
 def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
-    """``(B,)`` bool: proven infeasible by the clearance bound (``config.screen``)."""
-    if not config.screen or scenarios.num_vehicles < 2:
+    """``(B,)`` bool: proven infeasible by the clearance bound, or by a boundary velocity
+    steeper than the climb limit (`jaxbez.feasibility.end_climb_margin`), with
+    ``config.screen``."""
+    if not config.screen:
         return np.zeros(scenarios.batch_shape, bool)
+    steep = feasibility.end_climb_margin(scenarios) < 0.0  # NaN data: False, then invalid
+    if scenarios.num_vehicles < 2:
+        return steep
     bound = feasibility.clearance_bound(scenarios, num_times=SCREEN_TIMES).bound
-    return bound < np.asarray(scenarios.min_separation)  # NaN data: False, then invalid
+    return steep | (bound < np.asarray(scenarios.min_separation))
 
 
 def _run_screened(
@@ -308,7 +313,9 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
         lane.pairs, lane.trackers, lane.multipliers, scenarios.num_vehicles
     )
     num_rows = multipliers.shape[1]
-    order = _tracked.solution_order(scenarios.num_vehicles, scenarios.degree, config, num_rows)
+    order = _tracked.solution_order(
+        scenarios.num_vehicles, scenarios.degree, config, num_rows, scenarios.limits
+    )
     multipliers = multipliers[:, order] * cost_unit[:, None]
     return Solution(
         ctrl=pick(ctrl),

@@ -33,7 +33,14 @@ from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import rows
-from jaxbez.solver._kinematic import kinematic_model, kinematic_order, kinematic_rows
+from jaxbez.solver._kinematic import (
+    Moments,
+    airframe_model,
+    kinematic_model,
+    kinematic_order,
+    kinematic_rows,
+    moments,
+)
 from jaxbez.solver._linearization import Linearization
 from jaxbez.solver._scaling import Scaling
 
@@ -177,13 +184,16 @@ def update_trackers(
 # ------------------------------------------------------------ all rows
 
 
-def solution_order(num_vehicles: int, n: int, config: SolverConfig, num_rows: int) -> np.ndarray:
+def solution_order(
+    num_vehicles: int, n: int, config: SolverConfig, num_rows: int, limits: tuple[str, ...] = ()
+) -> np.ndarray:
     """``order[k]``: the tracked row of `Solution.multipliers`' row ``k``.
 
     The solution lists the kinematic rows in block order
-    (`kinematic_order`) and the ``num_rows - m R`` separation rows as they are.
+    (`kinematic_order`, with the airframe ``limits``) and the ``num_rows - m R``
+    separation rows as they are.
     """
-    kinematic = kinematic_order(num_vehicles, n, config)
+    kinematic = kinematic_order(num_vehicles, n, config, limits)
     return np.concatenate([kinematic, np.arange(len(kinematic), num_rows)])
 
 
@@ -211,6 +221,15 @@ def tracked_jacobian(
         return Linearization(kin, jac, empty, slot_pairs.reshape(0, 2))
     sep, jac_sep = _separation(z, scaling, scenario, trackers, config, True, pairs)
     return Linearization(jnp.concatenate([kin, sep]), jac, jac_sep, slot_pairs)
+
+
+def _moments_between(ctrl: Array, step: Array) -> Moments:
+    """The `Moments`' coefficient of ``t`` along ``ctrl + t step`` (the cross terms)."""
+    axes = jnp.einsum("via,vja->vaij", ctrl, step)
+    cross = jnp.einsum("vi,vj->vij", ctrl[..., 0], step[..., 1]) + jnp.einsum(
+        "vi,vj->vij", step[..., 0], ctrl[..., 1]
+    )
+    return Moments(axes + jnp.swapaxes(axes, -1, -2), cross, step[..., 2])
 
 
 def tracked_rows_along(
@@ -247,8 +266,18 @@ def tracked_rows_along(
     offset2 = jnp.stack(
         [jnp.sum(offset**2, -1), 2.0 * jnp.sum(offset * step, -1), jnp.sum(step**2, -1)]
     )
-    c0, c1, c2 = model.linear(grams, offset2).reshape(3, -1)
-    c0 = c0 + np.tile(model.constant, scenario.num_vehicles)
+    c0, c1, c2 = model.linear(grams, offset2)
+    if scenario.limits:
+        airframe = airframe_model(scenario, config)
+        now, along = moments(ctrl), _moments_between(ctrl, dctrl)
+        c0 = jnp.concatenate([c0 + model.constant, airframe.linear(now) + airframe.constant], -1)
+        c1 = jnp.concatenate([c1, airframe.linear(along)], -1)
+        curved = moments(dctrl)._replace(height=jnp.zeros_like(dctrl[..., 2]))  # t^2: no height
+        c2 = jnp.concatenate([c2, airframe.linear(curved)], -1)
+        c0, c1, c2 = c0.reshape(-1), c1.reshape(-1), c2.reshape(-1)
+    else:
+        c0, c1, c2 = (c.reshape(-1) for c in (c0, c1, c2))
+        c0 = c0 + np.tile(model.constant, scenario.num_vehicles)
     kin = c0 + rates[:, None] * (c1 + rates[:, None] * c2)  # (T, m R)
     if scenario.num_vehicles < 2:
         return kin
