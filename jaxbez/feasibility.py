@@ -9,7 +9,9 @@
 * [`proven_infeasible`][jaxbez.feasibility.proven_infeasible] -- either proof holds;
 * [`end_climb_margin`][jaxbez.feasibility.end_climb_margin] -- a scenario with a climb-angle limit
   (``max_climb_angle``) whose start or final velocity is steeper than it is infeasible: the path's
-  velocity at its ends is that velocity. The solver's screen uses it too.
+  velocity at its ends is that velocity. The solver's screen uses it too;
+* [`zone_end_margin`][jaxbez.feasibility.zone_end_margin] -- a start or final point inside a no-fly
+  zone: every path of the scenario passes through it. The solver's screen uses it too.
 
 The clearance grid is jit-compiled and runs in padded chunks of a fixed size (one
 compilation for every batch size); the kinematic bound is scipy's ``linprog`` on the
@@ -37,6 +39,7 @@ __all__ = [
     "end_climb_margin",
     "kinematic_bound",
     "proven_infeasible",
+    "zone_end_margin",
 ]
 
 
@@ -289,6 +292,36 @@ def end_climb_margin(scenarios: Scenario) -> np.ndarray:
     angle = np.arctan2(np.abs(ends[..., 2]), np.linalg.norm(ends[..., :2], axis=-1))
     margin = np.asarray(scenarios.max_climb_angle) - np.max(angle, axis=-1)
     return np.where(np.isnan(margin), np.inf, margin)
+
+
+def zone_end_margin(scenarios: Scenario) -> np.ndarray:
+    """``(B,)`` the smallest signed distance (m) of a start or final point from a zone.
+
+    Negative: a path starts or ends inside a no-fly zone, and the scenario is
+    infeasible. For a sphere ``|p - c| - r``; for a vertical cylinder ``max(h - r, floor
+    - z, z - ceiling)`` with ``h`` the point's horizontal distance from the axis (``<= 0``
+    exactly inside). ``+inf`` without zones.
+    """
+    check_batch(scenarios)
+    if not scenarios.num_zones:
+        return np.full(scenarios.batch_shape, np.inf)
+    ends = np.concatenate([np.asarray(scenarios.start), np.asarray(scenarios.final)], axis=-2)
+    centre = np.asarray(scenarios.zone_centre)[:, None]  # (B, 1, Z, 3)
+    radius = np.asarray(scenarios.zone_radius)[:, None]  # (B, 1, Z)
+    floor, ceiling = (
+        np.asarray(x)[:, None] for x in (scenarios.zone_floor, scenarios.zone_ceiling)
+    )
+    gap = ends[:, :, None, :] - centre  # (B, 2m, Z, 3)
+    sphere = np.linalg.norm(gap, axis=-1) - radius
+    with np.errstate(invalid="ignore"):
+        height = ends[:, :, None, 2]
+        cylinder = np.maximum(
+            np.linalg.norm(gap[..., :2], axis=-1) - radius,
+            np.maximum(floor - height, height - ceiling),
+        )
+    distance = np.where(np.isnan(floor) & np.isnan(ceiling), sphere, cylinder)
+    distance = np.where(np.isnan(radius), np.inf, distance)
+    return np.min(distance, axis=(-2, -1))
 
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:

@@ -25,6 +25,8 @@ turn_rate      ``(+-(x'y'' - y'x'') - w h'^2) /
                (w f_max^2)``, both signs
 load_factor    ``(|a|^2 + 2 g a_z) / (n_max g)^2
                + 1 / n_max^2 - 1``
+zones          ``1 - |P(tau_k) - c|^2 / r^2`` per       the Bernstein coefficients of
+               zone (a cylinder: horizontal part)    ``|P - c|^2`` on the pieces
 separation     ``1 - sep / E_min``                   ``1 - lower / E_min``
 =============  ===================================  ===================================
 
@@ -32,7 +34,12 @@ The three airframe blocks (``docs/problem.md``, "Airframe limits") have rows onl
 the limits a scenario has (`Scenario.limits`): ``g`` the climb limit
 ``max_climb_angle``, ``w`` the turn-rate limit ``max_turn_rate``, ``n_max`` the
 load-factor limit ``max_load_factor``, ``h'^2 = x'^2 + y'^2``; their rows are ``-1``
-in a scenario whose limit is NaN (no limit there).
+in a scenario whose limit is NaN (no limit there). The zones block has ``Z`` groups of
+rows per vehicle, one per zone (``-1`` for padding): a sphere's rows keep the path
+``r`` from its centre, a vertical cylinder's its horizontal distance from the axis ``r``
+over the cylinder's **whole vertical column** (its floor and ceiling are not used here:
+a path that passes over or under a cylinder breaks these rows, though
+[`jaxbez.verify`][] accepts it).
 
 ``sep`` is `jaxbez.distance.separation` (no error margin, like the paper's
 polygon search) and ``lower`` is [`jaxbez.distance.certified_separation`][], a
@@ -78,6 +85,7 @@ BLOCKS = (
     "climb",
     "turn_rate",
     "load_factor",
+    "zones",
     "separation",
 )
 
@@ -92,6 +100,7 @@ class Constraints(NamedTuple):
     climb: Array
     turn_rate: Array
     load_factor: Array
+    zones: Array
     separation: Array
 
     def flat(self) -> Array:
@@ -302,6 +311,38 @@ def _airframe_rows(velocity, accel, scenario: Scenario, num_samples: int, pieces
     return rows
 
 
+def zone_geometry(scenario: Scenario) -> tuple[Array, Array, Array, Array]:
+    """``(centre (..., Z, 3), radius (..., Z), axes (..., Z, 3), real (..., Z))`` of the zones.
+
+    ``axes`` weighs the coordinates of the squared distance (``1, 1, 1`` for a sphere,
+    ``1, 1, 0`` for a cylinder); padding (``real`` False) gets a finite placeholder.
+    """
+    real = ~jnp.isnan(scenario.zone_radius)
+    centre = jnp.where(real[..., None], scenario.zone_centre, 0.0)
+    radius = jnp.where(real, scenario.zone_radius, 1.0)
+    sphere = jnp.isnan(scenario.zone_floor) & jnp.isnan(scenario.zone_ceiling)
+    axes = jnp.stack([jnp.ones_like(radius), jnp.ones_like(radius), sphere * 1.0], axis=-1)
+    return centre, radius, axes, real
+
+
+def _zone_rows(ctrl: Array, scenario: Scenario, num_samples: int, pieces) -> Array:
+    """``(..., m, Z rows)``: ``1 - |P - c|^2 / r^2`` per zone (``-1`` for padding)."""
+    if not scenario.num_zones:
+        return jnp.zeros((*ctrl.shape[:-2], 0))
+    centre, radius, axes, real = zone_geometry(scenario)
+    centre, axes = centre[..., None, :, None, :], jnp.sqrt(axes)[..., None, :, None, :]
+    if pieces is None:
+        s = jnp.linspace(0.0, 1.0, num_samples)
+        points = bezier.evaluate(ctrl, s)[..., None, :, :]  # (..., m, 1, K, 3)
+        distance2 = jnp.sum(((points - centre) * axes) ** 2, -1)  # (..., m, Z, K)
+    else:
+        offset = (ctrl[..., None, :, :] - centre) * axes  # (..., m, Z, n+1, 3)
+        distance2 = pieces(bezier.product(offset, offset))
+    rows = 1.0 - distance2 / (radius**2)[..., None, :, None]
+    rows = jnp.where(real[..., None, :, None], rows, -1.0)
+    return rows.reshape(*rows.shape[:-2], -1)
+
+
 def _flatten_rows(x: Array, batch_ndim: int) -> Array:
     return x.reshape(*x.shape[:batch_ndim], -1)
 
@@ -346,7 +387,8 @@ def constraints(
         (2n-1)``, ``m 2**bound_depth (2n-3)`` rows (certified); airspace ``m (n-3)``; climb,
         turn_rate and load_factor ``m K``, ``2 m K``, ``m K`` (sampled) or ``m 2**bound_depth
         (2n-1)``, twice that, ``m 2**bound_depth (2n-3)`` (certified) where the scenario has the
-        limit, else 0; separation ``m (m-1) / 2``.
+        limit, else 0; zones ``m Z K`` or ``m Z 2**bound_depth (2n+1)``; separation ``m (m-1) /
+        2``.
     """
     if mode not in ("sampled", "certified"):
         raise ValueError(f"mode must be 'sampled' or 'certified'; got {mode!r}.")
@@ -425,6 +467,7 @@ def _constraints(
     rows["airspace"] = jnp.sum((free_ctrl - centre) ** 2, -1) / radius2 - 1.0
     pieces = None if mode == "sampled" else functools.partial(_pieces, depth=bound_depth)
     rows.update(_airframe_rows(velocity, accel, scenario, num_samples, pieces))
+    rows["zones"] = _zone_rows(ctrl, scenario, num_samples, pieces)
     rows = {name: _flatten_rows(value, batch_ndim) for name, value in rows.items()}
 
     if scenario.num_vehicles >= 2 and include_separation:

@@ -21,6 +21,11 @@ climb,          the airframe limits a scenario has (`Scenario.limits`):
 turn_rate,      [`jaxbez.airframe.airframe_margins`][] of the paths at
 load_factor     ``bound_depth`` (its own derivation from ``bezier.product``); ``+inf``
                 where the scenario has no such limit
+zones           per zone, over the ``2**bound_depth`` pieces of each path: a sphere's
+                ``sqrt(lower(|P - c|^2)) / r - 1``; a cylinder's largest of its
+                horizontal ``sqrt(lower) / r - 1``, ``(floor - max z) / r`` and ``(min
+                z - ceiling) / r`` (the piece's control points bound ``z``): over,
+                under or beside it; ``+inf`` without zones
 separation      ``lower / E_min - 1``, ``lower`` the branch-and-bound certified
                 minimum path-to-path distance of every pair
                 ([`jaxbez.distance.min_distance`][]); for a scenario with temporal
@@ -56,6 +61,7 @@ MARGINS = (
     "climb",
     "turn_rate",
     "load_factor",
+    "zones",
 )
 _LIMITS = ("duration", "min_speed", "max_speed", "max_accel", "min_separation", "radius")
 
@@ -76,6 +82,8 @@ class Verification(NamedTuple):
         climb, turn_rate, load_factor: the worst margin of each airframe limit over
             vehicles ([`jaxbez.airframe.AirframeMargins`][]); ``+inf`` where the
             scenario has no such limit (the field absent, or NaN in that scenario).
+        zones: the worst margin over vehicles and zones (``>= 0``: every path keeps
+            out of every zone for every ``tau``); ``+inf`` without zones.
         passed: bool, every margin ``>= -tol`` and ``boundary_error <= boundary_tol``
             (and the scenario's limits positive, ``min_speed < max_speed``: a scenario
             built without validation can break them).
@@ -92,6 +100,7 @@ class Verification(NamedTuple):
     climb: Array | None = None
     turn_rate: Array | None = None
     load_factor: Array | None = None
+    zones: Array | None = None
 
     def worst(self) -> tuple[Array, Array]:
         """``(name index (B,), margin (B,))`` of each scenario's tightest constraint."""
@@ -167,12 +176,15 @@ def verify(
     limits = [getattr(scenarios, name) for name in _LIMITS]
     sound = jnp.all(jnp.stack(limits) > 0, axis=0) & (scenarios.min_speed < scenarios.max_speed)
     airframe = _airframe(ctrl, scenarios, finite, bound_depth)
+    zones = _zones(ctrl, scenarios, bound_depth)
+    zones = jnp.where(finite & ~jnp.isnan(zones), zones, -jnp.inf)
     passed = (
         sound
         & (boundary_error <= boundary_tol)
         & (jnp.minimum(jnp.minimum(speed_min, speed_max), jnp.minimum(accel, airspace)) >= -tol)
         & (separation >= -tol)
         & jnp.all(jnp.stack([m >= -tol for m in airframe]), axis=0)
+        & (zones >= -tol)
     )
     return Verification(
         boundary_error,
@@ -184,7 +196,38 @@ def verify(
         min_separation,
         passed,
         *airframe,
+        zones,
     )
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _zones(ctrl, s: Scenario, depth: int) -> Array:
+    """``(B,)`` the worst zone margin over vehicles and zones (``+inf`` without zones)."""
+    if not s.num_zones:
+        return jnp.full(s.batch_shape, jnp.inf)
+    real = ~jnp.isnan(s.zone_radius)  # (B, Z)
+    centre = jnp.where(real[..., None], s.zone_centre, 0.0)[:, None, :, None, None, :]
+    radius = jnp.where(real, s.zone_radius, 1.0)[:, None, :, None]  # (B, 1, Z, 1)
+    floor, ceiling = s.zone_floor[:, None, :, None], s.zone_ceiling[:, None, :, None]
+    pieces = bezier.subdivide(ctrl, depth)[:, :, None]  # (B, m, 1, P, n+1, 3)
+    offset = pieces - centre  # (B, m, Z, P, n+1, 3)
+
+    def clearance(part):  # sqrt of a certified lower bound of |part|^2, per piece
+        lower, _ = bezier.bounds(bezier.product(part, part), 0)
+        return jnp.sqrt(jnp.maximum(lower, 0.0))
+
+    sphere = clearance(offset) / radius - 1.0
+    beside = clearance(offset[..., :2]) / radius - 1.0
+    height = pieces[..., 2]  # (B, m, 1, P, n+1): the control points bound z on the piece
+    over = (jnp.min(height, axis=-1) - ceiling) / radius
+    under = (floor - jnp.max(height, axis=-1)) / radius
+    is_sphere = jnp.isnan(floor) & jnp.isnan(ceiling)
+    cylinder = jnp.maximum(
+        beside, jnp.maximum(jnp.nan_to_num(over, nan=-jnp.inf), jnp.nan_to_num(under, nan=-jnp.inf))
+    )
+    margin = jnp.min(jnp.where(is_sphere, sphere, cylinder), axis=-1)  # (B, m, Z)
+    margin = jnp.where(real[:, None], margin, jnp.inf)
+    return jnp.min(margin, axis=(-2, -1))
 
 
 def _airframe(ctrl, s: Scenario, finite, depth: int) -> tuple[Array, Array, Array]:

@@ -170,3 +170,28 @@ def test_end_climb_margin_proves_a_steep_boundary_velocity_infeasible():
     limited = steep.replace(max_climb_angle=np.array([0.1, 0.999 * angle, np.nan]))
     ctrl = problem.control_points(problem.initial_guess(limited), limited)
     assert float(verify.verify(limited, ctrl).climb[1]) < 0
+
+
+def test_zone_end_margin_is_the_signed_distance_of_the_ends_from_the_zones():
+    base = scenarios.generate(0, 1, "paper")
+    start = np.asarray(base.start)[0, 0]
+    assert np.isinf(feasibility.zone_end_margin(base))[0]
+
+    def with_zone(centre, radius, floor=np.nan, ceiling=np.nan):
+        return base.replace(
+            zone_centre=np.array([[centre, [0.0, 0.0, 0.0]]]),
+            zone_radius=np.array([[radius, np.nan]]),
+            zone_floor=np.array([[floor, np.nan]]),
+            zone_ceiling=np.array([[ceiling, np.nan]]),
+        )
+
+    sphere = with_zone(start + np.array([100.0, 0.0, 0.0]), 150.0)  # the start is 50 m inside
+    np.testing.assert_allclose(feasibility.zone_end_margin(sphere), [-50.0], atol=1e-9)
+    outside = with_zone(start + np.array([200.0, 0.0, 0.0]), 150.0)
+    assert 0.0 < feasibility.zone_end_margin(outside)[0] <= 50.0 + 1e-9  # or a nearer end
+    tower = with_zone(start + np.array([100.0, 0.0, 0.0]), 150.0, -np.inf, np.inf)
+    assert feasibility.zone_end_margin(tower)[0] == pytest.approx(-50.0)
+    above = with_zone(
+        start + np.array([100.0, 0.0, 0.0]), 150.0, start[2] + 30.0, np.inf
+    )  # under its floor
+    assert 0.0 < feasibility.zone_end_margin(above)[0] <= 30.0 + 1e-9

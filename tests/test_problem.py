@@ -424,3 +424,41 @@ def test_airframe_blocks_are_empty_without_limits_and_minus_one_where_nan(paper)
     # The other blocks do not change.
     for name in ("speed_min", "speed_max", "accel", "airspace", "separation"):
         np.testing.assert_array_equal(getattr(limited, name), getattr(plain, name))
+
+
+def test_zone_rows_against_dense_distances(paper):
+    scen = paper[3]
+    free = problem.initial_guess(scen, "random", key=jax.random.key(3), spread=1000.0)
+    ctrl = np.asarray(problem.control_points(free, scen))
+    dense = np_evaluate(ctrl, DENSE)  # (3, K, 3)
+    # A sphere and a tower where vehicle 1 passes, and a padded slot.
+    mid = dense[1, 1000]
+    zones = dict(
+        zone_centre=np.array(
+            [mid + np.array([80.0, 0.0, 30.0]), mid + np.array([0.0, 150.0, 900.0]), mid]
+        ),
+        zone_radius=np.array([120.0, 200.0, np.nan]),
+        zone_floor=np.array([np.nan, -np.inf, np.nan]),
+        zone_ceiling=np.array([np.nan, np.inf, np.nan]),
+    )
+    limited = scen.replace(**zones)
+    sampled = np.asarray(
+        problem.constraints(free, limited, "sampled", num_samples=len(DENSE)).zones
+    )
+    sampled = sampled.reshape(3, 3, len(DENSE))  # (vehicle, zone, sample)
+    sphere = 1.0 - np.sum((dense - zones["zone_centre"][0]) ** 2, -1) / 120.0**2
+    tower = 1.0 - np.sum((dense - zones["zone_centre"][1])[..., :2] ** 2, -1) / 200.0**2
+    np.testing.assert_allclose(sampled[:, 0], sphere, atol=1e-9)
+    np.testing.assert_allclose(sampled[:, 1], tower, atol=1e-9)  # the column: no height
+    np.testing.assert_array_equal(sampled[:, 2], -1.0)
+    assert sphere.max() > 0 and tower.max() > 0  # vehicle 1 flies through both
+    # Certified rows bound the dense values from above; the excess shrinks like 4**-depth.
+    excess = {}
+    for depth in (2, 6):
+        certified = np.asarray(problem.constraints(free, limited, bound_depth=depth).zones)
+        certified = certified.reshape(3, 3, -1)
+        for k, rows in enumerate((sphere, tower)):
+            excess[depth, k] = certified[:, k].max(-1) - rows.max(-1)  # per vehicle
+            assert np.all(excess[depth, k] >= -1e-9), (k, depth)
+    for k in (0, 1):
+        assert np.all(excess[6, k] <= excess[2, k] / 16 + 1e-9), k

@@ -559,3 +559,86 @@ def test_airframe_limits_need_three_dimensions_and_is_valid_checks_their_range()
     leaves, tree = jax.tree.flatten(limited)  # a Scenario built without validation
     broken = jax.tree.unflatten(tree, [*leaves[:-1], np.array([1.5, 0.5, np.nan])])
     np.testing.assert_array_equal(scenarios.is_valid(broken), [True, False, True])
+
+
+def _zones(num, **changes):
+    """Two zones per scenario: a sphere near the origin, a tower 2 km east; padding third."""
+    fields = dict(
+        zone_centre=np.array([[0.0, 0.0, 0.0], [2000.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+        zone_radius=np.array([300.0, 200.0, np.nan]),
+        zone_floor=np.array([np.nan, -np.inf, np.nan]),
+        zone_ceiling=np.array([np.nan, np.inf, np.nan]),
+    )
+    fields.update(changes)
+    return {name: np.broadcast_to(value, (num, *np.shape(value))) for name, value in fields.items()}
+
+
+def test_zones_are_optional_padded_fields_kept_by_every_operation(tmp_path):
+    plain = scenarios.generate(0, 3, "paper")
+    assert plain.num_zones == 0 and plain.zone_radius is None
+    zoned = plain.replace(**_zones(3))
+    assert zoned.num_zones == 3 and zoned.zone_centre.shape == (3, 3, 3)
+    assert zoned.optional == scenarios.ZONE_FIELDS
+    assert len(jax.tree.leaves(zoned)) == len(scenarios.FIELDS) + 4
+    assert jax.jit(lambda s: s)(zoned).num_zones == 3
+    np.testing.assert_array_equal(zoned[1:].zone_radius[:, :2], [[300, 200], [300, 200]])
+    # Joined with fewer zones, or none: padded with NaN radii.
+    joined = scenarios.concatenate([plain, zoned[:1].replace(**_zones(1)), zoned])
+    assert joined.num_zones == 3
+    assert np.all(np.isnan(joined.zone_radius[:3])) and joined.zone_radius[3, 0] == 300.0
+    scenarios.save(tmp_path / "z.npz", zoned)
+    loaded = scenarios.load(tmp_path / "z.npz")
+    for name in scenarios.ZONE_FIELDS:
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(zoned, name))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (dict(zone_radius=np.array([-1.0, 200.0, np.nan])), "zone_radius must be NaN .*zone 0"),
+        (dict(zone_floor=np.array([0.0, -np.inf, np.nan])), "floor < ceiling.*zone 0"),
+        (
+            dict(
+                zone_floor=np.array([np.nan, 50.0, np.nan]),
+                zone_ceiling=np.array([np.nan, 50.0, np.nan]),
+            ),
+            "floor < ceiling",
+        ),
+        (
+            dict(zone_centre=np.array([[0, 0, 9000.0], [2000, 0, 0], [0, 0, 0]])),
+            "reach into the airspace.*zone 0",
+        ),
+        (
+            dict(zone_centre=np.array([[0, 0, np.inf], [2000, 0, 0], [0, 0, 0]])),
+            "zone_centre must be finite",
+        ),
+        (dict(zone_radius=np.ones(5)), "zone_radius must broadcast"),
+    ],
+)
+def test_bad_zones_are_named_with_the_scenario_and_zone(change, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.generate(0, 2, "paper").replace(**_zones(2, **change))
+
+
+def test_zones_need_all_four_fields():
+    fields = _zones(2)
+    del fields["zone_floor"]
+    with pytest.raises(ValueError, match=r"zones need all of .*zone_floor"):
+        scenarios.generate(0, 2, "paper").replace(**fields)
+
+
+def test_the_zones_preset_keeps_the_papers_draws_and_its_zones_clear_of_the_ends():
+    paper = scenarios.generate(3, 64, "paper")
+    zoned = scenarios.generate(3, 64, "zones")
+    for name in scenarios.FIELDS:
+        np.testing.assert_array_equal(getattr(zoned, name), getattr(paper, name))
+    assert zoned.limits == scenarios.LIMIT_FIELDS  # a small fixed-wing UAV's
+    np.testing.assert_allclose(np.rad2deg(zoned.max_climb_angle), 25.0)
+    present = ~np.isnan(np.asarray(zoned.zone_radius))
+    assert present.sum(1).min() < present.sum(1).max() <= 4  # the number varies
+    assert 2.0 < present.sum(1).mean() < 3.5  # 3 of 4 slots drawn, a few dropped
+    assert np.all(np.asarray(zoned.zone_radius)[present] >= 150.0)
+    assert np.all(np.asarray(zoned.zone_radius)[present] <= 600.0)
+    assert np.all(feasibility.zone_end_margin(zoned) >= 120.0 - 1e-9)
+    none = scenarios.generate(3, 4, "zones", max_turn_rate=None, zone_probability=0.0)
+    assert "max_turn_rate" not in none.limits and np.all(np.isnan(none.zone_radius))

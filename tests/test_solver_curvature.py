@@ -36,13 +36,20 @@ def _stationary_trackers(z, scale, scen):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "degree, limits",
-    [(7, {}), (6, dict(max_turn_rate=0.05, max_load_factor=1.2, max_climb_angle=0.3))],
-)
-def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree, limits):
+@pytest.mark.parametrize("degree, extra", [(7, "none"), (6, "airframe-and-zones")])
+def test_kinematic_curvature_is_the_hessian_of_the_weighted_rows(degree, extra):
     scen, scale, z = _instance(degree=degree)
-    scen = scen.replace(**limits)
+    if extra != "none":  # every airframe limit, a sphere, a tower and a padded slot
+        mid = np.asarray(scen.start[0] + scen.final[0]) / 2
+        scen = scen.replace(
+            max_turn_rate=0.05,
+            max_load_factor=1.2,
+            max_climb_angle=0.3,
+            zone_centre=np.stack([mid, mid + 300.0, mid]),
+            zone_radius=np.array([200.0, 150.0, np.nan]),
+            zone_floor=np.array([np.nan, -np.inf, np.nan]),
+            zone_ceiling=np.array([np.nan, np.inf, np.nan]),
+        )
     trackers = _tracked.initial_trackers(z, scale, scen, CONFIG)
     values = _tracked.tracked_rows(z, scale, scen, trackers, CONFIG)
     count = values.shape[0] - trackers.shape[0] * trackers.shape[1]

@@ -182,3 +182,29 @@ def test_airframe_limits_are_enforced_certified_and_screened():
     # ... and a boundary velocity steeper than the limit is proven infeasible, not tried.
     assert int(solution.status[7]) == Status.INFEASIBLE and not success[7]
     assert int(solution.inner_iterations[7]) == 0
+
+
+@pytest.mark.slow
+def test_the_zones_preset_is_solved_certified_and_screened():
+    zoned = scenarios.generate(0, 8, "zones")
+    # Scenario 7: its first vehicle starts inside a zone (a proof of infeasibility).
+    centre = np.array(zoned.zone_centre)
+    radius = np.array(zoned.zone_radius)
+    floor, ceiling = np.array(zoned.zone_floor), np.array(zoned.zone_ceiling)
+    centre[7, 0], radius[7, 0] = np.asarray(zoned.start)[7, 0] + [50.0, 0.0, 0.0], 100.0
+    floor[7, 0] = ceiling[7, 0] = np.nan
+    zoned = zoned.replace(
+        zone_centre=centre, zone_radius=radius, zone_floor=floor, zone_ceiling=ceiling
+    )
+    plain = scenarios.generate(0, 8, "paper")
+    solution = solve(zoned)
+    free_run = solve(plain)
+    check = verify(zoned, solution.ctrl)
+    success = np.asarray(solution.success)
+    assert success[:7].sum() >= 4
+    assert np.all(np.asarray(check.passed)[success])  # 0 rejections
+    assert np.all(np.asarray(check.zones)[success] >= 0.0)
+    # The zones matter: some paths of the paper's solve cross them.
+    crossed = np.asarray(verify(zoned, free_run.ctrl).zones) < 0
+    assert np.any(crossed & success)
+    assert int(solution.status[7]) == Status.INFEASIBLE and not success[7]

@@ -38,6 +38,8 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
     "m5-airframe-nan": lambda: scenarios.generate(7, 1, "swarm", num_vehicles=5)[0].replace(
         max_climb_angle=np.nan, max_turn_rate=0.05
     ),
+    # The zones preset: spheres, towers and padding, and every airframe limit.
+    "zones": lambda: scenarios.generate(7, 1, "zones")[0],
 }
 
 
@@ -52,6 +54,8 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         pytest.param("certified", "paper-airframe", marks=pytest.mark.slow),
         pytest.param("sampled", "paper-airframe", marks=pytest.mark.slow),
         pytest.param("certified", "m5-airframe-nan", marks=pytest.mark.slow),
+        pytest.param("certified", "zones", marks=pytest.mark.slow),
+        pytest.param("sampled", "zones", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
@@ -80,8 +84,11 @@ def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
     # The closed-form rows are problem.constraints' rows (plus the margin) and the
     # distances at the trackers.
     cold = jax.jit(lambda z: rows.cold_rows(z, scale, scen, config))(z)
-    order = rows.kinematic_order(scen.num_vehicles, scen.degree, config, scen.limits)
-    np.testing.assert_allclose(values[order], cold[: len(order)], atol=1e-13)
+    order = rows.kinematic_order(
+        scen.num_vehicles, scen.degree, config, scen.limits, scen.num_zones
+    )
+    # (the zones' rows, |P - c|^2 / r^2 of points km away, carry more rounding)
+    np.testing.assert_allclose(values[order], cold[: len(order)], rtol=1e-12, atol=1e-12)
     ctrl = problem.control_points(scale.free(z), scen)
     i, j = distance.pair_indices(scen.num_vehicles)
     if scen.separation == "temporal":  # trackers at one instant

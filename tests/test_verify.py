@@ -209,3 +209,40 @@ def test_airframe_limits_are_verified_against_dense_flight_quantities():
     accel = bezier.evaluate(bezier.derivative(ctrl[0], 2, DURATION), s) + jnp.array([0, 0, 9.80665])
     load = float(jnp.max(jnp.linalg.norm(accel, axis=-1))) / 9.80665
     np.testing.assert_allclose(result.load_factor[0], 1.0 - (load / 1.5) ** 2, atol=1e-6)
+
+
+def _with_zone(scen, centre, radius, floor=np.nan, ceiling=np.nan):
+    return scen.replace(
+        zone_centre=np.array([[centre, [0.0, 0.0, 0.0]]]),
+        zone_radius=np.array([[radius, np.nan]]),
+        zone_floor=np.array([[floor, np.nan]]),
+        zone_ceiling=np.array([[ceiling, np.nan]]),
+    )
+
+
+def test_zones_are_verified_against_the_exact_distance_to_a_straight_path():
+    # The lower path runs along y = 0, z = 0 from x = 0 to 8000 m, x(s) monotone: a zone
+    # centred at (4000, -d, 0) is exactly d from the path's line, reached at x = 4000.
+    scen, ctrl = pair_and_scenario()
+    assert np.isinf(verify(scen, ctrl).zones[0])
+    for d, radius, passes in ((300.0, 299.0, True), (300.0, 301.0, False)):
+        zoned = _with_zone(scen, [4000.0, -d, 0.0], radius)
+        result = verify(zoned, ctrl, bound_depth=10)
+        assert bool(result.passed[0]) == passes
+        np.testing.assert_allclose(result.zones[0], d / radius - 1.0, atol=1e-5)
+    # A tower there is as close (horizontally); a cylinder under the path is passed over,
+    # one above it passed under; one that spans the path's height is not.
+    for floor, ceiling, passes in (
+        (-np.inf, np.inf, False),
+        (-500.0, -10.0, True),
+        (10.0, 500.0, True),
+        (-10.0, 10.0, False),
+    ):
+        zoned = _with_zone(scen, [4000.0, -250.0, 0.0], 300.0, floor, ceiling)
+        result = verify(zoned, ctrl, bound_depth=8)
+        assert bool(result.passed[0]) == passes, (floor, ceiling)
+    np.testing.assert_allclose(
+        verify(_with_zone(scen, [4000.0, -250.0, 0.0], 300.0, -500.0, -10.0), ctrl).zones[0],
+        10.0 / 300.0,
+        atol=1e-9,
+    )  # 10 m over the cylinder's ceiling

@@ -197,7 +197,9 @@ def vehicle_quadratics(quadratics, scenario: Scenario, config: SolverConfig):
     c0, g, hess, k0, k1, k2 = (np.asarray(q) for q in quadratics)
     vehicles = scenario.num_vehicles
     order = np.argsort(
-        solver_rows.kinematic_order(vehicles, scenario.degree, config, scenario.limits)
+        solver_rows.kinematic_order(
+            vehicles, scenario.degree, config, scenario.limits, scenario.num_zones
+        )
     )
     f = g.size // vehicles
     blocks = np.arange(vehicles * f).reshape(vehicles, f)

@@ -27,12 +27,20 @@ field                  shape             meaning
 ``max_turn_rate``      ``(...)``, opt.   horizontal turn-rate limit (rad/s, ``> 0``)
 ``max_load_factor``    ``(...)``, opt.   load-factor limit (``> 1``; 1 in level
                                          flight)
+``zone_centre``        ``(..., Z, 3)``,  no-fly zones: a sphere's centre, or a point
+                       opt.              on a vertical cylinder's axis (m)
+``zone_radius``        ``(..., Z)``      their radii (m; NaN: no zone, padding)
+``zone_floor``,        ``(..., Z)``      a cylinder's floor and ceiling (m; -inf,
+``zone_ceiling``                         +inf: none); NaN and NaN: a sphere
 =====================  ================  ==========================================
 
 The three airframe limits (``LIMIT_FIELDS``, ``docs/problem.md``) are optional:
 ``None`` (the default) leaves the limit out of the problem and of the pytree's leaves
 (``Scenario.limits`` names those present; 3-D scenarios only, ``z`` up); NaN in a
-scenario means no limit there, so that batches with and without a limit join.
+scenario means no limit there, so that batches with and without a limit join. The
+four zone fields (``ZONE_FIELDS``) are optional together: ``Z`` zones per scenario,
+padded with NaN radii so that scenarios with different numbers of zones batch
+(``Scenario.num_zones`` is ``Z``).
 
 Building a ``Scenario`` validates it on the host (``ValueError`` naming the field and
 the scenario index). JAX transformations rebuild scenarios without validation, so a
@@ -52,7 +60,15 @@ are the API.
 """
 
 from jaxbez.scenarios._fields import fixed_control_points
-from jaxbez.scenarios._files import FIELDS, LIMIT_FIELDS, from_arrays, load, save, to_arrays
+from jaxbez.scenarios._files import (
+    FIELDS,
+    LIMIT_FIELDS,
+    ZONE_FIELDS,
+    from_arrays,
+    load,
+    save,
+    to_arrays,
+)
 from jaxbez.scenarios._presets import PRESETS, generate, parameters
 from jaxbez.scenarios._scenario import Scenario, check_batch, concatenate
 from jaxbez.scenarios._validation import is_valid, validate
@@ -61,6 +77,7 @@ __all__ = [
     "FIELDS",
     "LIMIT_FIELDS",
     "PRESETS",
+    "ZONE_FIELDS",
     "Scenario",
     "check_batch",
     "concatenate",

@@ -42,9 +42,19 @@ _LIMIT_RANGES = {
 }
 
 
+# Optional no-fly zones, ``Z`` per scenario (padded: NaN radius = no zone), all four
+# fields present or none: a sphere (NaN floor and ceiling) or a vertical cylinder around
+# the axis through ``zone_centre``'s x, y from ``zone_floor`` to ``zone_ceiling`` (m;
+# -inf and +inf for no floor or ceiling).
+_ZONE_FIELDS = ("zone_centre", "zone_radius", "zone_floor", "zone_ceiling")
+
+_OPTIONAL_FIELDS = (*_LIMIT_FIELDS, *_ZONE_FIELDS)
+
+
 def data_fields(s: Scenario) -> tuple[str, ...]:
-    """The data fields of ``s`` in pytree order: the required ones, then its limits."""
-    return (*_DATA_FIELDS, *s.limits)
+    """The data fields of ``s`` in pytree order: the required ones, then the optional
+    ones present (limits, zones)."""
+    return (*_DATA_FIELDS, *s.optional)
 
 
 def fixed_control_points(s: Scenario) -> Array:

@@ -7,7 +7,7 @@ from collections.abc import Collection, Mapping
 
 import numpy as np
 
-from jaxbez.scenarios._fields import _DATA_FIELDS, _LIMIT_FIELDS
+from jaxbez.scenarios._fields import _DATA_FIELDS, _LIMIT_FIELDS, _OPTIONAL_FIELDS, _ZONE_FIELDS
 from jaxbez.scenarios._scenario import Scenario
 
 FIELDS = _DATA_FIELDS
@@ -17,6 +17,10 @@ FIELDS = _DATA_FIELDS
 LIMIT_FIELDS = _LIMIT_FIELDS
 """The optional airframe limits of a [`Scenario`][jaxbez.scenarios.Scenario] (leaves after
 ``FIELDS`` where present)."""
+
+ZONE_FIELDS = _ZONE_FIELDS
+"""The optional no-fly zone fields of a [`Scenario`][jaxbez.scenarios.Scenario] (all four or
+none; leaves after the limits where present)."""
 
 
 def to_arrays(
@@ -32,13 +36,13 @@ def to_arrays(
             broadcasts them back); written whole where they differ.
 
     Returns:
-        ``{key: array}`` for every field (the airframe limits where present), plus
+        ``{key: array}`` for every field (the limits and zones where present), plus
         ``"degree"`` and ``"separation"`` (a string).
     """
     names = {} if names is None else names
     out = {}
     batch = len(scenario.batch_shape)
-    for field in (*FIELDS, *scenario.limits):
+    for field in (*FIELDS, *scenario.optional):
         value = np.asarray(getattr(scenario, field))
         each = value.reshape(-1, *value.shape[batch:])
         if field in shared and batch and len(each) and np.all(each == each[0]):
@@ -66,7 +70,8 @@ def from_arrays(
         source: what to call ``arrays`` in error messages (e.g. a file name).
 
     A mapping without a ``"separation"`` key (files written before scenarios had one)
-    gives spatial separation; one without an airframe limit's key, no such limit.
+    gives spatial separation; one without an airframe limit's key, no such limit; one
+    without the zone keys, no zones.
     """
     names = {} if names is None else names
     keys = {field: names.get(field, field) for field in FIELDS}
@@ -84,7 +89,7 @@ def from_arrays(
     separation = np.asarray(arrays["separation"]) if "separation" in arrays else "spatial"
     if isinstance(separation, np.ndarray) and (separation.shape or separation.dtype.kind != "U"):
         raise ValueError(f"{source}: separation must be one string; got {separation!r}.")
-    limits = {field: names.get(field, field) for field in LIMIT_FIELDS}
+    limits = {field: names.get(field, field) for field in _OPTIONAL_FIELDS}
     return Scenario(
         **{field: np.asarray(arrays[key]) for field, key in keys.items()},
         **{field: np.asarray(arrays[key]) for field, key in limits.items() if key in arrays},

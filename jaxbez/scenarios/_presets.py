@@ -37,7 +37,28 @@ _HEADINGS = dict(
 )
 
 # Parameters that fix array shapes: one int for the whole batch.
-_STRUCTURAL = ("num_vehicles", "degree", "row_size")
+_STRUCTURAL = ("num_vehicles", "degree", "row_size", "num_zones")
+
+# The airframe limits of the "zones" preset, from ArduPilot's frame parameters for the
+# Parrot Disco, a small fixed-wing UAV (Tools/Frame_params/Parrot_Disco/
+# Parrot_Disco.param: PTCH_LIM_MAX_DEG 30, PTCH_LIM_MIN_DEG -25, ROLL_LIMIT_DEG 55):
+# the climb and dive angle at the smaller pitch limit (25 deg; the flight-path angle of
+# a steady climb is the pitch less the angle of attack), the load factor of a level
+# turn at the bank limit (1 / cos 55 deg = 1.74) and that turn's rate at the preset's
+# top speed (g tan 55 deg / 40 m/s = 0.35 rad/s, 20 deg/s: slower at every lower speed).
+_DISCO = dict(
+    max_climb_angle=float(np.deg2rad(25.0)),
+    max_turn_rate=float(9.80665 * np.tan(np.deg2rad(55.0)) / 40.0),
+    max_load_factor=float(1.0 / np.cos(np.deg2rad(55.0))),
+)
+
+# The no-fly zones of the "zones" preset: num_zones slots, each a zone with probability
+# zone_probability (the others padding); even slots spheres (centre altitude uniform in
+# [-altitude, altitude]), odd slots towers (vertical cylinders without floor or
+# ceiling); centres uniform in the start/final disk, radii uniform in [zone_radius / 2,
+# zone_radius], shrunk to keep zone_clearance from every fixed control point (a zone
+# left below zone_radius / 4 is dropped).
+_ZONES = dict(num_zones=4, zone_probability=0.75, zone_radius=600.0, zone_clearance=120.0)
 # Parameters that must be > 0 (the others, spreads, altitude, spacing, jitter: >= 0;
 # headings: any finite value).
 _POSITIVE = (
@@ -52,6 +73,7 @@ _POSITIVE = (
     "ring_radius",
     "grid_spacing",
     "letter_size",
+    "zone_radius",
 )
 
 
@@ -96,6 +118,44 @@ def _paper_like(key, num, p, *, region="disk", formation="trail"):
     )
 
 
+def _with_zones(key, num, p):
+    """The paper's draws (the same as ``"paper"`` for a key) plus `_ZONES`' zones."""
+    fields = _paper_like(key, num, p)
+    slots = p["num_zones"]
+    keys = jax.random.split(jax.random.fold_in(key, 1), 4)
+    xy = _uniform_disk(keys[0], (num, slots), p["region_radius"])
+    altitude = _per(p["altitude"], 2)
+    z = jax.random.uniform(keys[1], (num, slots), minval=-altitude, maxval=altitude)
+    sphere = (jnp.arange(slots) % 2 == 0)[None, :]
+    centre = jnp.concatenate([xy, jnp.where(sphere, z, 0.0)[..., None]], -1)
+    largest = _per(p["zone_radius"], 2)
+    radius = largest * jax.random.uniform(keys[2], (num, slots), minval=0.5, maxval=1.0)
+    step = _per(p["duration"], 3) / p["degree"]
+    fixed = jnp.concatenate(
+        [
+            fields["start"],
+            fields["start"] + step * fields["start_velocity"],
+            fields["final"] - step * fields["final_velocity"],
+            fields["final"],
+        ],
+        axis=-2,
+    )  # (num, 4 m, 3)
+    gap = fixed[:, None] - centre[:, :, None]  # (num, Z, 4 m, 3)
+    weights = jnp.where(sphere[..., None], jnp.ones(3), jnp.array([1.0, 1.0, 0.0]))
+    nearest = jnp.min(jnp.sqrt(jnp.sum(weights[:, :, None] * gap**2, -1)), axis=-1)
+    radius = jnp.minimum(radius, nearest - _per(p["zone_clearance"], 2))
+    present = jax.random.uniform(keys[3], (num, slots)) < _per(p["zone_probability"], 2)
+    present &= radius >= largest / 4
+    nan = jnp.full((num, slots), jnp.nan)
+    return dict(
+        fields,
+        zone_centre=jnp.where(present[..., None], centre, jnp.nan),
+        zone_radius=jnp.where(present, radius, jnp.nan),
+        zone_floor=jnp.where(sphere & present, nan, -jnp.inf),
+        zone_ceiling=jnp.where(sphere & present, nan, jnp.inf),
+    )
+
+
 PRESETS: dict[str, dict] = {
     # Exactly shared/DESIGN.md: the paper's Table I.
     "paper": dict(_LIMITS, **_REGION, **_HEADINGS, sampler="paper"),
@@ -120,6 +180,11 @@ PRESETS: dict[str, dict] = {
     # (4 up to 16 vehicles, ceil(sqrt(m)) above) with 150 m spacing, each row 150 m
     # behind and 150 m above the one ahead, lead uniform in a 4 km disk at altitude 0.
     "swarm": dict(_LIMITS, **_REGION, **_HEADINGS, num_vehicles=8, row_size=None, sampler="swarm"),
+    # The paper's draws (the same as "paper" for a seed) among up to 4 no-fly zones
+    # (_ZONES: spheres and towers of up to 600 m radius in the start/final disk, clear
+    # of the fixed control points), flown by a small fixed-wing UAV's airframe limits
+    # (_DISCO: climb 25 deg, turn rate 20 deg/s, load factor 1.74).
+    "zones": dict(_LIMITS, **_REGION, **_HEADINGS, **_ZONES, **_DISCO, sampler="zones"),
     # m = 32 (2 to 100) vehicles on a grid (300 m spacing, 30 m jitter, altitude in
     # [-100, 100] m) around (0, -3 km), flying north at 20 m/s into the letters "UAV"
     # (evenly spaced along their strokes; 400 m per letter unit, 3.2 km wide and 1.2 km
@@ -146,6 +211,7 @@ _SAMPLERS = {
     "crossing": _crossing,
     "swarm": _swarm,
     "letters": _letters,
+    "zones": _with_zones,
 }
 
 
@@ -268,6 +334,7 @@ def generate(seed_or_key, num: int, preset: str = "paper", **overrides) -> Scena
     """
     limits = {name: overrides.pop(name) for name in _LIMIT_FIELDS if name in overrides}
     params = parameters(preset, num, **overrides)
+    limits = {name: params.pop(name) for name in _LIMIT_FIELDS if name in params} | limits
     if isinstance(seed_or_key, int | np.integer) and not isinstance(seed_or_key, bool):
         if not 0 <= int(seed_or_key) < 2**63:
             raise ValueError(f"seed must be an int in [0, 2**63); got {seed_or_key}.")

@@ -14,8 +14,10 @@ from jaxbez._types import Array
 from jaxbez.scenarios._fields import (
     _DATA_FIELDS,
     _LIMIT_FIELDS,
+    _OPTIONAL_FIELDS,
     _SCALAR_FIELDS,
     _VEHICLE_FIELDS,
+    _ZONE_FIELDS,
     data_fields,
 )
 from jaxbez.scenarios._validation import validate
@@ -41,6 +43,10 @@ class Scenario:
     max_climb_angle: Array | None = None
     max_turn_rate: Array | None = None
     max_load_factor: Array | None = None
+    zone_centre: Array | None = None
+    zone_radius: Array | None = None
+    zone_floor: Array | None = None
+    zone_ceiling: Array | None = None
 
     def __post_init__(self):
         _refuse_ambiguous_vehicles(self)
@@ -57,6 +63,16 @@ class Scenario:
         """The airframe limits present (``max_climb_angle``, ``max_turn_rate``,
         ``max_load_factor``, in that order); ``()`` for the paper's problem."""
         return tuple(name for name in _LIMIT_FIELDS if getattr(self, name) is not None)
+
+    @property
+    def optional(self) -> tuple[str, ...]:
+        """The optional fields present: airframe limits, then the four zone fields."""
+        return tuple(name for name in _OPTIONAL_FIELDS if getattr(self, name) is not None)
+
+    @property
+    def num_zones(self) -> int:
+        """``Z``, the zones per scenario (padding included); 0 without zone fields."""
+        return 0 if self.zone_radius is None else int(self.zone_radius.shape[-1])
 
     @property
     def num_vehicles(self) -> int:
@@ -96,10 +112,10 @@ class Scenario:
         """
         traced = [name for name, value in changes.items() if isinstance(value, jax.core.Tracer)]
         if not traced and not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(self)):
-            unknown = sorted(set(changes) - {*_DATA_FIELDS, *_LIMIT_FIELDS, *_STATIC_FIELDS})
+            unknown = sorted(set(changes) - {*_DATA_FIELDS, *_OPTIONAL_FIELDS, *_STATIC_FIELDS})
             if unknown:
                 raise TypeError(f"Scenario has no fields {unknown}.")
-            names = (*_DATA_FIELDS, *_LIMIT_FIELDS)
+            names = (*_DATA_FIELDS, *_OPTIONAL_FIELDS)
             fields = {name: changes.get(name, getattr(self, name)) for name in names}
             return _built(
                 fields,
@@ -121,12 +137,12 @@ class Scenario:
                 raise ValueError(
                     f"{name} must broadcast to {old.shape}; got {jnp.shape(changes[name])}."
                 ) from err
-        return _unflatten((self.degree, self.separation, self.limits), leaves)
+        return _unflatten((self.degree, self.separation, self.optional), leaves)
 
     def as_numpy(self) -> dict[str, np.ndarray]:
         """Fields as numpy arrays (plus ``degree`` and ``separation``), e.g. for saving.
 
-        The airframe limits present are included; absent ones are not."""
+        The optional fields present (limits, zones) are included; absent ones are not."""
         out = {name: np.asarray(getattr(self, name)) for name in data_fields(self)}
         out["degree"] = np.asarray(self.degree)
         out["separation"] = np.asarray(self.separation)
@@ -140,17 +156,17 @@ SEPARATIONS = ("spatial", "temporal")
 
 def _flatten(scenario: Scenario):
     leaves = tuple(getattr(scenario, name) for name in data_fields(scenario))
-    return leaves, (scenario.degree, scenario.separation, scenario.limits)
+    return leaves, (scenario.degree, scenario.separation, scenario.optional)
 
 
 def _unflatten(static, children) -> Scenario:
     # Built without __init__: transformations pass tracers or placeholders here.
     scenario = object.__new__(Scenario)
-    degree, separation, limits = static
-    for name, value in zip((*_DATA_FIELDS, *limits), children, strict=True):
+    degree, separation, optional = static
+    for name, value in zip((*_DATA_FIELDS, *optional), children, strict=True):
         object.__setattr__(scenario, name, value)
-    for name in _LIMIT_FIELDS:
-        if name not in limits:
+    for name in _OPTIONAL_FIELDS:
+        if name not in optional:
             object.__setattr__(scenario, name, None)
     object.__setattr__(scenario, "degree", degree)
     object.__setattr__(scenario, "separation", separation)
@@ -158,14 +174,14 @@ def _unflatten(static, children) -> Scenario:
 
 
 def _serialized_static(static) -> bytes:
-    degree, separation, limits = static
-    text = f"{degree},{separation}"  # the paper's problem: as before the limits existed
-    return (text + "," + "+".join(limits) if limits else text).encode()
+    degree, separation, optional = static
+    text = f"{degree},{separation}"  # the paper's problem: as before optional fields existed
+    return (text + "," + "+".join(optional) if optional else text).encode()
 
 
 def _deserialized_static(data) -> tuple[int, str, tuple[str, ...]]:
-    degree, separation, *limits = bytes(data).decode().split(",")
-    return int(degree), separation, tuple(limits[0].split("+")) if limits else ()
+    degree, separation, *optional = bytes(data).decode().split(",")
+    return int(degree), separation, tuple(optional[0].split("+")) if optional else ()
 
 
 jax.tree_util.register_pytree_node(Scenario, _flatten, _unflatten)
@@ -181,7 +197,7 @@ jax.export.register_pytree_node_serialization(
 def _built(fields: dict, degree, separation) -> Scenario:
     """A Scenario of ``fields`` (an index or a replace of a validated one), validated."""
     scenario = object.__new__(Scenario)
-    for name in (*_DATA_FIELDS, *_LIMIT_FIELDS):
+    for name in (*_DATA_FIELDS, *_OPTIONAL_FIELDS):
         object.__setattr__(scenario, name, fields.get(name))
     object.__setattr__(scenario, "degree", degree)
     object.__setattr__(scenario, "separation", separation)
@@ -275,6 +291,7 @@ def _normalise(s: Scenario) -> dict[str, Array]:
             raise ValueError(
                 f"{name} must broadcast to the batch shape {batch}; got {out[name].shape}."
             ) from err
+    out.update(_normalised_zones(s, out, batch, d))
     try:
         out["centre"] = jnp.broadcast_to(out["centre"], (*batch, d))
     except ValueError as err:
@@ -282,6 +299,39 @@ def _normalise(s: Scenario) -> dict[str, Array]:
             f"centre must broadcast to {(*batch, d)}; got {out['centre'].shape}."
         ) from err
     return out
+
+
+def _normalised_zones(s: Scenario, out: dict, batch: tuple, d: int) -> dict:
+    """The zone fields broadcast to ``(*batch, Z, 3)`` and ``(*batch, Z)``."""
+    present = [name for name in _ZONE_FIELDS if getattr(s, name) is not None]
+    if not present:
+        return {}
+    if len(present) < len(_ZONE_FIELDS):
+        missing = sorted(set(_ZONE_FIELDS) - set(present))
+        raise ValueError(
+            f"zones need all of {list(_ZONE_FIELDS)}; {missing} missing (a sphere has NaN "
+            "floor and ceiling)."
+        )
+    if d != 3:
+        raise ValueError(f"zones need 3-D scenarios; these have d = {d}.")
+    centre = out["zone_centre"]
+    if centre.ndim < 2 or centre.shape[-1] != 3:
+        raise ValueError(f"zone_centre must have shape (..., Z, 3); got {centre.shape}.")
+    zones = centre.shape[-2]
+    result = {}
+    for name, shape in (
+        ("zone_centre", (*batch, zones, 3)),
+        ("zone_radius", (*batch, zones)),
+        ("zone_floor", (*batch, zones)),
+        ("zone_ceiling", (*batch, zones)),
+    ):
+        try:
+            result[name] = jnp.broadcast_to(out[name], shape)
+        except ValueError as err:
+            raise ValueError(
+                f"{name} must broadcast to {shape} (batch, Z zones); got {out[name].shape}."
+            ) from err
+    return result
 
 
 def _separation_kind(value) -> str:
@@ -360,4 +410,16 @@ def concatenate(batches) -> Scenario:
                 for b in batches
             ]
         )
+    zones = max(b.num_zones for b in batches)
+    if zones:  # padded to the most zones with NaN (no zone)
+        for name in _ZONE_FIELDS:
+            parts = []
+            for b in batches:
+                value = getattr(b, name)
+                shape = (len(b), zones, 3) if name == "zone_centre" else (len(b), zones)
+                padded = np.full(shape, np.nan)
+                if value is not None:
+                    padded[:, : b.num_zones] = np.asarray(value)
+                parts.append(padded)
+            fields[name] = np.concatenate(parts)
     return Scenario(**fields, degree=first.degree, separation=first.separation)

@@ -45,7 +45,11 @@ def validate(s: Scenario) -> None:
             an airframe limit outside its range (``max_climb_angle`` in ``(0, pi/2)``
             rad, ``max_turn_rate > 0`` rad/s, ``max_load_factor > 1``; NaN is no
             limit). A boundary velocity steeper than the climb limit is not an error
-            but a proven infeasibility ([`jaxbez.feasibility`][]).
+            but a proven infeasibility ([`jaxbez.feasibility`][]). Zones: a radius
+            that is not NaN (padding) or finite and ``> 0``, a centre that is not
+            finite, a floor and ceiling that are neither both NaN (a sphere) nor
+            ``floor < ceiling``, a zone that does not reach into the airspace. A
+            start or final point inside a zone is a proven infeasibility too.
     """
     batch = tuple(s.duration.shape)
     values = {name: np.asarray(getattr(s, name)) for name in _DATA_FIELDS}
@@ -85,6 +89,8 @@ def validate(s: Scenario) -> None:
                 f"{name} speed must lie in [min_speed, max_speed]; {_where(bad, batch)} "
                 f"flies at {speed[bad][0]:.6g} m/s."
             )
+    if s.num_zones:
+        _check_zones(s, batch)
     _check_precision(values, s.degree, batch)
     fixed = np.asarray(fixed_control_points(s))  # (..., m, 4, d)
     distance = np.linalg.norm(fixed - values["centre"][..., None, None, :], axis=-1)
@@ -132,7 +138,44 @@ def is_valid(s: Scenario) -> Array:
         value = getattr(s, name)
         low, high = _LIMIT_RANGES[name]
         ok &= jnp.isnan(value) | ((value > low) & (value < high))
+    if s.num_zones:
+        for holds in _zone_conditions(s, jnp).values():
+            ok &= jnp.all(holds, axis=-1)
     return ok
+
+
+def _zone_conditions(s: Scenario, xp) -> dict[str, Array]:
+    """Each zone condition of `validate`, ``(..., Z)`` bool (True: holds), in ``xp``."""
+    centre, radius = xp.asarray(s.zone_centre), xp.asarray(s.zone_radius)
+    floor, ceiling = xp.asarray(s.zone_floor), xp.asarray(s.zone_ceiling)
+    real = ~xp.isnan(radius)
+    sphere = xp.isnan(floor) & xp.isnan(ceiling)
+    space, big = xp.asarray(s.centre)[..., None, :], xp.asarray(s.radius)[..., None]
+    gap = centre - space
+    horizontal = xp.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2)
+    reach_sphere = xp.sqrt(horizontal**2 + gap[..., 2] ** 2) < big + radius
+    reach_cylinder = (
+        (horizontal < big + radius)
+        & (floor < space[..., 2] + big)
+        & (ceiling > space[..., 2] - big)
+    )
+    with np.errstate(invalid="ignore"):
+        return {
+            "zone_radius must be NaN (no zone) or finite and > 0": ~real
+            | (xp.isfinite(radius) & (radius > 0)),
+            "zone_centre must be finite": ~real | xp.all(xp.isfinite(centre), axis=-1),
+            "zone_floor and zone_ceiling must be both NaN (a sphere) or floor < ceiling "
+            "(-inf, +inf: none)": ~real | sphere | (floor < ceiling),
+            "the zone must reach into the airspace": ~real
+            | xp.where(sphere, reach_sphere, reach_cylinder),
+        }
+
+
+def _check_zones(s: Scenario, batch: tuple[int, ...]) -> None:
+    for rule, holds in _zone_conditions(s, np).items():
+        if not holds.all():
+            where = _where(~holds, batch).replace("vehicle", "zone")
+            raise ValueError(f"{rule}; {where} breaks it.")
 
 
 def _check_precision(values: dict, degree: int, batch: tuple[int, ...]) -> None:

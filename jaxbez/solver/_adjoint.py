@@ -91,7 +91,8 @@ def _checked(scenarios: Scenario, solution: Solution, config: SolverConfig | Non
     check_batch(scenarios)
     total, m, n = scenarios.batch_shape[0], scenarios.num_vehicles, scenarios.degree
     pairs, trackers = m * (m - 1) // 2, cfg.separation_trackers
-    rows = m * sum(kinematic_sizes(n, cfg, scenarios.limits)) + pairs * trackers
+    kinematic = kinematic_sizes(n, cfg, scenarios.limits, scenarios.num_zones)
+    rows = m * sum(kinematic) + pairs * trackers
     expected = {
         "free": (total, m, n - 3, scenarios.start.shape[-1]),
         "multipliers": (total, rows),

@@ -53,6 +53,7 @@ def certify_one(free: Array, scenario: Scenario, bound_depth: int, tol) -> tuple
                 blocks.accel,
                 blocks.airspace,
                 *(blocks.climb, blocks.turn_rate, blocks.load_factor),  # 0 rows without limits
+                blocks.zones,  # 0 rows without zones
             ]
         )
     )

@@ -32,7 +32,7 @@ from jaxbez import bezier, distance, problem
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver._kinematic import airframe_model, kinematic_model, kinematic_sizes
+from jaxbez.solver._kinematic import extra_models, kinematic_model, kinematic_sizes
 from jaxbez.solver._scaling import Scaling
 
 if TYPE_CHECKING:
@@ -77,9 +77,11 @@ def kinematic_curvature(
     )  # (v, n-3, n-3)
     eye = jnp.eye(dim, dtype=form.dtype)
     blocks = form[:, :, None, :, None] * eye[None, None, :, None, :]
-    if scenario.limits:  # the airframe rows follow the first four blocks
-        airframe = airframe_model(scenario, config)
-        blocks = blocks + airframe.curvature(weights[:, sum(sizes) :], free)
+    start = sum(sizes)  # the airframe rows and the zones' follow the first four blocks
+    for extra in extra_models(scenario, config):
+        stop = start + extra.constant.shape[-1]
+        blocks = blocks + extra.curvature(weights[:, start:stop], free)
+        start = stop
     blocks = scaling.length**2 * blocks
     local = (n - 3) * dim
     return blocks.reshape(num_vehicles, local, local)

@@ -34,12 +34,13 @@ SCREEN_TIMES = 33
 
 
 def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
-    """``(B,)`` bool: proven infeasible by the clearance bound, or by a boundary velocity
-    steeper than the climb limit (`jaxbez.feasibility.end_climb_margin`), with
-    ``config.screen``."""
+    """``(B,)`` bool: proven infeasible by the clearance bound, by a boundary velocity
+    steeper than the climb limit (`jaxbez.feasibility.end_climb_margin`) or by an end
+    point inside a zone (`jaxbez.feasibility.zone_end_margin`), with ``config.screen``."""
     if not config.screen:
         return np.zeros(scenarios.batch_shape, bool)
     steep = feasibility.end_climb_margin(scenarios) < 0.0  # NaN data: False, then invalid
+    steep |= feasibility.zone_end_margin(scenarios) < 0.0
     if scenarios.num_vehicles < 2:
         return steep
     bound = feasibility.clearance_bound(scenarios, num_times=SCREEN_TIMES).bound
@@ -314,7 +315,12 @@ def _assemble(scenarios: Scenario, config: SolverConfig, lane, free, checked) ->
     )
     num_rows = multipliers.shape[1]
     order = _tracked.solution_order(
-        scenarios.num_vehicles, scenarios.degree, config, num_rows, scenarios.limits
+        scenarios.num_vehicles,
+        scenarios.degree,
+        config,
+        num_rows,
+        scenarios.limits,
+        scenarios.num_zones,
     )
     multipliers = multipliers[:, order] * cost_unit[:, None]
     return Solution(

@@ -12,14 +12,16 @@ order.
 
 The airframe rows are quadratic in the control points too, but not the same form in
 every coordinate: they are linear in the `Moments` of each vehicle's points (one
-Gram matrix per axis, the ``x``-``y`` cross products, the heights), through the
+Gram matrix per axis, the ``x``-``y`` cross products, the points), through the
 forms of [`jaxbez.bezier.derivative_forms`][] (``s`` derivatives):
 
 * climb: ``(cos^2 g z'^2 - sin^2 g h'^2) / (T f_max)^2`` with ``h'^2 = x'^2 + y'^2``;
 * turn rate: ``(+-(x' y'' - y' x'') / (w T) - h'^2) / (T f_max)^2``;
 * load factor: ``(|P''|^2 / T^4 + 2 g z'' / T^2) / (n_max g)^2 + 1 / n_max^2 - 1``.
 
-A scenario whose limit is NaN gets rows ``-1`` (weights 0).
+A scenario whose limit is NaN gets rows ``-1`` (weights 0). The no-fly zones' rows
+(`ZoneModel`) follow, ``1 - |P - c|^2 / r^2`` per zone and coefficient, in the same
+moments. `extra_models` gives the models a scenario has, in row order.
 """
 
 from __future__ import annotations
@@ -61,24 +63,38 @@ def kinematic_forms(n: int, config: SolverConfig) -> tuple[np.ndarray, np.ndarra
     return speed, accel
 
 
-def kinematic_sizes(n: int, config: SolverConfig, limits: tuple[str, ...] = ()) -> list[int]:
-    """Rows per vehicle of the blocks speed_min, speed_max, accel, airspace and of the
-    airframe ``limits`` present (`Scenario.limits`: climb, turn_rate, load_factor)."""
+def kinematic_sizes(
+    n: int, config: SolverConfig, limits: tuple[str, ...] = (), num_zones: int = 0
+) -> list[int]:
+    """Rows per vehicle of the blocks speed_min, speed_max, accel, airspace, of the
+    airframe ``limits`` present (`Scenario.limits`: climb, turn_rate, load_factor) and
+    of the zones (``num_zones`` groups of ``2**bound_depth (2n+1)`` or ``num_samples``)."""
     speed, accel = kinematic_forms(n, config)
     extra = dict(max_climb_angle=len(speed), max_turn_rate=2 * len(speed))
     extra["max_load_factor"] = len(accel)
-    return [len(speed), len(speed), len(accel), n - 3, *(extra[name] for name in limits)]
+    sizes = [len(speed), len(speed), len(accel), n - 3, *(extra[name] for name in limits)]
+    if num_zones:
+        per_zone = (
+            config.num_samples if config.mode == "sampled" else 2**config.bound_depth * (2 * n + 1)
+        )
+        sizes.append(num_zones * per_zone)
+    return sizes
 
 
 def kinematic_order(
-    num_vehicles: int, n: int, config: SolverConfig, limits: tuple[str, ...] = ()
+    num_vehicles: int,
+    n: int,
+    config: SolverConfig,
+    limits: tuple[str, ...] = (),
+    num_zones: int = 0,
 ) -> np.ndarray:
     """``order[k]``: the tracked (vehicle-major) row of block-order kinematic row ``k``.
 
     Block order is [`jaxbez.problem.Constraints.flat`][]'s: speed_min, speed_max,
-    accel, airspace, then the airframe blocks of ``limits``, each vehicle-major.
+    accel, airspace, then the airframe blocks of ``limits`` and the zones, each
+    vehicle-major.
     """
-    sizes = kinematic_sizes(n, config, limits)
+    sizes = kinematic_sizes(n, config, limits, num_zones)
     starts = np.cumsum([0, *sizes[:-1]])
     return np.concatenate(
         [
@@ -92,19 +108,20 @@ class Moments(NamedTuple):
     """What the airframe rows are linear in, per vehicle (or a step's coefficient of it).
 
     ``axes (..., m, d, n+1, n+1)``: ``P[:, a] P[:, a]^T`` per axis; ``cross (..., m,
-    n+1, n+1)``: ``P[:, x] P[:, y]^T``; ``height (..., m, n+1)``: ``P[:, z]``.
+    n+1, n+1)``: ``P[:, x] P[:, y]^T``; ``points (..., m, n+1, d)``: ``P`` (the rows'
+    linear terms).
     """
 
     axes: Array
     cross: Array
-    height: Array
+    points: Array
 
 
 def moments(ctrl: Array) -> Moments:
     """The `Moments` of control points ``(..., m, n+1, 3)``."""
     axes = jnp.einsum("...via,...vja->...vaij", ctrl, ctrl)
     cross = jnp.einsum("...vi,...vj->...vij", ctrl[..., 0], ctrl[..., 1])
-    return Moments(axes, cross, ctrl[..., 2])
+    return Moments(axes, cross, ctrl)
 
 
 class AirframeModel(NamedTuple):
@@ -152,7 +169,7 @@ class AirframeModel(NamedTuple):
                 blocks += [horizontal + cross, horizontal - cross]
             else:
                 accel = jnp.einsum("qij,...vaij->...vq", self.accel, m.axes)
-                lift = jnp.einsum("qi,...vi->...vq", self.lift, m.height)
+                lift = jnp.einsum("qi,...vi->...vq", self.lift, m.points[..., 2])
                 blocks.append(self.load_accel * accel + self.load_lift * lift)
         return jnp.concatenate(blocks, axis=-1)
 
@@ -268,6 +285,84 @@ def airframe_model(scenario: Scenario, config: SolverConfig) -> AirframeModel:
     )
 
 
+class ZoneModel(NamedTuple):
+    """The zones' rows of one scenario: ``linear(moments)`` plus a constant.
+
+    Row ``(k, q)`` is ``1 - sum_a w_ka (<F_q, G_a> - 2 c_ka <L_q, P_a> + c_ka^2)``, with
+    ``G_a`` the axis Gram matrix, ``F`` and ``L`` the forms of ``P_a^2`` and ``P_a``
+    raised to degree ``2n`` (`jaxbez.bezier.derivative_forms`), ``c_k`` the zone's centre
+    and ``w_ka`` its axis weights over ``r_k^2`` (0 for padding, whose rows are ``-1``).
+    """
+
+    square: np.ndarray  # (Q, n+1, n+1), symmetric
+    line: np.ndarray  # (Q, n+1)
+    centre: Array  # (Z, 3)
+    weights: Array  # (Z, 3)
+    constant: Array  # (Z Q,) per vehicle, the margin included
+
+    def linear(self, m: Moments) -> Array:
+        """`Moments` ``(..., m, ...)`` -> ``(..., m, Z Q)`` without the constant."""
+        square = jnp.einsum("qij,...vaij->...vaq", self.square, m.axes)  # (..., m, 3, Q)
+        line = jnp.einsum("qi,...via->...vaq", self.line, m.points)
+        rows = -jnp.einsum("ka,...vaq->...vkq", self.weights, square) + 2.0 * jnp.einsum(
+            "ka,...vaq->...vkq", self.weights * self.centre, line
+        )
+        return rows.reshape(*rows.shape[:-2], -1)
+
+    def jacobian(self, ctrl: Array, free: slice) -> Array:
+        """``(m, Z Q, F, d)``: the rows' derivatives in the free points (m)."""
+        square = jnp.einsum("qfj,vja->vqfa", self.square[:, free], ctrl)  # (m, Q, F, 3)
+        jac = (
+            -2.0
+            * self.weights[None, :, None, None, :]
+            * (
+                square[:, None]
+                - self.centre[None, :, None, None, :] * self.line[:, free][None, None, :, :, None]
+            )
+        )  # (m, Z, Q, F, 3)
+        return jac.reshape(ctrl.shape[0], -1, *jac.shape[-2:])
+
+    def curvature(self, weights: Array, free: slice) -> Array:
+        """``(m, F, d, F, d)``: ``sum_r w_r d^2 g_r / dP^2`` per vehicle, ``weights (m, Z Q)``."""
+        zones = self.weights.shape[0]
+        w = weights.reshape(weights.shape[0], zones, -1)  # (m, Z, Q)
+        form = -2.0 * jnp.einsum("vkq,ka,qij->vaij", w, self.weights, self.square[:, free, free])
+        eye = jnp.eye(3, dtype=weights.dtype)
+        return jnp.einsum("vaij,ab->viajb", form, eye)
+
+
+def zone_model(scenario: Scenario, config: SolverConfig) -> ZoneModel:
+    """The `ZoneModel` of ``scenario``'s zones (``scenario.num_zones > 0``)."""
+    n = scenario.degree
+    if config.mode == "certified":
+        kwargs = dict(depth=config.bound_depth, num_samples=None)
+    else:
+        kwargs = dict(depth=None, num_samples=config.num_samples)
+    square = bezier.derivative_forms(n, (0, 0), 2 * n, **kwargs)
+    line = bezier.derivative_forms(n, (0,), 2 * n, **kwargs)
+    centre, radius, axes, real = problem.zone_geometry(scenario)
+    weights = jnp.where(real[:, None], axes / radius[:, None] ** 2, 0.0)
+    constant = jnp.where(real, 1.0 - jnp.sum(weights * centre**2, -1), -1.0)
+    constant = jnp.repeat(constant, len(square)) + config.constraint_margin
+    return ZoneModel(
+        square=0.5 * (square + np.swapaxes(square, 1, 2)),
+        line=line,
+        centre=centre,
+        weights=weights,
+        constant=constant,
+    )
+
+
+def extra_models(scenario: Scenario, config: SolverConfig) -> list:
+    """The `AirframeModel` and `ZoneModel` of ``scenario``, those it has, in row order."""
+    models = []
+    if scenario.limits:
+        models.append(airframe_model(scenario, config))
+    if scenario.num_zones:
+        models.append(zone_model(scenario, config))
+    return models
+
+
 class KinematicModel(NamedTuple):
     """Rows ``= linear(Gram matrix of the control points, |offset|^2) + constant``."""
 
@@ -331,10 +426,11 @@ def kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig
     gram = jnp.einsum("vid,vjd->vij", ctrl, ctrl)
     offset = x - scenario.centre
     values = model.linear(gram, jnp.sum(offset**2, -1)) + model.constant
-    airframe = airframe_model(scenario, config) if scenario.limits else None
-    if airframe is not None:
+    extras = extra_models(scenario, config)
+    if extras:
+        now = moments(ctrl)
         values = jnp.concatenate(
-            [values, airframe.linear(moments(ctrl)) + airframe.constant], axis=-1
+            [values, *(extra.linear(now) + extra.constant for extra in extras)], axis=-1
         )
     if not with_jacobian:
         return values.reshape(-1), None
@@ -349,7 +445,6 @@ def kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverConfig
     eye = jnp.eye(num_free, dtype=x.dtype)
     d_air = (2.0 * scale / model.radius2) * eye[None, :, :, None] * offset[:, None, :, :]
     blocks = [model.min_weight * d_speed, model.max_weight * d_speed, d_accel, d_air]
-    if airframe is not None:
-        blocks.append(scale * airframe.jacobian(ctrl, inner))
+    blocks += [scale * extra.jacobian(ctrl, inner) for extra in extras]
     jac = jnp.concatenate(blocks, axis=1).reshape(num_vehicles, values.shape[-1], num_free * dim)
     return values.reshape(-1), jac

@@ -80,7 +80,12 @@ def solution_rows(
         trackers, _ = _followed(free, scenario, trackers)
     values = _tracked.tracked_rows(free.reshape(-1), _metres(free), scenario, trackers, config)
     order = _tracked.solution_order(
-        scenario.num_vehicles, scenario.degree, config, values.shape[0], scenario.limits
+        scenario.num_vehicles,
+        scenario.degree,
+        config,
+        values.shape[0],
+        scenario.limits,
+        scenario.num_zones,
     )
     return values[order]
 
@@ -116,7 +121,12 @@ def lagrangian_hessian(
         lambda v: problem.objective(v.reshape(free.shape), scenario, config.objective)
     )(x)
     order = _tracked.solution_order(
-        scenario.num_vehicles, scenario.degree, config, multipliers.shape[0], scenario.limits
+        scenario.num_vehicles,
+        scenario.degree,
+        config,
+        multipliers.shape[0],
+        scenario.limits,
+        scenario.num_zones,
     )
     weights = jnp.zeros_like(multipliers).at[order].set(multipliers)  # the solver's row order
     return hess_cost + row_curvature(x, _metres(free), scenario, trackers, weights, config)

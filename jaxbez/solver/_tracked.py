@@ -35,7 +35,7 @@ from jaxbez.scenarios import Scenario
 from jaxbez.solver import rows
 from jaxbez.solver._kinematic import (
     Moments,
-    airframe_model,
+    extra_models,
     kinematic_model,
     kinematic_order,
     kinematic_rows,
@@ -185,15 +185,20 @@ def update_trackers(
 
 
 def solution_order(
-    num_vehicles: int, n: int, config: SolverConfig, num_rows: int, limits: tuple[str, ...] = ()
+    num_vehicles: int,
+    n: int,
+    config: SolverConfig,
+    num_rows: int,
+    limits: tuple[str, ...] = (),
+    num_zones: int = 0,
 ) -> np.ndarray:
     """``order[k]``: the tracked row of `Solution.multipliers`' row ``k``.
 
     The solution lists the kinematic rows in block order
-    (`kinematic_order`, with the airframe ``limits``) and the ``num_rows - m R``
+    (`kinematic_order`, with the airframe ``limits`` and zones) and the ``num_rows - m R``
     separation rows as they are.
     """
-    kinematic = kinematic_order(num_vehicles, n, config, limits)
+    kinematic = kinematic_order(num_vehicles, n, config, limits, num_zones)
     return np.concatenate([kinematic, np.arange(len(kinematic), num_rows)])
 
 
@@ -229,7 +234,7 @@ def _moments_between(ctrl: Array, step: Array) -> Moments:
     cross = jnp.einsum("vi,vj->vij", ctrl[..., 0], step[..., 1]) + jnp.einsum(
         "vi,vj->vij", step[..., 0], ctrl[..., 1]
     )
-    return Moments(axes + jnp.swapaxes(axes, -1, -2), cross, step[..., 2])
+    return Moments(axes + jnp.swapaxes(axes, -1, -2), cross, step)
 
 
 def tracked_rows_along(
@@ -267,13 +272,15 @@ def tracked_rows_along(
         [jnp.sum(offset**2, -1), 2.0 * jnp.sum(offset * step, -1), jnp.sum(step**2, -1)]
     )
     c0, c1, c2 = model.linear(grams, offset2)
-    if scenario.limits:
-        airframe = airframe_model(scenario, config)
+    extras = extra_models(scenario, config)
+    if extras:
         now, along = moments(ctrl), _moments_between(ctrl, dctrl)
-        c0 = jnp.concatenate([c0 + model.constant, airframe.linear(now) + airframe.constant], -1)
-        c1 = jnp.concatenate([c1, airframe.linear(along)], -1)
-        curved = moments(dctrl)._replace(height=jnp.zeros_like(dctrl[..., 2]))  # t^2: no height
-        c2 = jnp.concatenate([c2, airframe.linear(curved)], -1)
+        curved = moments(dctrl)._replace(points=jnp.zeros_like(dctrl))  # t^2: no linear term
+        c0 = jnp.concatenate(
+            [c0 + model.constant, *(e.linear(now) + e.constant for e in extras)], -1
+        )
+        c1 = jnp.concatenate([c1, *(e.linear(along) for e in extras)], -1)
+        c2 = jnp.concatenate([c2, *(e.linear(curved) for e in extras)], -1)
         c0, c1, c2 = c0.reshape(-1), c1.reshape(-1), c2.reshape(-1)
     else:
         c0, c1, c2 = (c.reshape(-1) for c in (c0, c1, c2))

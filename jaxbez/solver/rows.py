@@ -88,7 +88,7 @@ def cold_kinematic_rows(z, scaling: Scaling, scenario: Scenario, config: SolverC
         include_separation=False,
     )
     rows = [blocks.speed_min, blocks.speed_max, blocks.accel, blocks.airspace]
-    rows += [blocks.climb, blocks.turn_rate, blocks.load_factor]  # 0 rows without limits
+    rows += [blocks.climb, blocks.turn_rate, blocks.load_factor, blocks.zones]  # 0 rows if none
     return jnp.concatenate(rows) + config.constraint_margin
 
 
