@@ -6,10 +6,10 @@ same scenarios ``generate(seed, runs, "paper", <limit>=value)`` solved by ``jaxb
 `jaxbez.verify.verify`. Reported per limit: certified successes, proven infeasible
 (a boundary velocity steeper than the climb limit, or the clearance screen), verifier
 rejections of successes (must be 0), the median energy over the unlimited solve's on the
-scenarios both solve, and the share of successes where the limit binds (its verified
-margin below ``--active``). With ``--reference N``, IPOPT (`jaxbez.reference`) on the first
-``N`` scenarios of each limit: its verified successes, and those that jaxbez missed (a
-solver failure rather than an infeasible scenario).
+scenarios both solve, and the share of successes where the limit binds (a multiplier of
+its rows above ``--active`` times the scenario's largest). With ``--reference N``, IPOPT
+(`jaxbez.reference`) on the first ``N`` scenarios of each limit: its verified successes,
+and those that jaxbez missed (a solver failure rather than an infeasible scenario).
 
 Usage:
     python experiments/airframe_limits.py [--runs 252] [--seed 0] [--reference 0]
@@ -40,7 +40,7 @@ def run_limit(jaxbez, base, plain, name, value, config, active, reference):
     check = jaxbez.verify.verify(scenarios, solution.ctrl)
     success = np.asarray(solution.success)
     passed = np.asarray(check.passed)
-    margin = np.asarray(getattr(check, GRID[name][1]))
+    binds = binding(jaxbez, scenarios, solution, active)[GRID[name][1]]
     common = success & np.asarray(plain.success)
     ratio = np.asarray(solution.energy)[common] / np.asarray(plain.energy)[common]
     row = dict(
@@ -52,7 +52,7 @@ def run_limit(jaxbez, base, plain, name, value, config, active, reference):
         rejected=int((success & ~passed).sum()),
         energy_ratio_median=float(np.median(ratio)) if ratio.size else float("nan"),
         energy_ratio_p90=float(np.percentile(ratio, 90)) if ratio.size else float("nan"),
-        binding=float(np.mean(margin[success] < active)) if success.any() else float("nan"),
+        binding=float(np.mean(binds[success])) if success.any() else float("nan"),
         seconds=seconds,
     )
     if reference:
@@ -69,6 +69,23 @@ def run_limit(jaxbez, base, plain, name, value, config, active, reference):
             jaxbez_only=int((~found & success[:reference]).sum()),
         )
     return row
+
+
+def binding(jaxbez, scenarios, solution, active):
+    """``{block: (B,) bool}``: a multiplier of the block's rows above ``active`` times the
+    scenario's largest (`Solution.multipliers` are in `problem.Constraints.flat` order,
+    the separation rows last)."""
+    free = np.asarray(solution.free)
+    slices = jaxbez.problem.constraints(free[:1], scenarios[:1]).slices()
+    multipliers = np.nan_to_num(np.asarray(solution.multipliers))
+    top = np.max(np.abs(multipliers), axis=-1, initial=0.0)
+    out = {}
+    for name, where in slices.items():
+        if name == "separation":
+            where = slice(where.start, None)  # every tracker's row
+        block = multipliers[:, where]
+        out[name] = np.max(block, axis=-1, initial=0.0) > active * np.maximum(top, 1e-300)
+    return out
 
 
 def figure(rows, path):
@@ -109,13 +126,14 @@ def main():
     parser.add_argument("--runs", type=int, default=252)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--reference", type=int, default=0)
-    parser.add_argument("--active", type=float, default=1e-3)
+    parser.add_argument("--active", type=float, default=1e-6)
     parser.add_argument("--config", default="{}")
     parser.add_argument("--json")
     parser.add_argument("--figure")
     args = parser.parse_args()
 
     import jaxbez
+    import jaxbez.reference  # a subpackage that jaxbez does not import
 
     config = jaxbez.SolverConfig(**ast.literal_eval(args.config))
     base = jaxbez.scenarios.generate(args.seed, args.runs, "paper")

@@ -31,6 +31,7 @@ __all__ = [
     "Distribution",
     "agreement",
     "distribution",
+    "ends_infeasible",
     "failure_causes",
     "objective_differences",
     "wilson_interval",
@@ -127,6 +128,7 @@ def objective_differences(cost, reference, common) -> np.ndarray:
 CAUSES = (
     "infeasible-clearance",
     "infeasible-kinematics",
+    "infeasible-ends",
     "solver",
     "nearly-infeasible",
     "unexplained",
@@ -143,6 +145,7 @@ def failure_causes(
     min_separation,
     kinematic,
     found_elsewhere,
+    ends=None,
     near_band: float = 0.25,
 ) -> np.ndarray:
     """A cause for every failed scenario of one solver.
@@ -153,6 +156,9 @@ def failure_causes(
       (proof);
     * ``infeasible-kinematics``: [`kinematic_bound`][jaxbez.feasibility.kinematic_bound] ``> 1``
       (proof);
+    * ``infeasible-ends``: ``ends``, a start or final point inside a no-fly zone or a
+      boundary velocity steeper than the climb limit (proof;
+      [`ends_infeasible`][jaxbez.analysis.ends_infeasible]);
     * ``solver``: another solver or a restart found verified paths;
     * ``nearly-infeasible``: clearance bound below ``(1 + near_band) E_min``;
     * ``unexplained``: none of these.
@@ -168,6 +174,8 @@ def failure_causes(
         kinematic: ``(B,)`` [`kinematic_bound`][jaxbez.feasibility.kinematic_bound].
         found_elsewhere: ``(B,)`` bool, any other solver or restart succeeded
             (verified).
+        ends: ``(B,)`` bool [`ends_infeasible`][jaxbez.analysis.ends_infeasible], or ``None``
+            (no scenario proven so).
         near_band: relative band above ``E_min`` that counts as nearly infeasible.
 
     Returns:
@@ -179,14 +187,27 @@ def failure_causes(
     e_min = np.broadcast_to(np.asarray(min_separation, float), success.shape)
     if not (clearance.shape == kinematic.shape == found.shape == success.shape):
         raise ValueError("success, clearance, kinematic and found_elsewhere must share (B,).")
-    proven = [clearance < e_min, kinematic > 1.0 + KINEMATIC_SLACK]
+    ends = np.zeros(success.shape, bool) if ends is None else np.asarray(ends, bool)
+    if ends.shape != success.shape:
+        raise ValueError(f"ends must have shape {success.shape}; got {ends.shape}.")
+    proven = [clearance < e_min, kinematic > 1.0 + KINEMATIC_SLACK, ends]
     tests = [*proven, found, clearance < (1.0 + near_band) * e_min]
     causes = np.full(success.shape, "unexplained", dtype=object)
-    for name, holds in reversed(list(zip(CAUSES[:4], tests, strict=True))):
+    for name, holds in reversed(list(zip(CAUSES[:5], tests, strict=True))):
         causes = np.where(holds, name, causes)
     causes = np.where(success, "", causes)
-    contradiction = (proven[0] | proven[1]) & (success | found)
+    contradiction = (proven[0] | proven[1] | proven[2]) & (success | found)
     return np.where(contradiction, "contradiction", causes).astype(str)
+
+
+def ends_infeasible(scenarios) -> np.ndarray:
+    """``(B,)`` bool: proven infeasible at its ends (a start or final point inside a zone,
+    [`zone_end_margin`][jaxbez.feasibility.zone_end_margin] ``< 0``, or a boundary velocity
+    steeper than the climb limit, [`end_climb_margin`][jaxbez.feasibility.end_climb_margin]
+    ``< 0``); all False for scenarios without zones and limits."""
+    return (feasibility.end_climb_margin(scenarios) < 0) | (
+        feasibility.zone_end_margin(scenarios) < 0
+    )
 
 
 class Distribution(NamedTuple):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
+from jaxbez import analysis, scenarios
 from jaxbez.analysis import (
     CAUSES,
     agreement,
@@ -99,3 +100,27 @@ def test_the_proofs_former_names_here_are_deprecated_aliases():
         assert analysis.clearance_bound is feasibility.clearance_bound
     with pytest.raises(AttributeError):
         analysis.no_such_name  # noqa: B018
+
+
+def test_an_end_proof_is_its_own_cause_and_never_a_success():
+    success = np.array([False, False, True, False])
+    ends = np.array([True, False, True, False])
+    causes = failure_causes(
+        success,
+        clearance=np.full(4, 500.0),
+        min_separation=60.0,
+        kinematic=np.zeros(4),
+        found_elsewhere=np.array([False, True, False, False]),
+        ends=ends,
+    )
+    # Proven at the ends; found elsewhere; a contradiction (solved, yet proven); unexplained.
+    assert list(causes) == ["infeasible-ends", "solver", "contradiction", "unexplained"]
+    scen = scenarios.generate(0, 3, "paper")
+    assert not analysis.ends_infeasible(scen).any()
+    inside = scen.replace(
+        zone_centre=np.asarray(scen.start)[:, :1],  # a sphere on each first start point
+        zone_radius=np.full((3, 1), 50.0),
+        zone_floor=np.full((3, 1), np.nan),
+        zone_ceiling=np.full((3, 1), np.nan),
+    )
+    assert analysis.ends_infeasible(inside).all()

@@ -41,10 +41,13 @@ def problem_at(scen, config, slots=2):
     return x0, quadratics, ipopt_problem.geometry(x0, scen, config), rows, cost
 
 
-@pytest.mark.parametrize("separation", ["spatial", "temporal"])
+@pytest.mark.parametrize("separation", ["spatial", "temporal", "zones"])
 def test_the_casadi_problem_is_the_jax_problem(paper, rng, separation):
     config = SolverConfig()
-    scen = paper[1].replace(separation=separation)
+    if separation == "zones":  # the zones preset: its zones' rows and the airframe limits'
+        scen = scenarios.generate(0, 4, "zones")[1]
+    else:
+        scen = paper[1].replace(separation=separation)
     x0, quadratics, shape, rows, cost = problem_at(scen, config)
     z = 0.3 * rng.standard_normal(x0.size)
     scale = solver_rows.scaling(x0, scen, config)
@@ -55,9 +58,15 @@ def test_the_casadi_problem_is_the_jax_problem(paper, rng, separation):
     p = ipopt_problem.parameters(quadratics, shape, anchors, config.constraint_margin)
     values = np.asarray(rows(z, p)).reshape(-1)
     kinematic = np.asarray(solver_rows.cold_kinematic_rows(z, scale, scen, config))
-    order = np.argsort(solver_rows.kinematic_order(scen.num_vehicles, scen.degree, config))
+    order = np.argsort(
+        solver_rows.kinematic_order(
+            scen.num_vehicles, scen.degree, config, scen.limits, scen.num_zones
+        )
+    )
     # The quadratics are exact: the rows at a point far from z = 0 agree to round-off.
-    np.testing.assert_allclose(values[: len(kinematic)], kinematic[order], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        values[: len(kinematic)], kinematic[order], rtol=1e-12, atol=1e-10
+    )
     jax_cost = float(solver_rows.cost(z, scale, scen, config))
     np.testing.assert_allclose(float(cost(z, p)), jax_cost, rtol=1e-12)
     dist, _, _ = map(np.asarray, solver_rows.cold_separation(z, scale, scen, config))

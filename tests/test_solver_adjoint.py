@@ -318,3 +318,37 @@ def test_the_optimum_is_differentiable_in_an_airframe_limit():
     central = (np.asarray(up.cost) - np.asarray(down.cost)) / (2 * h)
     assert np.all(grad < 0)  # a looser limit lowers the energy: it binds
     np.testing.assert_allclose(grad, central, rtol=1e-3)
+
+
+def test_the_optimum_is_differentiable_in_a_zones_radius_and_centre():
+    # A tower on the first vehicle's straight line: the path bends around it, and a
+    # larger or moved tower changes the optimal energy (adjoint against central
+    # differences of tight re-solves).
+    scen = scenarios.generate(0, 16, "paper")[3:6]
+    middle = (np.asarray(scen.start) + np.asarray(scen.final))[:, 0] / 2
+    radius = np.full((3, 1), 300.0)
+    zoned = scen.replace(
+        zone_centre=middle[:, None, :],
+        zone_radius=radius,
+        zone_floor=np.full((3, 1), -np.inf),
+        zone_ceiling=np.full((3, 1), np.inf),
+    )
+    solution = jaxbez.solve(zoned, config=TIGHT)
+    assert np.all(np.asarray(solution.status) == Status.CONVERGED)
+    grad = jaxbez.sensitivity(zoned, solution, config=TIGHT)
+    h = 1e-2  # m
+    up, down = (
+        jaxbez.solve(zoned.replace(zone_radius=radius + sign * h), config=TIGHT)
+        for sign in (1.0, -1.0)
+    )
+    central = (np.asarray(up.cost) - np.asarray(down.cost)) / (2 * h)
+    assert np.all(np.asarray(grad.zone_radius)[:, 0] > 0)  # a larger zone costs energy
+    np.testing.assert_allclose(np.asarray(grad.zone_radius)[:, 0], central, rtol=1e-3)
+    shift = np.zeros((3, 1, 3))
+    shift[..., 1] = h
+    up, down = (
+        jaxbez.solve(zoned.replace(zone_centre=middle[:, None, :] + sign * shift), config=TIGHT)
+        for sign in (1.0, -1.0)
+    )
+    central = (np.asarray(up.cost) - np.asarray(down.cost)) / (2 * h)
+    np.testing.assert_allclose(np.asarray(grad.zone_centre)[:, 0, 1], central, rtol=1e-3, atol=1e-3)

@@ -158,6 +158,7 @@ def run_paper(config: PaperConfig | None = None) -> PaperResult:
             min_separation=e_min,
             kinematic=kinematic,
             found_elsewhere=found,
+            ends=analysis.ends_infeasible(scen),
         )
     wall = time.perf_counter() - begin
     return PaperResult(
