@@ -271,9 +271,10 @@ def tracked_rows_along(
     offset2 = jnp.stack(
         [jnp.sum(offset**2, -1), 2.0 * jnp.sum(offset * step, -1), jnp.sum(step**2, -1)]
     )
-    c0, c1, c2 = model.linear(grams, offset2)
+    linear = model.linear(grams, offset2)  # (3, m, R): the coefficients of 1, t, t^2
     extras = extra_models(scenario, config)
     if extras:
+        c0, c1, c2 = linear
         now, along = moments(ctrl), _moments_between(ctrl, dctrl)
         curved = moments(dctrl)._replace(points=jnp.zeros_like(dctrl))  # t^2: no linear term
         c0 = jnp.concatenate(
@@ -283,7 +284,7 @@ def tracked_rows_along(
         c2 = jnp.concatenate([c2, *(e.linear(curved) for e in extras)], -1)
         c0, c1, c2 = c0.reshape(-1), c1.reshape(-1), c2.reshape(-1)
     else:
-        c0, c1, c2 = (c.reshape(-1) for c in (c0, c1, c2))
+        c0, c1, c2 = linear.reshape(3, -1)
         c0 = c0 + np.tile(model.constant, scenario.num_vehicles)
     kin = c0 + rates[:, None] * (c1 + rates[:, None] * c2)  # (T, m R)
     if scenario.num_vehicles < 2:
