@@ -64,9 +64,7 @@ def test_the_casadi_problem_is_the_jax_problem(paper, rng, separation):
         )
     )
     # The quadratics are exact: the rows at a point far from z = 0 agree to round-off.
-    np.testing.assert_allclose(
-        values[: len(kinematic)], kinematic[order], rtol=1e-12, atol=1e-10
-    )
+    np.testing.assert_allclose(values[: len(kinematic)], kinematic[order], rtol=1e-12, atol=1e-10)
     jax_cost = float(solver_rows.cost(z, scale, scen, config))
     np.testing.assert_allclose(float(cost(z, p)), jax_cost, rtol=1e-12)
     dist, _, _ = map(np.asarray, solver_rows.cold_separation(z, scale, scen, config))
