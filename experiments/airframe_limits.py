@@ -40,7 +40,7 @@ def run_limit(jaxbez, base, plain, name, value, config, active, reference):
     check = jaxbez.verify.verify(scenarios, solution.ctrl)
     success = np.asarray(solution.success)
     passed = np.asarray(check.passed)
-    binds = binding(jaxbez, scenarios, solution, active)[GRID[name][1]]
+    binds = jaxbez.analysis.binding_blocks(scenarios, solution, active=active)[GRID[name][1]]
     common = success & np.asarray(plain.success)
     ratio = np.asarray(solution.energy)[common] / np.asarray(plain.energy)[common]
     row = dict(
@@ -69,23 +69,6 @@ def run_limit(jaxbez, base, plain, name, value, config, active, reference):
             jaxbez_only=int((~found & success[:reference]).sum()),
         )
     return row
-
-
-def binding(jaxbez, scenarios, solution, active):
-    """``{block: (B,) bool}``: a multiplier of the block's rows above ``active`` times the
-    scenario's largest (`Solution.multipliers` are in `problem.Constraints.flat` order,
-    the separation rows last)."""
-    free = np.asarray(solution.free)
-    slices = jaxbez.problem.constraints(free[:1], scenarios[:1]).slices()
-    multipliers = np.nan_to_num(np.asarray(solution.multipliers))
-    top = np.max(np.abs(multipliers), axis=-1, initial=0.0)
-    out = {}
-    for name, where in slices.items():
-        if name == "separation":
-            where = slice(where.start, None)  # every tracker's row
-        block = multipliers[:, where]
-        out[name] = np.max(block, axis=-1, initial=0.0) > active * np.maximum(top, 1e-300)
-    return out
 
 
 def figure(rows, path):
@@ -133,7 +116,8 @@ def main():
     args = parser.parse_args()
 
     import jaxbez
-    import jaxbez.reference  # a subpackage that jaxbez does not import
+    import jaxbez.analysis  # subpackages that jaxbez does not import
+    import jaxbez.reference
 
     config = jaxbez.SolverConfig(**ast.literal_eval(args.config))
     base = jaxbez.scenarios.generate(args.seed, args.runs, "paper")

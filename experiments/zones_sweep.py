@@ -23,7 +23,6 @@ import json
 import time
 
 import numpy as np
-from airframe_limits import binding  # experiments/: the same measure of a binding block
 
 BINDS = ("climb", "turn_rate", "load_factor", "zones", "separation")
 
@@ -40,7 +39,7 @@ def cell(jaxbez, paper, runs, seed, density, turn_rate, active):
     infeasible = np.asarray(solution.status) == int(jaxbez.Status.INFEASIBLE)
     common = success & np.asarray(paper.success)
     ratio = np.asarray(solution.energy)[common] / np.asarray(paper.energy)[common]
-    active_rows = binding(jaxbez, scenarios, solution, active)
+    active_rows = jaxbez.analysis.binding_blocks(scenarios, solution, active=active)
     binds = {
         name: float(np.mean(active_rows[name][success])) if success.any() else float("nan")
         for name in BINDS
@@ -105,6 +104,7 @@ def main():
     args = parser.parse_args()
 
     import jaxbez
+    import jaxbez.analysis  # a module that jaxbez does not import
 
     paper = jaxbez.solve(jaxbez.scenarios.generate(args.seed, args.runs, "paper"))
     print(f"paper preset, same draws: {int(paper.success.sum())} of {args.runs} certified")

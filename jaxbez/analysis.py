@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxbez import feasibility
+from jaxbez import feasibility, problem
 from jaxbez.feasibility import KINEMATIC_SLACK
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "Agreement",
     "Distribution",
     "agreement",
+    "binding_blocks",
     "distribution",
     "ends_infeasible",
     "failure_causes",
@@ -198,6 +199,36 @@ def failure_causes(
     causes = np.where(success, "", causes)
     contradiction = (proven[0] | proven[1] | proven[2]) & (success | found)
     return np.where(contradiction, "contradiction", causes).astype(str)
+
+
+def binding_blocks(scenarios, solution, *, active: float = 1e-6) -> dict[str, np.ndarray]:
+    """Which constraint blocks bind at each returned point: from its multipliers.
+
+    A block binds where a multiplier of its rows exceeds ``active`` times the
+    scenario's largest multiplier (`Solution.multipliers` lists the rows in
+    [`jaxbez.problem.Constraints.flat`][]'s block order, every separation tracker's row
+    last). Read it for the successes: a failed scenario's multipliers describe the
+    point where the solver stopped.
+
+    Args:
+        scenarios: batch shape ``(B,)``.
+        solution: what [`jaxbez.solve`][] returned for them.
+        active: the relative threshold.
+
+    Returns:
+        ``{block: (B,) bool}`` for every name of [`jaxbez.problem.BLOCKS`][].
+    """
+    free = np.asarray(solution.free)
+    slices = problem.constraints(free[:1], scenarios[:1]).slices()
+    multipliers = np.nan_to_num(np.asarray(solution.multipliers, np.float64))
+    top = np.max(np.abs(multipliers), axis=-1, initial=0.0)
+    out = {}
+    for name, where in slices.items():
+        if name == "separation":  # one row per tracker, not per pair
+            where = slice(where.start, None)
+        block = np.max(multipliers[:, where], axis=-1, initial=0.0)
+        out[name] = block > active * np.maximum(top, np.finfo(np.float64).tiny)
+    return out
 
 
 def ends_infeasible(scenarios) -> np.ndarray:

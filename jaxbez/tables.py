@@ -38,7 +38,10 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
 
     Returns:
         ``scenario`` (the row's index in the batch), ``num_vehicles``, the scenario
-        parameters `SCENARIO_COLUMNS`, ``final_heading_deg`` (degrees), then
+        parameters `SCENARIO_COLUMNS`, the airframe limits the scenarios have
+        (``max_climb_angle`` rad, ``max_turn_rate`` rad/s, ``max_load_factor``; NaN: none)
+        and, with zones, ``num_zones`` (the zones of each scenario, padding not
+        counted), ``final_heading_deg`` (degrees), then
         ``status`` (the [`Status`][jaxbez.Status] name), ``success`` (the certified
         check passed), ``proven_infeasible``, ``cost``, ``energy`` (m^2/s), ``length``
         (m), ``achieved_separation`` (m, a certified lower bound), ``max_violation``,
@@ -66,8 +69,10 @@ def columns(scenarios: Scenario, solution: Solution) -> dict[str, np.ndarray]:
 
     out = dict(scenario=np.arange(total, dtype=np.int64))
     out["num_vehicles"] = np.full(total, scenarios.num_vehicles, np.int16)
-    for name in SCENARIO_COLUMNS:
+    for name in (*SCENARIO_COLUMNS, *scenarios.limits):
         out[name] = np.asarray(getattr(scenarios, name), np.float64)
+    if scenarios.num_zones:
+        out["num_zones"] = np.sum(~np.isnan(np.asarray(scenarios.zone_radius)), -1).astype(np.int16)
     out["final_heading_deg"] = _final_heading(scenarios)
     out.update(
         status=np.array([Status(int(s)).name for s in status], dtype=object),

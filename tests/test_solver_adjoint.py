@@ -324,7 +324,7 @@ def test_the_optimum_is_differentiable_in_a_zones_radius_and_centre():
     # A tower on the first vehicle's straight line: the path bends around it, and a
     # larger or moved tower changes the optimal energy (adjoint against central
     # differences of tight re-solves).
-    scen = scenarios.generate(0, 16, "paper")[3:6]
+    scen = scenarios.generate(0, 16, "paper")[5:8]
     middle = (np.asarray(scen.start) + np.asarray(scen.final))[:, 0] / 2
     radius = np.full((3, 1), 300.0)
     zoned = scen.replace(

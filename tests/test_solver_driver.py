@@ -7,7 +7,7 @@ import pytest
 from cases import crossing_pair, single_vehicle, trail_on_one_line
 from solver_checks import closed_form_minimum_energy, dense_check
 
-from jaxbez import distance, problem, scenarios
+from jaxbez import analysis, distance, problem, scenarios, tables
 from jaxbez.solver import SolverConfig, Status, _tracked, rows, solve
 from jaxbez.verify import verify
 
@@ -208,3 +208,18 @@ def test_the_zones_preset_is_solved_certified_and_screened():
     crossed = np.asarray(verify(zoned, free_run.ctrl).zones) < 0
     assert np.any(crossed & success)
     assert int(solution.status[7]) == Status.INFEASIBLE and not success[7]
+    # The table has the limits and the zone counts (padding not counted).
+    table = tables.columns(zoned, solution)
+    np.testing.assert_array_equal(table["max_climb_angle"], zoned.max_climb_angle)
+    np.testing.assert_array_equal(
+        table["num_zones"], np.sum(~np.isnan(np.asarray(zoned.zone_radius)), -1)
+    )
+    assert "num_zones" not in tables.columns(plain, free_run)
+    # A block that binds (from the multipliers) is at its bound: its largest certified
+    # row, as the solver enforces it (bound_depth 2), is at the margin.
+    binds = analysis.binding_blocks(zoned, solution)
+    assert set(binds) == set(problem.BLOCKS)
+    touching = binds["zones"] & success
+    rows = np.asarray(problem.constraints(solution.free, zoned).zones).max(-1)
+    assert touching.any() and np.all(rows[touching] > -1e-3)
+    assert not np.any(binds["zones"] & success & np.isinf(np.asarray(check.zones)))

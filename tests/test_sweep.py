@@ -492,3 +492,18 @@ def test_a_batch_sweep_refuses_preset_options(changes, message, tmp_path):
         SweepSpec(scenarios=str(tmp_path / "batch.npz"), **changes)
     with pytest.raises(ValueError, match="is not a file"):
         SweepSpec(scenarios=str(tmp_path / "missing.npz"))
+
+
+def test_chunks_of_a_zones_sweep_keep_the_zones_and_limits():
+    # A cell without zones (probability 0) and one with: the chunk joining them pads.
+    spec = SweepSpec(
+        preset="zones", grid={"zone_probability": [0.0, 1.0]}, per_cell=3, chunk_size=4
+    )
+    chunk, cell, index = sweep.chunk_scenarios(spec, 0)  # rows 0..3: cell 0 rows 0-2, cell 1 row 0
+    np.testing.assert_array_equal(cell, [0, 0, 0, 1])
+    np.testing.assert_array_equal(index, [0, 1, 2, 0])
+    assert chunk.limits == scenarios.LIMIT_FIELDS and chunk.num_zones == 4
+    assert np.all(np.isnan(chunk.zone_radius[:3]))
+    drawn = scenarios.generate(spec.cell_seed(1), 3, "zones", zone_probability=1.0)
+    for name in (*scenarios.LIMIT_FIELDS, *scenarios.ZONE_FIELDS):
+        np.testing.assert_array_equal(getattr(chunk, name)[3], getattr(drawn, name)[0])

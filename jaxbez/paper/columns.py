@@ -80,7 +80,7 @@ def clearance_column(result: PaperResult) -> np.ndarray:
 
 
 def _rows(result: PaperResult):
-    names = verify.MARGINS
+    names = [name for name in verify.MARGINS if f"margin_{name}" in CSV_COLUMNS]  # the paper's
     bound = clearance_column(result)
     for name, run in result.runs.items():
         worst_index, worst = (np.asarray(x) for x in run.check.worst())

@@ -70,7 +70,7 @@ from jaxbez.scenarios._files import (
     to_arrays,
 )
 from jaxbez.scenarios._presets import PRESETS, generate, parameters
-from jaxbez.scenarios._scenario import Scenario, check_batch, concatenate
+from jaxbez.scenarios._scenario import Scenario, check_batch, concatenate, concatenate_fields
 from jaxbez.scenarios._validation import is_valid, validate
 
 __all__ = [
@@ -81,6 +81,7 @@ __all__ = [
     "Scenario",
     "check_batch",
     "concatenate",
+    "concatenate_fields",
     "fixed_control_points",
     "from_arrays",
     "generate",

@@ -361,6 +361,44 @@ def check_batch(scenarios, name: str = "scenarios") -> Scenario:
     return scenarios
 
 
+def concatenate_fields(parts: list[dict]) -> dict[str, np.ndarray]:
+    """The fields of batches ``parts`` joined along the batch axis, in numpy: what
+    [`concatenate`][jaxbez.scenarios.concatenate] does, for code that gathers fields without
+    building a Scenario per part (``Scenario(**concatenate_fields(parts), degree=...)``).
+
+    Args:
+        parts: ``{field: (B_i, ...) array}`` each, with every required field and the
+            optional ones the part has.
+
+    Returns:
+        ``{field: (sum B_i, ...) array}``: a limit that a part lacks is NaN in its
+        scenarios; zones are padded with NaN (no zone) to the most any part has.
+    """
+    fields = {name: np.concatenate([np.asarray(p[name]) for p in parts]) for name in _DATA_FIELDS}
+    sizes = [len(np.asarray(p["duration"])) for p in parts]
+    for name in _LIMIT_FIELDS:
+        if any(name in p for p in parts):
+            fields[name] = np.concatenate(
+                [
+                    np.asarray(p[name]) if name in p else np.full(size, np.nan)
+                    for p, size in zip(parts, sizes, strict=True)
+                ]
+            )
+    zones = max((np.shape(p["zone_radius"])[-1] for p in parts if "zone_radius" in p), default=0)
+    if any("zone_radius" in p for p in parts):  # padded with NaN (no zone)
+        for name in _ZONE_FIELDS:
+            padded = []
+            for p, size in zip(parts, sizes, strict=True):
+                shape = (size, zones, 3) if name == "zone_centre" else (size, zones)
+                block = np.full(shape, np.nan)
+                if name in p:
+                    value = np.asarray(p[name])
+                    block[:, : value.shape[1]] = value
+                padded.append(block)
+            fields[name] = np.concatenate(padded)
+    return fields
+
+
 def concatenate(batches) -> Scenario:
     """Joins batches of scenarios along the batch axis, validated.
 
@@ -396,30 +434,6 @@ def concatenate(batches) -> Scenario:
                     f"batches[{i}] has {name} {getattr(batch, name)}, batches[0] has "
                     f"{getattr(first, name)}: only batches of one {name} concatenate."
                 )
-    fields = {
-        name: np.concatenate([np.asarray(getattr(b, name)) for b in batches])
-        for name in _DATA_FIELDS
-    }
-    for name in sorted({name for b in batches for name in b.limits}):
-        # A batch without the limit has none: NaN in each of its scenarios.
-        fields[name] = np.concatenate(
-            [
-                np.full(len(b), np.nan)
-                if getattr(b, name) is None
-                else np.asarray(getattr(b, name))
-                for b in batches
-            ]
-        )
-    zones = max(b.num_zones for b in batches)
-    if zones:  # padded to the most zones with NaN (no zone)
-        for name in _ZONE_FIELDS:
-            parts = []
-            for b in batches:
-                value = getattr(b, name)
-                shape = (len(b), zones, 3) if name == "zone_centre" else (len(b), zones)
-                padded = np.full(shape, np.nan)
-                if value is not None:
-                    padded[:, : b.num_zones] = np.asarray(value)
-                parts.append(padded)
-            fields[name] = np.concatenate(parts)
+    parts = [{name: getattr(b, name) for name in data_fields(b)} for b in batches]
+    fields = concatenate_fields(parts)
     return Scenario(**fields, degree=first.degree, separation=first.separation)

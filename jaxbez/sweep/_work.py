@@ -69,10 +69,9 @@ def chunk_scenarios(spec: SweepSpec, chunk: int):
     parts = []
     for c in np.unique(cell):
         drawn = cell_scenarios(spec, int(c), cells[int(c)])
-        parts.append(
-            {name: np.asarray(getattr(drawn, name))[index[cell == c]] for name in scenarios.FIELDS}
-        )
-    fields = {name: np.concatenate([part[name] for part in parts]) for name in scenarios.FIELDS}
+        names = (*scenarios.FIELDS, *drawn.optional)  # the limits and zones too
+        parts.append({name: np.asarray(getattr(drawn, name))[index[cell == c]] for name in names})
+    fields = scenarios.concatenate_fields(parts)
     return Scenario(**fields, degree=drawn.degree, separation=drawn.separation), cell, index
 
 
