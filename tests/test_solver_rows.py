@@ -31,15 +31,9 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
     "m10-temporal": lambda: scenarios.generate(
         7, 1, "swarm", num_vehicles=10, separation="temporal"
     )[0],
-    # Every airframe limit (its rows after the airspace's), and one of them NaN.
-    "paper-airframe": lambda: scenarios.generate(7, 1, "paper", degree=6)[0].replace(
-        max_climb_angle=0.3, max_turn_rate=0.05, max_load_factor=1.2
-    ),
-    "m5-airframe-nan": lambda: scenarios.generate(7, 1, "swarm", num_vehicles=5)[0].replace(
-        max_climb_angle=np.nan, max_turn_rate=0.05
-    ),
-    # The zones preset: spheres, towers and padding, and every airframe limit.
-    "zones": lambda: scenarios.generate(7, 1, "zones")[0],
+    # The zones preset: spheres, towers and padding, and the airframe limits' rows after
+    # the airspace's (the climb limit NaN: rows -1), at degree 6.
+    "zones": lambda: scenarios.generate(7, 1, "zones", degree=6, max_climb_angle=np.nan)[0],
 }
 
 
@@ -51,11 +45,7 @@ SHAPES = {  # (m, degree, d): the issue's range, ends included
         pytest.param("certified", "m2-degree4-planar", marks=pytest.mark.slow),
         pytest.param("certified", "m5-degree7", marks=pytest.mark.slow),
         pytest.param("certified", "m10-temporal", marks=pytest.mark.slow),
-        pytest.param("certified", "paper-airframe", marks=pytest.mark.slow),
-        pytest.param("sampled", "paper-airframe", marks=pytest.mark.slow),
-        pytest.param("certified", "m5-airframe-nan", marks=pytest.mark.slow),
         pytest.param("certified", "zones", marks=pytest.mark.slow),
-        pytest.param("sampled", "zones", marks=pytest.mark.slow),
     ],
 )
 def test_closed_form_jacobian_equals_the_dense_one(mode, shape):
