@@ -222,6 +222,75 @@ def test_every_documented_command_line_parses():
             assert spec.total > 0, command
 
 
+def _script_lines(text: str) -> list[tuple[str, list[str]]]:
+    """The ``python experiments/...`` command lines of a page's bash blocks: (script,
+    arguments), continuations joined, comments and environment assignments dropped."""
+    lines = []
+    for block in re.findall(r"^```bash\n(.*?)^```", text, re.S | re.M):
+        for line in block.replace("\\\n", " ").splitlines():
+            words = line.split("#", 1)[0].split()
+            if "python" in words and words.index("python") + 1 < len(words):
+                script, *argv = words[words.index("python") + 1 :]
+                if script.startswith("experiments/"):
+                    lines.append((script, argv))
+    return lines
+
+
+class _Parsed(Exception):
+    """Raised in place of the work once a script's command line has parsed."""
+
+
+def test_every_documented_experiment_command_parses(monkeypatch):
+    """Each ``python experiments/...`` command of the README and the user pages names a
+    script that exists and whose parser takes the options and values as written (the
+    script is run as ``__main__`` up to its ``parse_args``); a script without a parser
+    is documented without arguments."""
+    import argparse
+    import runpy
+    import sys
+
+    commands = [c for page in PAGES for c in _script_lines(page.read_text())]
+    assert len(commands) >= 30
+    original = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        original(self, args, namespace)
+        raise _Parsed
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    for script, argv in commands:
+        path = ROOT / script
+        assert path.is_file(), script
+        if "argparse" not in path.read_text():
+            assert argv == [], (script, argv)
+            continue
+        monkeypatch.setattr(sys, "argv", [str(path), *argv])
+        with pytest.raises(_Parsed):
+            runpy.run_path(str(path), run_name="__main__")
+
+
+def test_the_script_command_check_catches_a_wrong_option(monkeypatch):
+    """The check above fails on an option a script does not take."""
+    import argparse
+    import runpy
+    import sys
+
+    original = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        original(self, args, namespace)
+        raise _Parsed
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    path = ROOT / "experiments" / "zones_sweep.py"
+    monkeypatch.setattr(sys, "argv", [str(path), "--no-such-option", "1"])
+    with pytest.raises(SystemExit):
+        runpy.run_path(str(path), run_name="__main__")
+    assert _script_lines("```bash\nA=1 python experiments/x.py --a 1 \\\n  --b 2  # c\n```\n") == [
+        ("experiments/x.py", ["--a", "1", "--b", "2"])
+    ]
+
+
 @pytest.mark.slow
 @ON_ONE_WORKER
 def test_the_readme_quick_start_runs():
