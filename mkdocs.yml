@@ -63,6 +63,7 @@ nav:
       - jaxbez.problem: api/problem.md
       - jaxbez.solver: api/solver.md
       - Solver options: generated/options.md
+      - jaxbez.arrival: api/arrival.md
       - jaxbez.verify, airframe and reference: api/verify.md
       - jaxbez.analysis and feasibility: api/analysis.md
       - jaxbez.sweep: api/sweep.md

@@ -21,6 +21,7 @@ enable_from_environment()
 
 from jaxbez import (  # noqa: E402
     airframe,
+    arrival,
     bezier,
     distance,
     dynamics,
@@ -32,6 +33,7 @@ from jaxbez import (  # noqa: E402
     verify,
 )
 from jaxbez._threads import HangError  # noqa: E402
+from jaxbez.arrival import solve_free_time  # noqa: E402
 from jaxbez.solver import (  # noqa: E402
     Derivative,
     Solution,
@@ -56,6 +58,7 @@ __all__ = [
     "Status",
     "__version__",
     "airframe",
+    "arrival",
     "bezier",
     "derivative_status",
     "distance",
@@ -68,6 +71,7 @@ __all__ = [
     "scenarios",
     "sensitivity",
     "solve",
+    "solve_free_time",
     "solver",
     "sweep",
     "tables",

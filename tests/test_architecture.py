@@ -30,7 +30,7 @@ LAYERS = [
         "jaxbez.airframe",
     ],
     ["jaxbez.solver"],
-    ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables", "jaxbez.dynamics"],
+    ["jaxbez.reference", "jaxbez.analysis", "jaxbez.tables", "jaxbez.dynamics", "jaxbez.arrival"],
     ["jaxbez.plotting"],
     ["jaxbez.paper", "jaxbez.sweep", "jaxbez.testing"],
     ["jaxbez.cli", "jaxbez"],
