@@ -232,12 +232,16 @@ def binding_blocks(scenarios, solution, *, active: float = 1e-6) -> dict[str, np
 
 
 def ends_infeasible(scenarios) -> np.ndarray:
-    """``(B,)`` bool: proven infeasible at its ends (a start or final point inside a zone,
-    [`zone_end_margin`][jaxbez.feasibility.zone_end_margin] ``< 0``, or a boundary velocity
+    """``(B,)`` bool: proven infeasible by its ends (a start or final point inside a zone,
+    [`zone_end_margin`][jaxbez.feasibility.zone_end_margin] ``< 0``; a boundary velocity
     steeper than the climb limit, [`end_climb_margin`][jaxbez.feasibility.end_climb_margin]
+    ``< 0``; or a zone that every path leaving and reaching the ends within the
+    acceleration bound enters, [`zone_cut_margin`][jaxbez.feasibility.zone_cut_margin]
     ``< 0``); all False for scenarios without zones and limits."""
-    return (feasibility.end_climb_margin(scenarios) < 0) | (
-        feasibility.zone_end_margin(scenarios) < 0
+    return (
+        (feasibility.end_climb_margin(scenarios) < 0)
+        | (feasibility.zone_end_margin(scenarios) < 0)
+        | (feasibility.zone_cut_margin(scenarios) < 0)
     )
 
 

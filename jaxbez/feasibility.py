@@ -11,7 +11,11 @@
   (``max_climb_angle``) whose start or final velocity is steeper than it is infeasible: the path's
   velocity at its ends is that velocity. The solver's screen uses it too;
 * [`zone_end_margin`][jaxbez.feasibility.zone_end_margin] -- a start or final point inside a no-fly
-  zone: every path of the scenario passes through it. The solver's screen uses it too.
+  zone: every path of the scenario passes through it. The solver's screen uses it too;
+* [`zone_cut_margin`][jaxbez.feasibility.zone_cut_margin] -- a zone that every path within the
+  acceleration bound enters, near an end: the bound at the ends pins the first and last free
+  control points to balls, so each point of the path lies in a known ball. The solver's screen
+  uses it too.
 
 The clearance grid is jit-compiled and runs in padded chunks of a fixed size (one
 compilation for every batch size); the kinematic bound is scipy's ``linprog`` on the
@@ -39,6 +43,7 @@ __all__ = [
     "end_climb_margin",
     "kinematic_bound",
     "proven_infeasible",
+    "zone_cut_margin",
     "zone_end_margin",
 ]
 
@@ -322,6 +327,62 @@ def zone_end_margin(scenarios: Scenario) -> np.ndarray:
     distance = np.where(np.isnan(floor) & np.isnan(ceiling), sphere, cylinder)
     distance = np.where(np.isnan(radius), np.inf, distance)
     return np.min(distance, axis=(-2, -1))
+
+
+def zone_cut_margin(scenarios: Scenario, *, num_samples: int = 129) -> np.ndarray:
+    """``(B,)`` a proof (m) that a zone cuts every path of bounded acceleration.
+
+    At ``s = 0`` a path's acceleration is ``n (n-1) / T^2 (P2 - 2 P1 + P0)``, so the bound
+    ``|P''| <= a_max`` puts ``P2`` in the ball of radius ``rho = a_max T^2 / (n (n-1))``
+    about ``2 P1 - P0``, and ``P(n-2)`` in the ball of that radius about ``2 P(n-1) -
+    Pn``. Where these are all the free control points (degree 4 or 5), the path's point
+    ``P(s) = sum_i b_i(s) P_i`` lies, for every feasible path, in the ball about ``m(s)``
+    (the sum with the free points at the balls' centres) of radius ``rho`` times the free
+    points' Bernstein weights. If at some ``s`` that ball lies inside a zone (sphere:
+    ``r - |m - c| - radius > 0``; cylinder: its horizontal and vertical gaps likewise),
+    every path enters the zone: the scenario is infeasible.
+
+    Args:
+        scenarios: batch shape ``(B,)``.
+        num_samples: parameters ``s`` tried (each one a proof on its own).
+
+    Returns:
+        ``(B,)`` minus the deepest containment over vehicles, zones and ``s`` (m):
+        negative proves the scenario infeasible; ``+inf`` without zones, and for degrees
+        above 5 (free points that the end accelerations do not pin).
+    """
+    check_batch(scenarios)
+    n = scenarios.degree
+    if not scenarios.num_zones or n - 3 > 2 or n < 4:
+        return np.full(scenarios.batch_shape, np.inf)
+    fixed = np.asarray(fixed_control_points(scenarios), np.float64)  # (B, m, 4, 3)
+    duration = np.asarray(scenarios.duration, np.float64)
+    rho = np.asarray(scenarios.max_accel, np.float64) * duration**2 / (n * (n - 1))
+    first = 2.0 * fixed[:, :, 1] - fixed[:, :, 0]  # the ball about which P2 lies
+    last = 2.0 * fixed[:, :, 2] - fixed[:, :, 3]  # ... and P(n-2)
+    centres = np.stack([first, last], axis=2) if n == 5 else first[:, :, None]
+    ctrl = np.concatenate([fixed[:, :, :2], centres, fixed[:, :, 2:]], axis=2)
+    s = np.linspace(0.0, 1.0, num_samples)
+    weights = np.asarray(bezier.bernstein(n, s))  # (S, n+1)
+    middle = np.einsum("si,bmid->bmsd", weights, ctrl)  # (B, m, S, 3)
+    spread = rho[:, None, None] * weights[:, 2 : n - 1].sum(-1)  # (B, 1, S)
+    centre = np.asarray(scenarios.zone_centre)[:, None, None]  # (B, 1, 1, Z, 3)
+    radius, floor, ceiling = (
+        np.asarray(x)[:, None, None]
+        for x in (scenarios.zone_radius, scenarios.zone_floor, scenarios.zone_ceiling)
+    )
+    gap = middle[:, :, :, None, :] - centre  # (B, m, S, Z, 3)
+    ball = spread[..., None]
+    with np.errstate(invalid="ignore"):
+        sphere = radius - np.linalg.norm(gap, axis=-1) - ball
+        height = middle[:, :, :, None, 2]
+        cylinder = np.minimum(
+            radius - np.linalg.norm(gap[..., :2], axis=-1) - ball,
+            np.minimum(height - ball - floor, ceiling - height - ball),
+        )
+    inside = np.where(np.isnan(floor) & np.isnan(ceiling), sphere, cylinder)
+    inside = np.where(np.isnan(radius) | np.isnan(inside), -np.inf, inside)
+    return -np.max(inside, axis=(1, 2, 3))
 
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:

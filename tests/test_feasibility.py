@@ -1,11 +1,15 @@
 """Tests of jaxbez.feasibility: the infeasibility proofs against closed forms and paths."""
 
+import math
+
 import numpy as np
 import pytest
 
-from jaxbez import bezier, feasibility, problem, scenarios, verify
+from jaxbez import analysis, bezier, feasibility, problem, scenarios, verify
 from jaxbez.feasibility import clearance_bound, kinematic_bound
 from jaxbez.scenarios import Scenario
+from jaxbez.solver import SolverConfig
+from jaxbez.solver._driver import screen
 
 
 def test_analysis_re_exports_the_proofs():
@@ -195,3 +199,69 @@ def test_zone_end_margin_is_the_signed_distance_of_the_ends_from_the_zones():
         start + np.array([100.0, 0.0, 0.0]), 150.0, start[2] + 30.0, np.inf
     )  # under its floor
     assert 0.0 < feasibility.zone_end_margin(above)[0] <= 30.0 + 1e-9
+
+
+def _bernstein_points(ctrl, s):
+    """Points of Bézier curves ``(..., n+1, 3)`` at ``s``, by the binomial formula (an
+    independent evaluation)."""
+    n = ctrl.shape[-2] - 1
+    basis = np.stack([math.comb(n, i) * s**i * (1 - s) ** (n - i) for i in range(n + 1)], -1)
+    return np.einsum("si,...id->...sd", basis, ctrl)
+
+
+def _depth_inside_zones(points, scenario):
+    """``(..., Z)`` the deepest a sampled path goes into each zone (> 0: inside)."""
+    centre, radius = np.asarray(scenario.zone_centre)[0], np.asarray(scenario.zone_radius)[0]
+    floor, ceiling = np.asarray(scenario.zone_floor)[0], np.asarray(scenario.zone_ceiling)[0]
+    depths = []
+    for c, r, lo, hi in zip(centre, radius, floor, ceiling, strict=True):
+        gap = points - c
+        if np.isnan(r):
+            depths.append(np.full(points.shape[:-2], -np.inf))
+        elif np.isnan(lo) and np.isnan(hi):
+            depths.append((r - np.linalg.norm(gap, axis=-1)).max(-1))
+        else:
+            beside = r - np.linalg.norm(gap[..., :2], axis=-1)
+            depth = np.minimum(beside, np.minimum(points[..., 2] - lo, hi - points[..., 2]))
+            depths.append(depth.max(-1))
+    return np.stack(depths, -1)
+
+
+def test_zone_cut_margin_is_a_proof_every_admissible_path_enters_a_zone():
+    """On a zones-preset scenario the proof holds for: 2000 random paths whose free points
+    meet the acceleration bound at both ends (the only condition the proof uses) all
+    enter a zone (dense samples, an independent evaluation). Scenarios without zones
+    have no proof, and the solver screens a proven one."""
+    zoned = scenarios.generate(0, 64, "zones")
+    margin = feasibility.zone_cut_margin(zoned)
+    proven = np.flatnonzero(margin < 0)
+    has_zones = ~np.isnan(np.asarray(zoned.zone_radius)).all(-1)
+    assert len(proven) >= 1 and np.all(np.isfinite(margin[has_zones]))
+    assert np.all(np.isposinf(margin[~has_zones]))  # padding only: no proof
+    assert np.all(np.isinf(feasibility.zone_cut_margin(scenarios.generate(0, 4, "paper"))))
+    one = zoned[proven[:1]]
+    fixed = np.asarray(scenarios.fixed_control_points(one))[0]  # (m, 4, 3)
+    n, duration, accel = one.degree, float(one.duration[0]), float(one.max_accel[0])
+    rho = accel * duration**2 / (n * (n - 1))
+    rng = np.random.default_rng(3)
+    draws = 2000
+    directions = rng.normal(size=(draws, fixed.shape[0], 2, 3))
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    offsets = directions * rho * rng.uniform(size=(draws, fixed.shape[0], 2, 1)) ** (1 / 3)
+    second = 2 * fixed[:, 1] - fixed[:, 0] + offsets[..., 0, :]
+    third = 2 * fixed[:, 2] - fixed[:, 3] + offsets[..., 1, :]
+    ctrl = np.stack(
+        [*np.broadcast_arrays(fixed[:, 0], fixed[:, 1], second, third, fixed[:, 2], fixed[:, 3])],
+        axis=-2,
+    )  # (draws, m, 6, 3)
+    # The end accelerations are within the bound, as the proof assumes ...
+    for a, b, c in ((0, 1, 2), (5, 4, 3)):
+        end = n * (n - 1) / duration**2 * (ctrl[..., c, :] - 2 * ctrl[..., b, :] + ctrl[..., a, :])
+        assert np.all(np.linalg.norm(end, axis=-1) <= accel * (1 + 1e-12))
+    # ... and every one of these paths enters some zone.
+    points = _bernstein_points(ctrl, np.linspace(0.0, 1.0, 2001))  # (draws, m, S, 3)
+    entered = (_depth_inside_zones(points, one) > 0).any(axis=(-2, -1))
+    assert entered.all()
+    # The screen (proven scenarios are not attempted) and the failure cause.
+    assert screen(zoned, SolverConfig())[proven].all()
+    assert analysis.ends_infeasible(zoned)[proven].all()

@@ -35,12 +35,15 @@ SCREEN_TIMES = 33
 
 def screen(scenarios: Scenario, config: SolverConfig) -> np.ndarray:
     """``(B,)`` bool: proven infeasible by the clearance bound, by a boundary velocity
-    steeper than the climb limit (`jaxbez.feasibility.end_climb_margin`) or by an end
-    point inside a zone (`jaxbez.feasibility.zone_end_margin`), with ``config.screen``."""
+    steeper than the climb limit (`jaxbez.feasibility.end_climb_margin`), by an end
+    point inside a zone (`jaxbez.feasibility.zone_end_margin`) or by a zone that every
+    path of bounded acceleration enters (`jaxbez.feasibility.zone_cut_margin`), with
+    ``config.screen``."""
     if not config.screen:
         return np.zeros(scenarios.batch_shape, bool)
     steep = feasibility.end_climb_margin(scenarios) < 0.0  # NaN data: False, then invalid
     steep |= feasibility.zone_end_margin(scenarios) < 0.0
+    steep |= feasibility.zone_cut_margin(scenarios) < 0.0
     if scenarios.num_vehicles < 2:
         return steep
     bound = feasibility.clearance_bound(scenarios, num_times=SCREEN_TIMES).bound
