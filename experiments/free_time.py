@@ -15,6 +15,7 @@ against jaxbez's answer for ``w = --reference-weight``. A figure
 chosen ``T``; the chosen durations per weight.
 
     python experiments/free_time.py --figure docs/free_time.png  # seed 0, 64 scenarios
+    python experiments/free_time.py --scenarios 256 --bench-repeats 3  # timings only
 """
 
 from __future__ import annotations
@@ -126,6 +127,28 @@ def _figure(path, scen, results, weight):
     print(f"figure: {path}")
 
 
+def _bench(scen, repeats):
+    """Medians of ``repeats`` alternating runs: the fixed-duration solve, the weighted
+    search (w = 300) and the shortest duration, each against the fixed solve of its
+    repeat."""
+    times = {"fixed": [], "w = 300": [], "shortest": []}
+    for _ in range(repeats):
+        for name, run in (
+            ("fixed", lambda: jaxbez.solve(scen)),
+            ("w = 300", lambda: arrival.solve_free_time(scen, time_weight=300.0)),
+            ("shortest", lambda: arrival.solve_free_time(scen, time_weight=np.inf)),
+        ):
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    fixed = np.asarray(times["fixed"])
+    print(f"\n| run ({len(scen)} scenarios) | median wall (s) | median ratio to the fixed solve |")
+    print("|---|---:|---:|")
+    for name, values in times.items():
+        ratio = np.median(np.asarray(values) / fixed)
+        print(f"| {name} | {np.median(values):.2f} | {ratio:.1f} |")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenarios", type=int, default=64)
@@ -134,10 +157,19 @@ def main(argv=None):
     parser.add_argument("--reference", type=int, default=8)
     parser.add_argument("--reference-weight", type=float, default=300.0)
     parser.add_argument("--figure")
+    parser.add_argument(
+        "--bench-repeats",
+        type=int,
+        default=0,
+        help="only time the fixed solve and the two searches, alternating, this many times",
+    )
     args = parser.parse_args(argv)
 
     scen = jaxbez.scenarios.generate(args.seed, args.scenarios, "paper")
     jaxbez.solve(scen[:1])  # compiled outside the timings
+    if args.bench_repeats:
+        _bench(scen, args.bench_repeats)
+        return
     start = time.perf_counter()
     fixed = jaxbez.solve(scen)
     fixed_seconds = time.perf_counter() - start
