@@ -157,8 +157,9 @@ def failure_causes(
       (proof);
     * ``infeasible-kinematics``: [`kinematic_bound`][jaxbez.feasibility.kinematic_bound] ``> 1``
       (proof);
-    * ``infeasible-ends``: ``ends``, a start or final point inside a no-fly zone or a
-      boundary velocity steeper than the climb limit (proof;
+    * ``infeasible-ends``: ``ends``, a start or final point inside a no-fly zone, a
+      boundary velocity steeper than the climb limit, or a zone that every path within
+      the acceleration bound enters near an end (proof;
       [`ends_infeasible`][jaxbez.analysis.ends_infeasible]);
     * ``solver``: another solver or a restart found verified paths;
     * ``nearly-infeasible``: clearance bound below ``(1 + near_band) E_min``;
