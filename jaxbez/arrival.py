@@ -194,6 +194,38 @@ class _Best:
             field[i] = np.asarray(getattr(solution, name))[take]
 
 
+class _Bar:
+    """The optional progress bar: one step for the grid, then one per refinement step."""
+
+    def __init__(self, show: bool):
+        self.bar = None
+        if show:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=1, desc="jaxbez.solve_free_time", unit="step")
+
+    def plan(self, open_, width, tol, shortest) -> None:
+        """After the grid: the steps that the widest open bracket needs."""
+        if self.bar is None:
+            return
+        with np.errstate(divide="ignore"):
+            golden = np.log(tol / width) / np.log(_GOLDEN)
+            halvings = np.log2(width / tol)
+        needed = np.ceil(np.where(shortest, halvings, golden + 1.0))
+        self.bar.total = 1 + int(np.max(needed[open_], initial=0.0))
+        self.bar.update(1)
+
+    def step(self, open_) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix(open=int(open_.sum()))
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.n = self.bar.total
+            self.bar.close()
+
+
 def _probe(scenarios, best: _Best, index, duration, weight, config, warm):
     """Solves scenario ``index[k]`` at ``duration[k]`` (with ``warm``: twice, from the
     solver's own start and from the best path so far); returns each probe's best ``J``."""
@@ -223,6 +255,7 @@ def solve_free_time(
     config: SolverConfig | None = None,
     num_grid: int = 9,
     tol: float = 1.0,
+    progress: bool = False,
 ) -> ArrivalSolution:
     """Solves each scenario with its duration ``T`` free in ``[min_duration, max_duration]``.
 
@@ -248,6 +281,8 @@ def solve_free_time(
         config: the [`SolverConfig`][jaxbez.solver.SolverConfig] of every probe.
         num_grid: durations of the first, grid stage (evenly spaced, bounds included).
         tol: the refinement stops when the bracket is shorter than this (s).
+        progress: show a progress bar over the search's steps (the grid, then each
+            refinement step, with the number of scenarios still open).
 
     Returns:
         An [`ArrivalSolution`][jaxbez.arrival.ArrivalSolution]: per scenario the chosen
@@ -279,6 +314,7 @@ def solve_free_time(
     fractions = np.linspace(0.0, 1.0, num_grid)
     grid = low[:, None] + (high - low)[:, None] * fractions  # (B, K)
     index = np.repeat(np.arange(batch), num_grid)
+    bar = _Bar(progress)
     values = _probe(scenarios, best, index, grid.ravel(), weight, cfg, warm=False)
     values = values.reshape(batch, num_grid)
     # 2. The brackets: golden section around the best grid point, or bisection below
@@ -299,10 +335,12 @@ def solve_free_time(
     fc = np.full(batch, np.inf)
     fd = np.full(batch, np.inf)
     golden = open_ & ~shortest
+    bar.plan(open_, b - a, tol, shortest)
     g = np.flatnonzero(golden)
     if len(g):  # the two interior points of each golden bracket
         both = _probe(scenarios, best, np.r_[g, g], np.r_[c[g], d[g]], weight, cfg, warm=True)
         fc[g], fd[g] = both[: len(g)], both[len(g) :]
+        bar.step(open_)
     while open_.any():
         g = np.flatnonzero(open_ & ~shortest)
         s = np.flatnonzero(open_ & shortest)
@@ -323,6 +361,8 @@ def solve_free_time(
         b[s[certified]] = mid[certified]
         a[s[~certified]] = mid[~certified]
         open_ &= b - a > tol
+        bar.step(open_)
+    bar.close()
     width = np.where(found & ~(shortest & (centre == 0)), b - a, 0.0)
     return _result(scenarios, best, best.solution, width)
 

@@ -81,11 +81,12 @@ def test_a_batch_gives_what_each_scenario_gives_alone(scenarios, result):
     np.testing.assert_array_equal(np.asarray(alone.solution.ctrl[0]), result.solution.ctrl[1])
 
 
-def test_a_fixed_range_is_the_plain_solve(scenarios):
+def test_a_fixed_range_is_the_plain_solve(scenarios, capsys):
     one = scenarios[:1]
     got = arrival.solve_free_time(
-        one, time_weight=WEIGHT, min_duration=420.0, max_duration=420.0, num_grid=2
+        one, time_weight=WEIGHT, min_duration=420.0, max_duration=420.0, num_grid=2, progress=True
     )
+    assert "jaxbez.solve_free_time" in capsys.readouterr().err  # the progress bar
     plain = jaxbez.solve(one.replace(duration=np.array([420.0])))
     assert got.duration[0] == 420.0 and got.bracket[0] == 0.0 and got.solves[0] == 2
     np.testing.assert_array_equal(np.asarray(got.solution.cost), np.asarray(plain.cost))
