@@ -130,6 +130,7 @@ def test_no_module_reads_another_modules_underscore_attributes():
 SOLVER_LAYERS = [
     ["_options", "_legacy", "_solution", "_linearization"],
     ["_scaling", "_slots"],
+    ["_airframe_rows"],
     ["_kinematic"],
     ["rows"],
     ["_tracked", "_curvature", "_qp"],

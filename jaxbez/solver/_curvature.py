@@ -32,7 +32,8 @@ from jaxbez import bezier, distance, problem
 from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
-from jaxbez.solver._kinematic import extra_models, kinematic_model, kinematic_sizes
+from jaxbez.solver._airframe_rows import extra_models
+from jaxbez.solver._kinematic import kinematic_model, kinematic_sizes
 from jaxbez.solver._scaling import Scaling
 
 if TYPE_CHECKING:

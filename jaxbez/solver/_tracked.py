@@ -33,14 +33,8 @@ from jaxbez._numerics import safe_norm
 from jaxbez._types import Array
 from jaxbez.scenarios import Scenario
 from jaxbez.solver import rows
-from jaxbez.solver._kinematic import (
-    Moments,
-    extra_models,
-    kinematic_model,
-    kinematic_order,
-    kinematic_rows,
-    moments,
-)
+from jaxbez.solver._airframe_rows import Moments, extra_models, moments
+from jaxbez.solver._kinematic import kinematic_model, kinematic_order, kinematic_rows
 from jaxbez.solver._linearization import Linearization
 from jaxbez.solver._scaling import Scaling
 
