@@ -311,22 +311,29 @@ def zone_end_margin(scenarios: Scenario) -> np.ndarray:
     if not scenarios.num_zones:
         return np.full(scenarios.batch_shape, np.inf)
     ends = np.concatenate([np.asarray(scenarios.start), np.asarray(scenarios.final)], axis=-2)
-    centre = np.asarray(scenarios.zone_centre)[:, None]  # (B, 1, Z, 3)
-    radius = np.asarray(scenarios.zone_radius)[:, None]  # (B, 1, Z)
-    floor, ceiling = (
-        np.asarray(x)[:, None] for x in (scenarios.zone_floor, scenarios.zone_ceiling)
+    return np.min(_zone_distance(ends, scenarios), axis=(-2, -1))
+
+
+def _zone_distance(points: np.ndarray, scenarios: Scenario) -> np.ndarray:
+    """``(B, ..., Z)`` the signed distance (m) of points ``(B, ..., 3)`` from each zone:
+    ``|p - c| - r`` for a sphere, ``max(h - r, floor - z, z - ceiling)`` for a cylinder
+    (``<= 0`` exactly inside), ``+inf`` for a padding slot."""
+    extra = (1,) * (points.ndim - 2)
+    centre = np.asarray(scenarios.zone_centre).reshape(len(scenarios), *extra, -1, 3)
+    radius, floor, ceiling = (
+        np.asarray(x).reshape(len(scenarios), *extra, -1)
+        for x in (scenarios.zone_radius, scenarios.zone_floor, scenarios.zone_ceiling)
     )
-    gap = ends[:, :, None, :] - centre  # (B, 2m, Z, 3)
+    gap = points[..., None, :] - centre  # (B, ..., Z, 3)
     sphere = np.linalg.norm(gap, axis=-1) - radius
     with np.errstate(invalid="ignore"):
-        height = ends[:, :, None, 2]
+        height = points[..., None, 2]
         cylinder = np.maximum(
             np.linalg.norm(gap[..., :2], axis=-1) - radius,
             np.maximum(floor - height, height - ceiling),
         )
     distance = np.where(np.isnan(floor) & np.isnan(ceiling), sphere, cylinder)
-    distance = np.where(np.isnan(radius), np.inf, distance)
-    return np.min(distance, axis=(-2, -1))
+    return np.where(np.isnan(radius), np.inf, distance)
 
 
 def zone_cut_margin(scenarios: Scenario, *, num_samples: int = 129) -> np.ndarray:
@@ -366,23 +373,10 @@ def zone_cut_margin(scenarios: Scenario, *, num_samples: int = 129) -> np.ndarra
     weights = np.asarray(bezier.bernstein(n, s))  # (S, n+1)
     middle = np.einsum("si,bmid->bmsd", weights, ctrl)  # (B, m, S, 3)
     spread = rho[:, None, None] * weights[:, 2 : n - 1].sum(-1)  # (B, 1, S)
-    centre = np.asarray(scenarios.zone_centre)[:, None, None]  # (B, 1, 1, Z, 3)
-    radius, floor, ceiling = (
-        np.asarray(x)[:, None, None]
-        for x in (scenarios.zone_radius, scenarios.zone_floor, scenarios.zone_ceiling)
-    )
-    gap = middle[:, :, :, None, :] - centre  # (B, m, S, Z, 3)
-    ball = spread[..., None]
-    with np.errstate(invalid="ignore"):
-        sphere = radius - np.linalg.norm(gap, axis=-1) - ball
-        height = middle[:, :, :, None, 2]
-        cylinder = np.minimum(
-            radius - np.linalg.norm(gap[..., :2], axis=-1) - ball,
-            np.minimum(height - ball - floor, ceiling - height - ball),
-        )
-    inside = np.where(np.isnan(floor) & np.isnan(ceiling), sphere, cylinder)
-    inside = np.where(np.isnan(radius) | np.isnan(inside), -np.inf, inside)
-    return -np.max(inside, axis=(1, 2, 3))
+    # A point within `spread` of `middle` is in a zone wherever the distance is below
+    # -spread; the margin is the smallest distance + spread over vehicles, s and zones.
+    deepest = _zone_distance(middle, scenarios) + spread[..., None]  # (B, m, S, Z)
+    return np.min(deepest, axis=(1, 2, 3))
 
 
 def _numpy_fields(scenarios: Scenario) -> dict[str, np.ndarray]:
