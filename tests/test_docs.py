@@ -240,17 +240,11 @@ class _Parsed(Exception):
     """Raised in place of the work once a script's command line has parsed."""
 
 
-def test_every_documented_experiment_command_parses(monkeypatch):
-    """Each ``python experiments/...`` command of the README and the user pages names a
-    script that exists and whose parser takes the options and values as written (the
-    script is run as ``__main__`` up to its ``parse_args``); a script without a parser
-    is documented without arguments."""
+@pytest.fixture
+def stop_after_parsing(monkeypatch):
+    """``argparse`` parses as usual, then raises `_Parsed` instead of returning."""
     import argparse
-    import runpy
-    import sys
 
-    commands = [c for page in PAGES for c in _script_lines(page.read_text())]
-    assert len(commands) >= 30
     original = argparse.ArgumentParser.parse_args
 
     def parse_then_stop(self, args=None, namespace=None):
@@ -258,6 +252,18 @@ def test_every_documented_experiment_command_parses(monkeypatch):
         raise _Parsed
 
     monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+
+
+def test_every_documented_experiment_command_parses(monkeypatch, stop_after_parsing):
+    """Each ``python experiments/...`` command of the README and the user pages names a
+    script that exists and whose parser takes the options and values as written (the
+    script is run as ``__main__`` up to its ``parse_args``); a script without a parser
+    is documented without arguments."""
+    import runpy
+    import sys
+
+    commands = [c for page in PAGES for c in _script_lines(page.read_text())]
+    assert len(commands) >= 30
     for script, argv in commands:
         path = ROOT / script
         assert path.is_file(), script
@@ -269,19 +275,11 @@ def test_every_documented_experiment_command_parses(monkeypatch):
             runpy.run_path(str(path), run_name="__main__")
 
 
-def test_the_script_command_check_catches_a_wrong_option(monkeypatch):
+def test_the_script_command_check_catches_a_wrong_option(monkeypatch, stop_after_parsing):
     """The check above fails on an option a script does not take."""
-    import argparse
     import runpy
     import sys
 
-    original = argparse.ArgumentParser.parse_args
-
-    def parse_then_stop(self, args=None, namespace=None):
-        original(self, args, namespace)
-        raise _Parsed
-
-    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
     path = ROOT / "experiments" / "zones_sweep.py"
     monkeypatch.setattr(sys, "argv", [str(path), "--no-such-option", "1"])
     with pytest.raises(SystemExit):
