@@ -37,7 +37,7 @@ import jax
 import numpy as np
 
 from jaxbez.scenarios import Scenario, check_batch
-from jaxbez.solver import Solution, SolverConfig, solve
+from jaxbez.solver import Solution, SolverConfig, initial_guesses, solve
 
 __all__ = ["ArrivalSolution", "solve_free_time"]
 
@@ -227,23 +227,27 @@ class _Bar:
 
 
 def _probe(scenarios, best: _Best, index, duration, weight, config, warm):
-    """Solves scenario ``index[k]`` at ``duration[k]`` (with ``warm``: twice, from the
-    solver's own start and from the best path so far); returns each probe's best ``J``."""
+    """Solves scenario ``index[k]`` at ``duration[k]`` (with ``warm``: twice in one
+    solve, from the solver's own start and from the best path so far); returns each
+    probe's best ``J``."""
     index = np.asarray(index, np.int64)
     duration = np.asarray(duration, np.float64)
-    batch = scenarios[index].replace(duration=duration)
-    starts = [None, np.asarray(best.solution.free)[index]] if warm else [None]
+    x0 = None
+    if warm:  # the cold copies start as the solver would (its own first start)
+        cold = initial_guesses(scenarios[index].replace(duration=duration), config)[:, 0]
+        x0 = np.concatenate([cold, np.asarray(best.solution.free)[index]])
+        index, duration = np.r_[index, index], np.r_[duration, duration]
+    solution = solve(scenarios[index].replace(duration=duration), config=config, x0=x0)
     w = weight[index]
     shortest = np.isinf(w)
-    best_values = np.full(len(index), np.inf)
-    for x0 in starts:
-        solution = solve(batch, config=config, x0=x0)
-        cost = np.asarray(solution.cost, np.float64)
-        values = np.where(shortest, duration, cost + np.where(shortest, 0.0, w) * duration)
-        values = np.where(np.asarray(solution.success, bool) & np.isfinite(values), values, np.inf)
-        best.add(index, duration, values, solution)
-        best_values = np.minimum(best_values, values)
-    return best_values
+    cost = np.asarray(solution.cost, np.float64)
+    values = np.where(shortest, duration, cost + np.where(shortest, 0.0, w) * duration)
+    values = np.where(np.asarray(solution.success, bool) & np.isfinite(values), values, np.inf)
+    best.add(index, duration, values, solution)
+    if warm:
+        half = len(index) // 2
+        return np.minimum(values[:half], values[half:])
+    return values
 
 
 def solve_free_time(
@@ -262,10 +266,11 @@ def solve_free_time(
     Minimises ``J = cost + time_weight * T`` over the paths and ``T`` (the module's
     docstring has the method), or finds the shortest ``T`` with a certified path where
     ``time_weight`` is ``inf``. The grid is one batched [`jaxbez.solve`][] of ``B *
-    num_grid`` scenarios, each refinement step two of the scenarios still open (one
-    compilation for all of them): about ``num_grid + 2 log(2 (max - min) / ((num_grid -
-    1) tol)) / log(1.618)`` fixed-duration solves per scenario for a finite weight,
-    ``num_grid + 2 log2((max - min) / ((num_grid - 1) tol))`` for the shortest duration.
+    num_grid`` scenarios, each refinement step one solve of the scenarios still open,
+    each twice (cold and warm-started), all with one compilation: about ``num_grid + 2
+    log(2 (max - min) / ((num_grid - 1) tol)) / log(1.618)`` fixed-duration solves per
+    scenario for a finite weight, ``num_grid + 2 log2((max - min) / ((num_grid - 1)
+    tol))`` for the shortest duration.
 
     Args:
         scenarios: a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(B,)``;

@@ -8,7 +8,7 @@ from cases import crossing_pair, single_vehicle, trail_on_one_line
 from solver_checks import closed_form_minimum_energy, dense_check
 
 from jaxbez import analysis, distance, problem, scenarios, tables
-from jaxbez.solver import SolverConfig, Status, _tracked, rows, solve
+from jaxbez.solver import SolverConfig, Status, _tracked, initial_guesses, rows, solve
 from jaxbez.verify import verify
 
 
@@ -112,6 +112,26 @@ def test_multi_start_is_never_worse_and_reports_the_winner():
         np.testing.assert_allclose(three.ctrl, one.ctrl, atol=1e-6)
 
 
+def test_the_solvers_own_first_start_as_x0_is_the_same_solve():
+    scen = scenarios.generate(0, 4, "paper")
+    config = SolverConfig(num_starts=3)
+    guesses = initial_guesses(scen, config)
+    assert guesses.shape == (4, 3, 3, 2, 3)
+    np.testing.assert_allclose(guesses[:, 0], problem.initial_guess(scen, "45deg"), atol=1e-9)
+    np.testing.assert_allclose(guesses[:, 1], problem.initial_guess(scen, "line"), atol=1e-9)
+    # A scenario's starts do not depend on its batch.
+    np.testing.assert_array_equal(initial_guesses(scen[2:3], config)[0], guesses[2])
+    plain = solve(scen)
+    again = solve(scen, x0=initial_guesses(scen)[:, 0])
+    for name, field in plain.as_dict().items():
+        np.testing.assert_array_equal(getattr(again, name), field, err_msg=name)
+    assert initial_guesses(scen[:0], config).shape == (0, 3, 3, 2, 3)
+    with pytest.raises(TypeError, match="Scenario"):
+        initial_guesses(np.zeros(3))
+    with pytest.raises(TypeError, match="SolverConfig"):
+        initial_guesses(scen, {"num_starts": 3})
+
+
 def test_bad_input_raises():
     with pytest.raises(TypeError, match="Scenario"):
         solve(np.zeros(3))
@@ -162,17 +182,17 @@ def test_airframe_limits_are_enforced_certified_and_screened():
     velocity = np.array(plain.start_velocity)  # scenario 7, vehicle 0: a 30-degree climb
     heading = velocity[7, 0, :2] / np.linalg.norm(velocity[7, 0, :2])
     velocity[7, 0] = [*(20.0 * np.cos(np.pi / 6) * heading), 20.0 * np.sin(np.pi / 6)]
-    limited = plain.replace(start_velocity=velocity, max_climb_angle=limit, max_turn_rate=0.1)
-    config = SolverConfig(method="sqp", max_steps=1000)
-    free_run = solve(plain, config=config)
-    solution = solve(limited, config=config)
+    # The climb limit of docs/problem.md's example, with the default config: the same
+    # compiled solve (the turn rate and load factor are solved in the zones preset's test).
+    limited = plain.replace(start_velocity=velocity, max_climb_angle=limit)
+    free_run = solve(plain)
+    solution = solve(limited)
     check = verify(limited, solution.ctrl)
     success = np.asarray(solution.success)
     # Every success passes the independent check of the limits (0 rejections) ...
     assert success[:7].sum() >= 4
     assert np.all(np.asarray(check.passed)[success])
     assert np.all(np.asarray(check.climb)[success] >= 0.0)
-    assert np.all(np.asarray(check.turn_rate)[success] >= 0.0)
     # ... the limit binds: paths solved without it climb more steeply somewhere ...
     unlimited = verify(limited, free_run.ctrl).climb
     assert np.any((np.asarray(unlimited) < 0.0) & success)

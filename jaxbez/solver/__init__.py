@@ -16,8 +16,9 @@ choose):
 * [`SQP`][jaxbez.solver.SQP]: sequential quadratic programming with the Lagrangian's exact Hessian
   and an interior-point QP per step.
 
-Public here: [`solve`][jaxbez.solver.solve], [`SolverConfig`][jaxbez.solver.SolverConfig], the
-methods, [`Solution`][jaxbez.solver.Solution], [`Status`][jaxbez.solver.Status],
+Public here: [`solve`][jaxbez.solver.solve] and its starts
+([`initial_guesses`][jaxbez.solver.initial_guesses]), [`SolverConfig`][jaxbez.solver.SolverConfig],
+the methods, [`Solution`][jaxbez.solver.Solution], [`Status`][jaxbez.solver.Status],
 [`certify`][jaxbez.solver.certify], the derivatives of the optimum
 ([`optimal_cost`][jaxbez.solver.optimal_cost], [`optimal_free`][jaxbez.solver.optimal_free],
 [`optimal_ctrl`][jaxbez.solver.optimal_ctrl], [`sensitivity`][jaxbez.solver.sensitivity],
@@ -39,7 +40,7 @@ from jaxbez.solver._al import AugmentedLagrangian
 from jaxbez.solver._certification import certify
 from jaxbez.solver._config import METHODS, SolverConfig
 from jaxbez.solver._core import Method
-from jaxbez.solver._driver import solve
+from jaxbez.solver._driver import initial_guesses, solve
 from jaxbez.solver._gauss_newton import GaussNewton
 from jaxbez.solver._solution import Solution, Status, check_solution_of
 from jaxbez.solver._sqp import SQP
@@ -57,6 +58,7 @@ __all__ = [
     "certify",
     "check_solution_of",
     "derivative_status",
+    "initial_guesses",
     "optimal_cost",
     "optimal_ctrl",
     "optimal_free",

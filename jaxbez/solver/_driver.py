@@ -26,7 +26,7 @@ from jaxbez.solver import _certification, _kernel, _pool, _slots, _tracked
 from jaxbez.solver._config import SolverConfig
 from jaxbez.solver._solution import _NOT_ATTEMPTED, Solution, Status
 
-__all__ = ["solve"]
+__all__ = ["initial_guesses", "solve"]
 
 # Grid of the clearance-bound screen (clearance_bound's default is 97; 33 proves
 # 99.7 % as many paper scenarios infeasible at a ninth of the cost).
@@ -112,25 +112,64 @@ def _compiled_guesses(num_starts: int, seed: int, spread: float):
     return StoredProgram("guesses", jax.vmap(one), repr((num_starts, seed, spread)))
 
 
-def initial_guesses(
-    scenarios: Scenario, config: SolverConfig, executor: Executor | None = None
-) -> np.ndarray:
-    """``(B, K, m, n-3, d)``: the 45-degree guess, the line, then random offsets.
+def initial_guesses(scenarios: Scenario, config: SolverConfig | None = None) -> np.ndarray:
+    """The starts [`jaxbez.solve`][] uses: ``(B, K, m, n-3, d)`` free control points (m).
+
+    Per scenario, the ``K = config.num_starts`` starts in the solver's order: the
+    45-degree guess, the straight line, then random offsets (``config.seed``,
+    ``config.random_spread``). A scenario's starts depend on the scenario and the config
+    only, not on its batch (the random keys come from the scenario's data,
+    `scenario_keys`). ``solve(scen, config=config, x0=initial_guesses(scen, config)[:,
+    0])`` is the same solve as without ``x0``: a batch can warm-start some scenarios and
+    start the others as the solver would.
+
+    Args:
+        scenarios: a [`Scenario`][jaxbez.scenarios.Scenario] with batch shape ``(B,)``.
+        config: the [`SolverConfig`][jaxbez.solver.SolverConfig] of the solve.
+
+    Returns:
+        ``(B, K, m, n-3, d)`` float64 array.
+
+    Raises:
+        TypeError: ``scenarios`` is not a Scenario or ``config`` not a SolverConfig.
+        ValueError: the batch shape is not ``(B,)``.
+
+    Examples:
+        >>> import jaxbez
+        >>> scen = jaxbez.scenarios.generate(0, 4, "paper")
+        >>> config = jaxbez.SolverConfig(num_starts=3)
+        >>> jaxbez.solver.initial_guesses(scen, config).shape
+        (4, 3, 3, 2, 3)
+    """
+    cfg = SolverConfig() if config is None else config
+    if not isinstance(cfg, SolverConfig):
+        raise TypeError(f"config must be a SolverConfig; got {type(cfg).__name__}.")
+    check_batch(scenarios)
+    if scenarios.batch_shape[0] == 0:
+        m, n, d = scenarios.num_vehicles, scenarios.degree, scenarios.dim
+        return np.zeros((0, cfg.num_starts, m, n - 3, d))
+    with Executor(name="jaxbez-guesses") as executor:
+        return _initial_guesses(scenarios, cfg, executor)
+
+
+def _initial_guesses(scenarios: Scenario, config: SolverConfig, executor: Executor | None):
+    """`initial_guesses` on the solve's threads.
 
     Computed per scenario in padded chunks of ``group_size`` (one compiled width), so
-    that a scenario's guesses do not depend on its batch; the random starts' keys come
-    from the scenario's data and ``seed`` (`scenario_keys`).
+    that a scenario's guesses do not depend on its batch.
     """
     compiled = _compiled_guesses(config.num_starts, config.seed, config.random_spread)
     host = jax.tree.map(np.asarray, scenarios)
-    return map_padded(
-        compiled,
-        scenarios.batch_shape[0],
-        config.group_size,
-        host,
-        scenario_keys(host),
-        executor=executor,
-        kernel="guesses",
+    return np.asarray(
+        map_padded(
+            compiled,
+            scenarios.batch_shape[0],
+            config.group_size,
+            host,
+            scenario_keys(host),
+            executor=executor,
+            kernel="guesses",
+        )
     )
 
 
@@ -243,7 +282,7 @@ def solve(
             _warm_start(x0, np.zeros((0, starts, *np.shape(x0)[1:])))  # checks its shape
         return _empty_solution(scenarios, cfg)
     with Executor(name="jaxbez-solve") as executor:
-        guesses = np.asarray(initial_guesses(scenarios, cfg, executor))  # (B, K, m, n-3, d)
+        guesses = _initial_guesses(scenarios, cfg, executor)  # (B, K, m, n-3, d)
         if x0 is not None:
             guesses = _warm_start(x0, guesses)
         x0 = guesses.reshape(total * starts, *guesses.shape[2:])
